@@ -1,0 +1,54 @@
+"""Command-line helpers shared by the project's CLIs (no ROS imports)."""
+from __future__ import annotations
+
+import argparse
+import math
+import re
+from typing import Sequence
+
+_NEGATIVE_NUMBER_LIST = re.compile(r'^-\.?\d')
+
+
+def float_list(expected: int | None = None, finite: bool = True):
+    """Return an argparse ``type`` that parses ``a,b,c`` into a list of floats.
+
+    ``expected`` fixes the number of values; ``finite`` rejects NaN and inf.
+    """
+
+    def parse(text: str) -> list[float]:
+        try:
+            values = [float(part) for part in text.split(',') if part.strip()]
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f'{text!r} is not a comma-separated list of numbers') from None
+        if expected is not None and len(values) != expected:
+            raise argparse.ArgumentTypeError(
+                f'{text!r} has {len(values)} values, expected {expected}')
+        if finite and not all(math.isfinite(v) for v in values):
+            raise argparse.ArgumentTypeError(f'{text!r} contains a non-finite number')
+        return values
+
+    return parse
+
+
+def join_negative_values(argv: Sequence[str], options: Sequence[str]) -> list[str]:
+    """Rewrite ``--opt -1,2`` as ``--opt=-1,2`` for the given option names.
+
+    argparse takes a value that starts with ``-`` followed by a digit for an
+    option name when the parser has options that look like negative numbers,
+    and always for lists such as ``-0.12,-0.1``; joining the pair keeps both
+    spellings (``--beta -0.12,-0.1`` and ``--beta=-0.12,-0.1``) working.
+    """
+    out: list[str] = []
+    args = list(argv)
+    i = 0
+    while i < len(args):
+        arg = args[i]
+        if (arg in options and i + 1 < len(args)
+                and _NEGATIVE_NUMBER_LIST.match(args[i + 1])):
+            out.append(f'{arg}={args[i + 1]}')
+            i += 2
+            continue
+        out.append(arg)
+        i += 1
+    return out

@@ -1,0 +1,1 @@
+"""Sub-commands of the ``ctr-models`` CLI, one module each."""
