@@ -68,7 +68,8 @@ export CMAKE_PREFIX_PATH="$VENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
 export PATH="$VENV/bin:$PATH"
 BUILD_STAMP="$WS/install/.build-inputs.sha256"
 build_inputs=$(cd "$ROOT" && find src -type f \( -name package.xml -o -name setup.py -o -name setup.cfg \
-    -o -name CMakeLists.txt -o -name '*.msg' -o -name '*.srv' -o -path '*/resource/*' \) \
+    -o -name CMakeLists.txt -o -name '*.msg' -o -name '*.srv' -o -path '*/resource/*' \
+    -o -path 'src/*/*/__init__.py' \) \
     | LC_ALL=C sort | xargs sha256sum | sha256sum | cut -d' ' -f1)
 build_inputs="$build_inputs-$want-$(sha256sum < "$WS/colcon_defaults.yaml" | cut -d' ' -f1)"
 if [ "$(cat "$BUILD_STAMP" 2>/dev/null)" != "$build_inputs" ]; then
@@ -90,6 +91,7 @@ VIRTUAL_ENV_DISABLE_PROMPT=1 . "$VENV/bin/activate"
 export AMENT_PREFIX_PATH="$VENV\${AMENT_PREFIX_PATH:+:\$AMENT_PREFIX_PATH}"
 export CMAKE_PREFIX_PATH="$VENV\${CMAKE_PREFIX_PATH:+:\$CMAKE_PREFIX_PATH}"
 export COLCON_CURRENT_PREFIX="$WS/install"
+export CTR_CONFIG_DIR="$ROOT/config"
 . "$WS/install/setup.bash"
 for _ctr_pkg in "$WS"/install/*/; do
   _ctr_pkg=\${_ctr_pkg%/}

@@ -1,0 +1,45 @@
+"""Helpers to publish ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) at a low rate."""
+from __future__ import annotations
+
+from typing import Callable, Mapping
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+OK = DiagnosticStatus.OK
+WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR
+STALE = DiagnosticStatus.STALE
+
+
+def _format(value) -> str:
+    if isinstance(value, float):
+        return f'{value:.6g}'
+    return str(value)
+
+
+def make_status(name: str, level: int, message: str,
+                values: Mapping[str, object] | None = None,
+                hardware_id: str = '') -> DiagnosticStatus:
+    """Build a DiagnosticStatus; ``values`` become its key/value pairs."""
+    status = DiagnosticStatus(level=bytes([level]) if isinstance(level, int) else level,
+                              name=name, message=message, hardware_id=hardware_id)
+    status.values = [KeyValue(key=str(k), value=_format(v)) for k, v in (values or {}).items()]
+    return status
+
+
+class DiagnosticsTimer:
+    """Publish the statuses returned by ``callback()`` on /diagnostics every ``period_s``."""
+
+    def __init__(self, node, callback: Callable[[], list[DiagnosticStatus]],
+                 period_s: float = 1.0, topic: str = '/diagnostics'):
+        self._node = node
+        self._callback = callback
+        self._publisher = node.create_publisher(DiagnosticArray, topic, 10)
+        self._timer = node.create_timer(period_s, self.publish)
+
+    def publish(self) -> None:
+        """Publish one DiagnosticArray now."""
+        msg = DiagnosticArray()
+        msg.header.stamp = self._node.get_clock().now().to_msg()
+        msg.status = list(self._callback())
+        self._publisher.publish(msg)

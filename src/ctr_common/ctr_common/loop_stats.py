@@ -1,0 +1,61 @@
+"""Statistics of a periodic (deadline) loop: period, duration, overruns (no rclpy)."""
+from __future__ import annotations
+
+import numpy as np
+
+from ctr_models.timing import summarize
+
+
+class LoopStatistics:
+    """Count overruns and keep recent periods and durations of a periodic loop.
+
+    ``record(start_s, end_s)`` is called once a cycle with the cycle's start and
+    end times (any monotonic clock, seconds). An overrun is a cycle whose work
+    took longer than the period; a late start is a cycle that started more than
+    half a period after its nominal time. Samples live in fixed ring buffers, so
+    recording allocates nothing.
+    """
+
+    def __init__(self, period_s: float, window: int = 4096):
+        if not period_s > 0:
+            raise ValueError(f'period_s must be > 0, got {period_s!r}')
+        self.period_s = float(period_s)
+        self._durations = np.zeros(window)
+        self._periods = np.zeros(window)
+        self._window = window
+        self.cycles = 0
+        self.overruns = 0
+        self.late_starts = 0
+        self._last_start: float | None = None
+
+    def record(self, start_s: float, end_s: float) -> None:
+        """Record one cycle."""
+        duration = end_s - start_s
+        i = self.cycles % self._window
+        self._durations[i] = duration
+        if self._last_start is not None:
+            period = start_s - self._last_start
+            self._periods[i] = period
+            if period > 1.5 * self.period_s:
+                self.late_starts += 1
+        else:
+            self._periods[i] = self.period_s
+        if duration > self.period_s:
+            self.overruns += 1
+        self._last_start = start_s
+        self.cycles += 1
+
+    def summary(self) -> dict[str, float]:
+        """Return counts and median/p99/max of recent durations and periods (s)."""
+        n = min(self.cycles, self._window)
+        out: dict[str, float] = {'cycles': self.cycles, 'overruns': self.overruns,
+                                 'late_starts': self.late_starts,
+                                 'period_target_s': self.period_s}
+        if n == 0:
+            return out
+        for label, buf in (('duration', self._durations), ('period', self._periods)):
+            stats = summarize(buf[:n])
+            out[f'{label}_median_s'] = stats.median
+            out[f'{label}_p99_s'] = stats.p99
+            out[f'{label}_max_s'] = stats.max
+        return out

@@ -1,0 +1,1 @@
+"""Teleoperation, estimation, sensor ingest and simulation nodes of the CTR stack."""

@@ -1,0 +1,126 @@
+"""Simulated haptic master: publishes the operator's stylus pose along a trajectory.
+
+Stands in for the Phantom Omni of seed 002 so the teleoperation loop runs with
+no hardware. The stylus traces the seed's square (40 mm side, 16 mm/s, centred
+at (0, 0, 210) mm, tip direction +z) expressed directly as a tip goal in the
+robot base frame (the teleoperation node applies its own master-to-slave
+mapping on top).
+
+Topics: ``/haptic/measured_cp`` (geometry_msgs/PoseStamped, sensor-data QoS:
+best effort, keep last 1 — a late stylus sample is worthless, the newest one is
+all that matters). Services: ``~/restart`` (std_srvs/Trigger, trajectory back to
+t = 0), ``~/hold`` (std_srvs/SetBool, freeze the stylus where it is).
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from std_srvs.srv import SetBool, Trigger
+
+from ctr_common.diagnostics import OK, DiagnosticsTimer, make_status
+from ctr_common.loop_stats import LoopStatistics
+from ctr_common.node_runner import run_node
+from ctr_common.params import ParameterSpec, declare_parameters
+from ctr_models.trajectories import SquareTrajectory
+
+
+def quaternion_from_z_axis(direction: np.ndarray) -> tuple[float, float, float, float]:
+    """Return (x, y, z, w) of the shortest rotation taking +z to ``direction``."""
+    d = direction / np.linalg.norm(direction)
+    w = 1.0 + d[2]
+    if w < 1e-9:  # direction == -z: rotate pi about x
+        return (1.0, 0.0, 0.0, 0.0)
+    q = np.array([-d[1], d[0], 0.0, w])
+    q /= np.linalg.norm(q)
+    return (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+
+
+class HapticSimNode(Node):
+    """Publish a simulated haptic stylus pose at a fixed rate."""
+
+    NODE_NAME = 'haptic_sim'
+    PARAMETERS = (
+        ParameterSpec('rate_hz', 1000.0, 'Publication rate of the stylus pose (Hz).',
+                      min=1.0, max=5000.0),
+        ParameterSpec('trajectory', 'square', "'square' (seed 002's experiment) or 'hold'.",
+                      choices=('square', 'hold')),
+        ParameterSpec('square_center', [0.0, 0.0, 0.210], 'Centre of the square (m).',
+                      length=3),
+        ParameterSpec('square_side', 0.040, 'Side of the square (m).', min=1e-4, max=1.0),
+        ParameterSpec('speed', 0.016, 'Tracing speed (m/s).', min=1e-5, max=1.0),
+        ParameterSpec('direction', [0.0, 0.0, 1.0], 'Goal tip direction (unit vector).',
+                      length=3),
+        ParameterSpec('frame_id', 'ctr_base', 'Frame of the published pose.'),
+    )
+
+    def __init__(self):
+        super().__init__(self.NODE_NAME)
+        self.params = declare_parameters(self, self.PARAMETERS)
+        p = self.params
+        self.trajectory = SquareTrajectory(center=tuple(p.square_center), side=p.square_side,
+                                           speed=p.speed, direction=tuple(p.direction))
+        self._orientation = quaternion_from_z_axis(self.trajectory.unit_direction())
+        self._t0 = time.monotonic()
+        self._held_at: float | None = 0.0 if p.trajectory == 'hold' else None
+        self.stats = LoopStatistics(1.0 / p.rate_hz)
+        self.publisher = self.create_publisher(PoseStamped, '/haptic/measured_cp',
+                                               qos_profile_sensor_data)
+        self.create_service(Trigger, '~/restart', self._on_restart)
+        self.create_service(SetBool, '~/hold', self._on_hold)
+        self.create_timer(1.0 / p.rate_hz, self._publish)
+        DiagnosticsTimer(self, self._diagnostics)
+        self._msg = PoseStamped()
+        self._msg.header.frame_id = p.frame_id
+        q = self._msg.pose.orientation
+        q.x, q.y, q.z, q.w = self._orientation
+
+    def trajectory_time(self, now: float) -> float:
+        """Time along the trajectory (s), frozen while held."""
+        return self._held_at if self._held_at is not None else now - self._t0
+
+    def _publish(self) -> None:
+        start = time.monotonic()
+        x, y, z = self.trajectory.position(self.trajectory_time(start))
+        msg = self._msg
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = x, y, z
+        self.publisher.publish(msg)
+        self.stats.record(start, time.monotonic())
+
+    def _on_restart(self, _request, response):
+        self._t0 = time.monotonic()
+        if self._held_at is not None:
+            self._held_at = 0.0
+        response.success = True
+        response.message = 'trajectory restarted at t = 0'
+        return response
+
+    def _on_hold(self, request, response):
+        now = time.monotonic()
+        if request.data and self._held_at is None:
+            self._held_at = now - self._t0
+        elif not request.data and self._held_at is not None:
+            self._t0 = now - self._held_at
+            self._held_at = None
+        response.success = True
+        response.message = 'holding' if request.data else 'tracing'
+        return response
+
+    def _diagnostics(self):
+        summary = self.stats.summary()
+        return [make_status('haptic_sim: stylus', OK,
+                            'holding' if self._held_at is not None else 'tracing', summary)]
+
+
+def main(args=None) -> int:
+    """Entry point of the ``haptic_sim`` executable."""
+    return run_node(HapticSimNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
