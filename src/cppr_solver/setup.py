@@ -15,7 +15,8 @@ setup(
     zip_safe=True,
     maintainer='CTR control maintainers',
     maintainer_email='maintainers@ctr-control.org',
-    description='Kinetostatic model and fast solver of concentric push-pull robots, with a CLI and a ROS 2 shape service.',
+    description=(
+        'Kinetostatic model and fast solver of concentric push-pull robots, with a CLI and a ROS 2 shape service.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -15,7 +15,8 @@ setup(
     zip_safe=True,
     maintainer='CTR control maintainers',
     maintainer_email='maintainers@ctr-control.org',
-    description='Shared rclpy utilities of the CTR stack: parameter-file validation, node runner, diagnostics, loop statistics.',
+    description=(
+        'Shared rclpy utilities of the CTR stack: parameter-file validation, node runner, diagnostics, loop statistics.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

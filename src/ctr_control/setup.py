@@ -15,7 +15,8 @@ setup(
     zip_safe=True,
     maintainer='CTR control maintainers',
     maintainer_email='maintainers@ctr-control.org',
-    description='Teleoperation, adaptive estimation, sensor ingest and simulated robot, sensors and haptic master of the CTR stack.',
+    description=(
+        'Teleoperation, adaptive estimation, sensor ingest and simulated robot, sensors and haptic master of the CTR stack.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

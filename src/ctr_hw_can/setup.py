@@ -15,7 +15,8 @@ setup(
     zip_safe=True,
     maintainer='CTR control maintainers',
     maintainer_email='maintainers@ctr-control.org',
-    description='CAN-bus motor driver (python-can, CANopen CiA 402) and simulated amplifiers for the CTR stack.',
+    description=(
+        'CAN-bus motor driver (python-can, CANopen CiA 402) and simulated amplifiers for the CTR stack.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

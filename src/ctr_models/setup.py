@@ -15,7 +15,8 @@ setup(
     zip_safe=True,
     maintainer='CTR control maintainers',
     maintainer_email='maintainers@ctr-control.org',
-    description='CTR mechanics model, fast Euler-angle model, Fourier kinematic model, inverse kinematics, recursive least squares and registration (no ROS imports).',
+    description=(
+        'CTR mechanics model, fast Euler-angle model, Fourier kinematic model, inverse kinematics, recursive least squares and registration (no ROS imports).'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -1,7 +1,7 @@
 """Helpers to publish ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) at a low rate."""
 from __future__ import annotations
 
-from typing import Callable, Mapping
+from collections.abc import Callable, Mapping
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 

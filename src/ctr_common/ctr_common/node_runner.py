@@ -14,11 +14,11 @@
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 import signal
 import sys
 import threading
 import traceback
-from typing import Sequence
 
 from ctr_common.params import ParameterError, check_parameter_files
 

@@ -12,11 +12,12 @@ so the validation is usable and testable without ROS.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 import math
 from pathlib import Path
 import types
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import yaml
 

@@ -16,6 +16,7 @@ On a full ROS 2 install the same nodes start with ``ros2 run <pkg> <exe>``.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from dataclasses import dataclass
 import importlib
 import os
@@ -25,7 +26,6 @@ import signal
 import subprocess
 import sys
 import time
-from typing import Sequence
 
 import yaml
 

@@ -7,9 +7,9 @@ and ``negative_list_options`` (option names whose values may start with ``-``).
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 import importlib
 import sys
-from typing import Sequence
 
 from ctr_models.cli_util import join_negative_values
 

@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 import math
 import re
-from typing import Sequence
 
 _NEGATIVE_NUMBER_LIST = re.compile(r'^-\.?\d')
 

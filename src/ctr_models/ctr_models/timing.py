@@ -6,11 +6,11 @@ are noisy).
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 import os
 import platform
 import time
-from typing import Callable, Sequence
 
 import numpy as np
 

@@ -1,0 +1,18 @@
+"""The code passes the lint a ROS Python package is expected to pass (ruff: flake8 + pep257)."""
+from __future__ import annotations
+
+import shutil
+import subprocess
+
+import pytest
+
+from conftest import REPO_ROOT
+
+
+def test_ruff_clean():
+    ruff = shutil.which('ruff')
+    if ruff is None:
+        pytest.skip('ruff is not installed (tools/bootstrap.sh installs it)')
+    result = subprocess.run([ruff, 'check', 'src', 'tests'], cwd=REPO_ROOT,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
