@@ -1,0 +1,559 @@
+"""Compiled (numba) kernels of the torsionally compliant mechanics model.
+
+Private module: :mod:`ctr_models.mechanics` is the public interface and documents the model.
+Everything here works on plain arrays so that numba compiles it once (``cache=True``).
+
+Arc-length grid
+    ``build_intervals`` splits [0, tip] at every section transition and tube end; inside an
+    interval the set of tubes and their precurvatures are constant, and the interval is
+    divided into equal RK4 steps no longer than ``step`` (so steps land exactly on every
+    discontinuity).
+
+State vectors
+    *Torsion state* (unloaded shooting), length 3n: ``u_z[i]``, ``cos psi_i``, ``sin psi_i``.
+    psi_i is tube i's twist angle about z in a twist-free reference; carrying (cos, sin)
+    instead of psi keeps trigonometric calls out of the inner loop.
+
+    *Full state*, length ``full_size(n)``: p (3), R row-major (9), internal moment m in the
+    global frame (3), then u_z (n), cos psi (n), sin psi (n), cos psi_f, sin psi_f (frame
+    angle), psi (n), psi_f (plain quadratures for the output twist).
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+import numpy as np
+
+STATUS_CONVERGED = 0
+STATUS_MAX_ITERATIONS = 1
+STATUS_SINGULAR = 2
+STATUS_STALLED = 3
+STATUS_NOT_FINITE = 4
+
+_FD_RELATIVE_STEP = 1e-7     # forward-difference Jacobian step, relative to 1 + |x|
+_MAX_HALVINGS = 12           # backtracking line search on ||r||
+_BREAK_TOL = 1e-12           # m: breakpoints closer than this are merged
+
+
+# ----------------------------------------------------------------------------------------------
+# Arc-length grid
+
+@njit(cache=True)
+def build_intervals(beta, sec_ends, sec_counts, sec_curv, bending, torsional, step):
+    """Split [0, tip] at transitions; return per-interval tube data.
+
+    sec_ends (n, S): distal end of each section measured from the tube's proximal end.
+    Returns (s_break (K+1,), nsteps (K,), ux (K, n), uy (K, n), kb (K, n), ratio (K, n),
+    tube_end (n,), tip) with kb = EI of each tube present in the interval (0 when absent),
+    ratio = EI/GJ (0 when absent) and tube_end the arc length of each tube's distal end.
+    """
+    n = beta.shape[0]
+    tube_end = np.empty(n)
+    tip = 0.0
+    for i in range(n):
+        tube_end[i] = beta[i] + sec_ends[i, sec_counts[i] - 1]
+        tip = max(tip, tube_end[i])
+    candidates = np.empty(2 + int(sec_counts.sum()))
+    count = 0
+    candidates[count] = 0.0
+    count += 1
+    candidates[count] = tip
+    count += 1
+    for i in range(n):
+        for k in range(sec_counts[i]):
+            s = beta[i] + sec_ends[i, k]
+            if s > 0.0 and s < tip:
+                candidates[count] = s
+                count += 1
+    points = np.sort(candidates[:count])
+    s_break = np.empty(count)
+    m = 0
+    for j in range(count):
+        if m == 0 or points[j] - s_break[m - 1] > _BREAK_TOL:
+            s_break[m] = points[j]
+            m += 1
+    s_break = s_break[:m]
+    s_break[m - 1] = tip
+    n_intervals = m - 1
+    nsteps = np.empty(n_intervals, dtype=np.int64)
+    ux = np.zeros((n_intervals, n))
+    uy = np.zeros((n_intervals, n))
+    kb = np.zeros((n_intervals, n))
+    ratio = np.zeros((n_intervals, n))
+    for k in range(n_intervals):
+        length = s_break[k + 1] - s_break[k]
+        nsteps[k] = max(1, int(math.ceil(length / step - 1e-9)))
+        mid = 0.5 * (s_break[k] + s_break[k + 1])
+        for i in range(n):
+            if mid < beta[i] or mid >= tube_end[i]:
+                continue
+            for sec in range(sec_counts[i]):
+                if mid < beta[i] + sec_ends[i, sec]:
+                    ux[k, i] = sec_curv[i, sec, 0]
+                    uy[k, i] = sec_curv[i, sec, 1]
+                    break
+            kb[k, i] = bending[i]
+            ratio[k, i] = bending[i] / torsional[i]
+    return s_break, nsteps, ux, uy, kb, ratio, tube_end, tip
+
+
+# ----------------------------------------------------------------------------------------------
+# Unloaded torsion subsystem: seed 000 eqs (5)-(7) in a twist-free reference frame
+
+@njit(cache=True)
+def _torsion_rhs(y, ux, uy, kb, ratio, n, dy):
+    """d/ds of the torsion state; returns the bending curvature (U_x, U_y) in the reference.
+
+    Eq (5): the shared bending curvature is the stiffness-weighted mean of the precurvatures
+    rotated into a common frame, U = sum_j kb_j Rz(psi_j) u*_j / sum_j kb_j.
+    Eq (6): u_iz' = (kb_i/GJ_i) (u_ix u*_iy - u_iy u*_ix) with u_i = Rz(psi_i)^T U, written as
+    the z component of U x Rz(psi_i) u*_i (a rotation about z leaves it unchanged).
+    Eq (7): psi_i' = u_iz (alpha_i of the seed is psi_i - psi_1).
+    """
+    total = 0.0
+    sum_x = 0.0
+    sum_y = 0.0
+    for i in range(n):
+        c = y[n + i]
+        s = y[2 * n + i]
+        wx = c * ux[i] - s * uy[i]
+        wy = s * ux[i] + c * uy[i]
+        sum_x += kb[i] * wx
+        sum_y += kb[i] * wy
+        total += kb[i]
+    big_ux = sum_x / total
+    big_uy = sum_y / total
+    for i in range(n):
+        c = y[n + i]
+        s = y[2 * n + i]
+        wx = c * ux[i] - s * uy[i]
+        wy = s * ux[i] + c * uy[i]
+        uz = y[i]
+        dy[i] = ratio[i] * (big_ux * wy - big_uy * wx)
+        dy[n + i] = -s * uz
+        dy[2 * n + i] = c * uz
+    return big_ux, big_uy
+
+
+@njit(cache=True)
+def _integrate_torsion(y, s_break, nsteps, ux, uy, kb, ratio, work):
+    """RK4 of the torsion state over the whole grid, in place; work is (5, 3n)."""
+    size = y.shape[0]
+    n = size // 3
+    k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
+    for k in range(nsteps.shape[0]):
+        h = (s_break[k + 1] - s_break[k]) / nsteps[k]
+        uxk, uyk, kbk, rk = ux[k], uy[k], kb[k], ratio[k]
+        for _ in range(nsteps[k]):
+            _torsion_rhs(y, uxk, uyk, kbk, rk, n, k1)
+            for j in range(size):
+                tmp[j] = y[j] + 0.5 * h * k1[j]
+            _torsion_rhs(tmp, uxk, uyk, kbk, rk, n, k2)
+            for j in range(size):
+                tmp[j] = y[j] + 0.5 * h * k2[j]
+            _torsion_rhs(tmp, uxk, uyk, kbk, rk, n, k3)
+            for j in range(size):
+                tmp[j] = y[j] + h * k3[j]
+            _torsion_rhs(tmp, uxk, uyk, kbk, rk, n, k4)
+            for j in range(size):
+                y[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+@njit(cache=True)
+def _unloaded_residual(x, beta, alpha, s_break, nsteps, ux, uy, kb, ratio, y, work, r):
+    """Residual of the unloaded shooting problem: u_iz at each tube's distal end (must be 0).
+
+    Unknowns x_i = u_iz(0). Over the straight transmission (s in [beta_i, 0]) there is no
+    bending, so eq (6) gives constant u_iz and psi_i(0) = alpha_i - beta_i u_iz(0). Once a
+    tube has ended its EI entry is 0, eq (6) keeps u_iz constant, so the final state holds
+    u_iz(end_i) for every tube.
+    """
+    n = x.shape[0]
+    for i in range(n):
+        psi0 = alpha[i] - beta[i] * x[i]
+        y[i] = x[i]
+        y[n + i] = math.cos(psi0)
+        y[2 * n + i] = math.sin(psi0)
+    _integrate_torsion(y, s_break, nsteps, ux, uy, kb, ratio, work)
+    for i in range(n):
+        r[i] = y[i]
+
+
+# ----------------------------------------------------------------------------------------------
+# Full state: position, rotation, internal moment (under load), torsion, twist
+
+@njit(cache=True)
+def full_size(n):
+    """Length of the full state vector for n tubes."""
+    return 17 + 4 * n + 1
+
+
+@njit(cache=True)
+def _full_rhs(y, ux, uy, kb, ratio, frame_twists, force, n, dy):
+    """d/ds of the full state (seed 000 eqs 1b, 2, 3, 5-7 with a tip wrench).
+
+    The backbone frame R has twist rate u_fz = u_1z while tube 1 is present and 0 after it
+    (frame_twists = 1.0 or 0.0). psi_f is its twist angle. In that frame the bending
+    curvature is eq (5) plus the load term: U = (R^T m)_xy / sum kb + sum kb_j w_j / sum kb
+    with w_j = Rz(psi_j - psi_f) u*_j. R' = R [U_x, U_y, u_fz]^, p' = R e3 (eqs 2, 3 with
+    v = e3), m' = -p' x F (eq 1b, no distributed load, n = F constant by eq 1a).
+    """
+    cf = y[15 + 3 * n]
+    sf = y[16 + 3 * n]
+    # R^T m, xy part
+    mx = y[3] * y[12] + y[6] * y[13] + y[9] * y[14]
+    my = y[4] * y[12] + y[7] * y[13] + y[10] * y[14]
+    total = 0.0
+    sum_x = mx
+    sum_y = my
+    for i in range(n):
+        c = y[15 + n + i] * cf + y[15 + 2 * n + i] * sf     # cos(psi_i - psi_f)
+        s = y[15 + 2 * n + i] * cf - y[15 + n + i] * sf     # sin(psi_i - psi_f)
+        sum_x += kb[i] * (c * ux[i] - s * uy[i])
+        sum_y += kb[i] * (s * ux[i] + c * uy[i])
+        total += kb[i]
+    big_ux = sum_x / total
+    big_uy = sum_y / total
+    uzf = frame_twists * y[15]
+    for i in range(n):
+        c = y[15 + n + i] * cf + y[15 + 2 * n + i] * sf
+        s = y[15 + 2 * n + i] * cf - y[15 + n + i] * sf
+        wx = c * ux[i] - s * uy[i]
+        wy = s * ux[i] + c * uy[i]
+        uz = y[15 + i]
+        dy[15 + i] = ratio[i] * (big_ux * wy - big_uy * wx)     # eq (6)
+        dy[15 + n + i] = -y[15 + 2 * n + i] * uz
+        dy[15 + 2 * n + i] = y[15 + n + i] * uz
+        dy[17 + 3 * n + i] = uz                                  # psi_i' (eq 7 integrated)
+    dy[15 + 3 * n] = -sf * uzf
+    dy[16 + 3 * n] = cf * uzf
+    dy[17 + 4 * n] = uzf
+    # p' = R e3
+    dy[0] = y[5]
+    dy[1] = y[8]
+    dy[2] = y[11]
+    # R' = R u^ with u = (U_x, U_y, u_fz)
+    for row in range(3):
+        r0 = y[3 + 3 * row]
+        r1 = y[4 + 3 * row]
+        r2 = y[5 + 3 * row]
+        dy[3 + 3 * row] = r1 * uzf - r2 * big_uy
+        dy[4 + 3 * row] = -r0 * uzf + r2 * big_ux
+        dy[5 + 3 * row] = r0 * big_uy - r1 * big_ux
+    # m' = -(R e3) x F
+    tx, ty, tz = y[5], y[8], y[11]
+    dy[12] = -(ty * force[2] - tz * force[1])
+    dy[13] = -(tz * force[0] - tx * force[2])
+    dy[14] = -(tx * force[1] - ty * force[0])
+
+
+@njit(cache=True)
+def _integrate_full(y, s_break, nsteps, ux, uy, kb, ratio, tube1_present, force, work,
+                    record, out_s, out_y):
+    """RK4 of the full state in place; with record, every node goes to out_s / out_y."""
+    size = y.shape[0]
+    n = (size - 18) // 4
+    k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
+    node = 0
+    if record:
+        out_s[0] = s_break[0]
+        out_y[0, :] = y
+    for k in range(nsteps.shape[0]):
+        h = (s_break[k + 1] - s_break[k]) / nsteps[k]
+        uxk, uyk, kbk, rk, ft = ux[k], uy[k], kb[k], ratio[k], tube1_present[k]
+        for step in range(nsteps[k]):
+            _full_rhs(y, uxk, uyk, kbk, rk, ft, force, n, k1)
+            for j in range(size):
+                tmp[j] = y[j] + 0.5 * h * k1[j]
+            _full_rhs(tmp, uxk, uyk, kbk, rk, ft, force, n, k2)
+            for j in range(size):
+                tmp[j] = y[j] + 0.5 * h * k2[j]
+            _full_rhs(tmp, uxk, uyk, kbk, rk, ft, force, n, k3)
+            for j in range(size):
+                tmp[j] = y[j] + h * k3[j]
+            _full_rhs(tmp, uxk, uyk, kbk, rk, ft, force, n, k4)
+            for j in range(size):
+                y[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+            if record:
+                node += 1
+                out_s[node] = s_break[k] + (step + 1) * h
+                out_y[node, :] = y
+        if record:
+            out_s[node] = s_break[k + 1]      # land exactly on the breakpoint
+
+
+@njit(cache=True)
+def _full_initial_state(x, beta, alpha, torsional, tube_end, kb0, loaded, y):
+    """Initial full state from the shooting unknowns.
+
+    psi_i(0) = alpha_i - beta_i u_iz(0) (straight transmission twist); R(0) = Rz(psi_1(0)),
+    tube 1's material frame at the entry point; p(0) = 0. Under load x[n], x[n+1] are the
+    bending moment at s = 0 in R(0), divided by the summed EI there (curvature units), and
+    the z component is the summed torsional moment of the tubes that pass s = 0.
+    """
+    n = beta.shape[0]
+    y[:] = 0.0
+    for i in range(n):
+        psi0 = alpha[i] - beta[i] * x[i]
+        y[15 + i] = x[i]
+        y[15 + n + i] = math.cos(psi0)
+        y[15 + 2 * n + i] = math.sin(psi0)
+        y[17 + 3 * n + i] = psi0
+    psi_f = alpha[0] - beta[0] * x[0]
+    c, s = math.cos(psi_f), math.sin(psi_f)
+    y[15 + 3 * n] = c
+    y[16 + 3 * n] = s
+    y[17 + 4 * n] = psi_f
+    y[3], y[4], y[5] = c, -s, 0.0
+    y[6], y[7], y[8] = s, c, 0.0
+    y[9], y[10], y[11] = 0.0, 0.0, 1.0
+    if loaded:
+        mz = 0.0
+        for i in range(n):
+            if tube_end[i] > 0.0:
+                mz += torsional[i] * x[i]
+        mx = kb0 * x[n]
+        my = kb0 * x[n + 1]
+        y[12] = c * mx - s * my
+        y[13] = s * mx + c * my
+        y[14] = mz
+
+
+@njit(cache=True)
+def _loaded_residual(x, beta, alpha, torsional, grid, tube1_present, force, moment,
+                     torque_tube, y, work, r):
+    """Residual under a tip wrench: u_iz(end_i) = 0, and at the tip R^T m = R^T M.
+
+    The torsional part of the tip moment goes to tube ``torque_tube`` (the innermost tube
+    ending at the tip). The moment residual is divided by the summed EI at the tip, so all
+    residuals are curvatures (1/m).
+    """
+    s_break, nsteps, ux, uy, kb, ratio, tube_end = grid
+    n = beta.shape[0]
+    kb0 = kb[0].sum()
+    _full_initial_state(x, beta, alpha, torsional, tube_end, kb0, True, y)
+    dummy_s = np.empty(1)
+    dummy_y = np.empty((1, 1))
+    _integrate_full(y, s_break, nsteps, ux, uy, kb, ratio, tube1_present, force, work,
+                    False, dummy_s, dummy_y)
+    # Tip frame columns: R[:, j] = (y[3+j], y[6+j], y[9+j])
+    mloc = np.empty(3)
+    mtip = np.empty(3)
+    for j in range(3):
+        mloc[j] = y[3 + j] * y[12] + y[6 + j] * y[13] + y[9 + j] * y[14]
+        mtip[j] = y[3 + j] * moment[0] + y[6 + j] * moment[1] + y[9 + j] * moment[2]
+    for i in range(n):
+        r[i] = y[15 + i]
+    r[torque_tube] -= mtip[2] / torsional[torque_tube]
+    kb_tip = kb[kb.shape[0] - 1].sum()
+    r[n] = (mloc[0] - mtip[0]) / kb_tip
+    r[n + 1] = (mloc[1] - mtip[1]) / kb_tip
+
+
+# ----------------------------------------------------------------------------------------------
+# Newton iteration with forward-difference Jacobian and backtracking
+
+@njit(cache=True)
+def _solve_linear(a, b, out):
+    """Solve a x = b by Gaussian elimination with partial pivoting; False if singular."""
+    m = b.shape[0]
+    mat = a.copy()
+    rhs = b.copy()
+    scale = 0.0
+    for i in range(m):
+        for j in range(m):
+            scale = max(scale, abs(mat[i, j]))
+    if scale == 0.0 or not np.isfinite(scale):
+        return False
+    for col in range(m):
+        pivot = col
+        for row in range(col + 1, m):
+            if abs(mat[row, col]) > abs(mat[pivot, col]):
+                pivot = row
+        if abs(mat[pivot, col]) <= 1e-13 * scale:
+            return False
+        if pivot != col:
+            for j in range(m):
+                mat[col, j], mat[pivot, j] = mat[pivot, j], mat[col, j]
+            rhs[col], rhs[pivot] = rhs[pivot], rhs[col]
+        for row in range(col + 1, m):
+            factor = mat[row, col] / mat[col, col]
+            for j in range(col, m):
+                mat[row, j] -= factor * mat[col, j]
+            rhs[row] -= factor * rhs[col]
+    for row in range(m - 1, -1, -1):
+        acc = rhs[row]
+        for j in range(row + 1, m):
+            acc -= mat[row, j] * out[j]
+        out[row] = acc / mat[row, row]
+    return True
+
+
+@njit(cache=True)
+def _max_abs(v):
+    out = 0.0
+    for j in range(v.shape[0]):
+        a = abs(v[j])
+        if not a <= 1e300:      # NaN or inf
+            return np.inf
+        out = max(out, a)
+    return out
+
+
+@njit(cache=True)
+def _residual(x, loaded, beta, alpha, torsional, grid, tube1_present, force, moment,
+              torque_tube, y_torsion, work_torsion, y_full, work_full, r):
+    if loaded:
+        _loaded_residual(x, beta, alpha, torsional, grid, tube1_present, force, moment,
+                         torque_tube, y_full, work_full, r)
+    else:
+        s_break, nsteps, ux, uy, kb, ratio, tube_end = grid
+        _unloaded_residual(x, beta, alpha, s_break, nsteps, ux, uy, kb, ratio, y_torsion,
+                           work_torsion, r)
+
+
+@njit(cache=True)
+def newton_solve(x0, loaded, beta, alpha, torsional, grid, tube1_present, force, moment,
+                 torque_tube, tol, max_iterations):
+    """Shooting by Newton's method; returns (x, residual, iterations, status, n_integrations)."""
+    n = beta.shape[0]
+    m = x0.shape[0]
+    y_torsion = np.empty(3 * n)
+    work_torsion = np.empty((5, 3 * n))
+    size = full_size(n)
+    y_full = np.empty(size)
+    work_full = np.empty((5, size))
+    x = x0.copy()
+    r = np.empty(m)
+    r_trial = np.empty(m)
+    x_trial = np.empty(m)
+    jac = np.empty((m, m))
+    dx = np.empty(m)
+    neg_r = np.empty(m)
+    _residual(x, loaded, beta, alpha, torsional, grid, tube1_present, force, moment,
+              torque_tube, y_torsion, work_torsion, y_full, work_full, r)
+    evaluations = 1
+    norm = _max_abs(r)
+    if not norm < np.inf:
+        return x, norm, 0, STATUS_NOT_FINITE, evaluations
+    iterations = 0
+    while norm > tol:
+        if iterations >= max_iterations:
+            return x, norm, iterations, STATUS_MAX_ITERATIONS, evaluations
+        iterations += 1
+        for j in range(m):
+            h = _FD_RELATIVE_STEP * (1.0 + abs(x[j]))
+            x_trial[:] = x
+            x_trial[j] += h
+            _residual(x_trial, loaded, beta, alpha, torsional, grid, tube1_present, force,
+                      moment, torque_tube, y_torsion, work_torsion, y_full, work_full, r_trial)
+            evaluations += 1
+            for row in range(m):
+                jac[row, j] = (r_trial[row] - r[row]) / h
+        for row in range(m):
+            neg_r[row] = -r[row]
+        if not _solve_linear(jac, neg_r, dx):
+            return x, norm, iterations, STATUS_SINGULAR, evaluations
+        step = 1.0
+        accepted = False
+        for _ in range(_MAX_HALVINGS + 1):
+            for j in range(m):
+                x_trial[j] = x[j] + step * dx[j]
+            _residual(x_trial, loaded, beta, alpha, torsional, grid, tube1_present, force,
+                      moment, torque_tube, y_torsion, work_torsion, y_full, work_full, r_trial)
+            evaluations += 1
+            trial_norm = _max_abs(r_trial)
+            if trial_norm < norm:
+                accepted = True
+                break
+            step *= 0.5
+        if not accepted:
+            return x, norm, iterations, STATUS_STALLED, evaluations
+        x[:] = x_trial
+        r[:] = r_trial
+        norm = trial_norm
+    return x, norm, iterations, STATUS_CONVERGED, evaluations
+
+
+@njit(cache=True)
+def integrate_solution(x, loaded, beta, alpha, torsional, grid, tube1_present, force, record):
+    """Integrate the full state for converged unknowns; returns (final y, out_s, out_y)."""
+    s_break, nsteps, ux, uy, kb, ratio, tube_end = grid
+    n = beta.shape[0]
+    size = full_size(n)
+    y = np.empty(size)
+    _full_initial_state(x, beta, alpha, torsional, tube_end, kb[0].sum(), loaded, y)
+    work = np.empty((5, size))
+    if record:
+        nodes = int(nsteps.sum()) + 1
+        out_s = np.empty(nodes)
+        out_y = np.empty((nodes, size))
+    else:
+        out_s = np.empty(1)
+        out_y = np.empty((1, 1))
+    zero_force = np.zeros(3)
+    _integrate_full(y, s_break, nsteps, ux, uy, kb, ratio, tube1_present,
+                    force if loaded else zero_force, work, record, out_s, out_y)
+    return y, out_s, out_y
+
+
+@njit(cache=True)
+def tube1_presence(kb):
+    """1.0 for the intervals where tube 1 is present (the frame twists with it), else 0.0."""
+    out = np.empty(kb.shape[0])
+    for k in range(kb.shape[0]):
+        out[k] = 1.0 if kb[k, 0] > 0.0 else 0.0
+    return out
+
+
+@njit(cache=True)
+def solve_one(beta, alpha, x0, sec_ends, sec_counts, sec_curv, bending, torsional, step, tol,
+              max_iterations, force, moment, loaded):
+    """Build the grid and solve one configuration (no recording).
+
+    Returns (x, residual, iterations, status, evaluations, final full state).
+    """
+    s_break, nsteps, ux, uy, kb, ratio, tube_end, tip = build_intervals(
+        beta, sec_ends, sec_counts, sec_curv, bending, torsional, step)
+    grid = (s_break, nsteps, ux, uy, kb, ratio, tube_end)
+    present = tube1_presence(kb)
+    torque_tube = torque_carrying_tube(tube_end, tip)
+    x, res, its, status, evals = newton_solve(
+        x0, loaded, beta, alpha, torsional, grid, present, force, moment, torque_tube, tol,
+        max_iterations)
+    y, _, _ = integrate_solution(x, loaded, beta, alpha, torsional, grid, present, force, False)
+    return x, res, its, status, evals, y
+
+
+@njit(cache=True)
+def torque_carrying_tube(tube_end, tip):
+    """Innermost tube whose distal end is the tip: it takes the tip moment's z part."""
+    best = 0
+    for i in range(tube_end.shape[0]):
+        if tube_end[i] >= tip - _BREAK_TOL:
+            best = i
+    return best
+
+
+@njit(cache=True, parallel=True)
+def solve_batch_unloaded(betas, alphas, sec_ends, sec_counts, sec_curv, bending, torsional,
+                         step, tol, max_iterations, tip_positions, tip_rotations, success,
+                         residuals, iterations, shooting):
+    """Solve M unloaded configurations in parallel, each from a cold start (x = 0)."""
+    count = betas.shape[0]
+    n = betas.shape[1]
+    zero = np.zeros(3)
+    for k in prange(count):
+        x0 = np.zeros(n)
+        x, res, its, status, _, y = solve_one(
+            betas[k], alphas[k], x0, sec_ends, sec_counts, sec_curv, bending, torsional, step,
+            tol, max_iterations, zero, zero, False)
+        for j in range(3):
+            tip_positions[k, j] = y[j]
+            for c in range(3):
+                tip_rotations[k, j, c] = y[3 + 3 * j + c]
+        success[k] = status == STATUS_CONVERGED
+        residuals[k] = res
+        iterations[k] = its
+        shooting[k, :] = x

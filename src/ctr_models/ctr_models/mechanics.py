@@ -1,0 +1,287 @@
+"""Torsionally compliant mechanics model of a concentric tube robot (the reference model).
+
+The model of seed 000 eqs (4)-(7) (Rucker et al. 2010, Dupont et al. 2010), generalized to any
+number of tubes with piecewise-constant precurvature, tubes that end at different arc lengths,
+torsion of the straight transmissions, and a tip force and moment.
+
+Conventions
+    * Tube 1 is the outermost tube. ``beta[i] <= 0`` is tube i's proximal end (its actuator)
+      relative to the entry point s = 0, so tube i spans s in [beta_i, beta_i + length_i].
+      The part in [beta_i, 0] is the straight transmission: held straight, it carries a
+      constant torsional curvature u_iz(0) (eq 6 with zero bending).
+    * ``alpha[i]`` is the rotation applied at tube i's actuator. psi_i(s) is tube i's twist
+      angle, psi_i(beta_i) = alpha_i, psi_i' = u_iz, hence psi_i(0) = alpha_i - beta_i u_iz(0).
+    * Backbone frame: R(0) = Rz(psi_1(0)), tube 1's material frame at the entry point;
+      R' = R û, p' = R e3, p(0) = 0, with û = (u_x, u_y, u_1z) while tube 1 is present (so R is
+      tube 1's material frame there) and û = (u_x, u_y, 0) beyond tube 1's end (a twist-free
+      continuation; at the solution u_1z = 0 at tube 1's end, so the twist rate is continuous).
+      Positions are in ``ctr_base`` (z along insertion). ``tip_material_rotation`` gives the
+      material frame of the tube that carries the tip.
+    * The tip is the distal end of the tube that reaches farthest.
+    * Tip force and moment are given in the global (``ctr_base``) frame.
+    * ``base_torques[i] = GJ_i u_iz(0)``: the torsional moment tube i carries through its
+      transmission, i.e. the torque about +z the tube exerts on its base (what an F/T sensor
+      between tube and actuator reads; the actuator applies the opposite torque). Unloaded,
+      these sum to zero. This is the ``Torque`` of seed 000 eq (14): u_iz(0) = torque / GJ_i.
+
+Boundary-value problem, solved by shooting (Newton with a forward-difference Jacobian and a
+backtracking line search, all inside a numba kernel)
+    * Unloaded: unknowns u_iz(0) (n values); conditions u_iz = 0 at every tube's distal end.
+      The bending curvature is algebraic (eq 5), so only the torsion states are integrated
+      during the iteration; p and R are integrated once at the solution.
+    * Under a tip wrench: unknowns u_iz(0) and the bending moment at s = 0 (two components,
+      scaled by the summed EI to curvature units); conditions u_iz(end_i) = 0 for every tube
+      except the innermost tube ending at the tip, where GJ u_z = the tip moment's component
+      along the tangent, and R^T m = R^T M (x, y) at the tip. The internal moment m (global
+      frame) obeys m' = -p' x F (eq 1b); the bending curvature is
+      u_xy = ((R^T m)_xy + sum_j EI_j Rz(psi_j - psi_f) u*_j) / sum_j EI_j.
+      Residuals are curvatures (1/m); ``tol`` applies to their largest magnitude.
+
+Integration: classic RK4 with a fixed step no longer than ``step``; [0, tip] is cut at every
+section transition and tube end and each piece gets a whole number of equal steps, so the
+integrator never steps across a discontinuity.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ctr_models import _kernels
+from ctr_models.tubeset import TubeSet
+
+__all__ = ['BatchResult', 'MechanicsError', 'MechanicsModel', 'MechanicsResult']
+
+_STATUS_MESSAGES = {
+    _kernels.STATUS_CONVERGED: 'converged',
+    _kernels.STATUS_MAX_ITERATIONS: 'maximum number of Newton iterations reached',
+    _kernels.STATUS_SINGULAR: 'singular shooting Jacobian',
+    _kernels.STATUS_STALLED: 'line search could not reduce the residual',
+    _kernels.STATUS_NOT_FINITE: 'residual is not finite',
+}
+
+
+class MechanicsError(ValueError):
+    """Invalid input to the mechanics model; the message names the field."""
+
+
+@dataclass
+class MechanicsResult:
+    """Solution of one configuration (in the manner of scipy's OptimizeResult)."""
+
+    success: bool
+    message: str
+    iterations: int
+    residual: float
+    s: np.ndarray
+    positions: np.ndarray
+    rotations: np.ndarray
+    tip_position: np.ndarray
+    tip_rotation: np.ndarray
+    torsion: np.ndarray
+    twist: np.ndarray
+    base_torques: np.ndarray
+    shooting_variables: np.ndarray
+    tip_material_rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+    tube_ends: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    evaluations: int = 0
+    loaded: bool = False
+
+
+@dataclass
+class BatchResult:
+    """Tip poses of a batch of unloaded solves (cold start each)."""
+
+    tip_positions: np.ndarray      # (M, 3)
+    tip_rotations: np.ndarray      # (M, 3, 3)
+    success: np.ndarray            # (M,) bool
+    residuals: np.ndarray          # (M,)
+    iterations: np.ndarray         # (M,)
+    shooting_variables: np.ndarray  # (M, n): u_iz(0)
+
+
+class MechanicsModel:
+    """Torsionally compliant CTR model (seed 000 eqs 4-7) for one tube set."""
+
+    def __init__(self, tubeset: TubeSet, step: float = 1e-3, tol: float = 1e-10,
+                 max_iterations: int = 50):
+        if not isinstance(tubeset, TubeSet):
+            raise MechanicsError(f'tubeset: expected a TubeSet, got {type(tubeset).__name__}')
+        _check_positive_scalar('step', step)
+        _check_positive_scalar('tol', tol)
+        if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) \
+                or max_iterations < 1:
+            raise MechanicsError(f'max_iterations: must be an integer >= 1, got '
+                                 f'{max_iterations!r}')
+        self.tubeset = tubeset
+        self.step = float(step)
+        self.tol = float(tol)
+        self.max_iterations = int(max_iterations)
+        self.n_tubes = tubeset.n_tubes
+        self._tables = _section_tables(tubeset)
+        self._torsional = tubeset.torsional_stiffnesses()
+
+    # ------------------------------------------------------------------------------------------
+    def solve(self, beta, alpha, tip_force=None, tip_moment=None,
+              warm_start=None) -> MechanicsResult:
+        """Solve one configuration.
+
+        beta (n,) <= 0 and alpha (n,) in m and rad; tip_force (3,) N and tip_moment (3,) N·m
+        in the global frame (None = zero); warm_start: a MechanicsResult or the vector of
+        shooting variables of a previous solve. Raises MechanicsError on invalid input only;
+        non-convergence is reported in the result.
+        """
+        beta, alpha = self._check_configuration(beta, alpha)
+        force = _vector3('tip_force', tip_force)
+        moment = _vector3('tip_moment', tip_moment)
+        loaded = bool(np.any(force != 0.0) or np.any(moment != 0.0))
+        x0 = self._initial_guess(warm_start, loaded)
+        sec_ends, sec_counts, sec_curv, bending = self._tables
+        s_break, nsteps, ux, uy, kb, ratio, tube_end, tip = _kernels.build_intervals(
+            beta, sec_ends, sec_counts, sec_curv, bending, self._torsional, self.step)
+        grid = (s_break, nsteps, ux, uy, kb, ratio, tube_end)
+        present = _kernels.tube1_presence(kb)
+        torque_tube = _kernels.torque_carrying_tube(tube_end, tip)
+        x, residual, iterations, status, evaluations = _kernels.newton_solve(
+            x0, loaded, beta, alpha, self._torsional, grid, present, force, moment,
+            torque_tube, self.tol, self.max_iterations)
+        _, out_s, out_y = _kernels.integrate_solution(
+            x, loaded, beta, alpha, self._torsional, grid, present, force, True)
+        return self._result(x, residual, iterations, status, evaluations, out_s, out_y,
+                            tube_end, loaded)
+
+    def solve_batch(self, betas, alphas) -> BatchResult:
+        """Solve M unloaded configurations (rows of betas, alphas) in parallel, cold start each."""
+        betas = _matrix('betas', betas, self.n_tubes)
+        alphas = _matrix('alphas', alphas, self.n_tubes)
+        if betas.shape != alphas.shape:
+            raise MechanicsError(f'alphas: shape {alphas.shape} differs from betas {betas.shape}')
+        for row in range(betas.shape[0]):
+            self._check_configuration(betas[row], alphas[row], where=f'[{row}]')
+        count = betas.shape[0]
+        out = BatchResult(tip_positions=np.empty((count, 3)),
+                          tip_rotations=np.empty((count, 3, 3)),
+                          success=np.empty(count, dtype=np.bool_),
+                          residuals=np.empty(count), iterations=np.empty(count, dtype=np.int64),
+                          shooting_variables=np.empty((count, self.n_tubes)))
+        sec_ends, sec_counts, sec_curv, bending = self._tables
+        _kernels.solve_batch_unloaded(
+            betas, alphas, sec_ends, sec_counts, sec_curv, bending, self._torsional, self.step,
+            self.tol, self.max_iterations, out.tip_positions, out.tip_rotations, out.success,
+            out.residuals, out.iterations, out.shooting_variables)
+        return out
+
+    # ------------------------------------------------------------------------------------------
+    def _check_configuration(self, beta, alpha, where: str = ''):
+        beta = _vector(f'beta{where}', beta, self.n_tubes)
+        alpha = _vector(f'alpha{where}', alpha, self.n_tubes)
+        for i, value in enumerate(beta):
+            if value > 0.0:
+                raise MechanicsError(f'beta{where}[{i}]: must be <= 0 (tube '
+                                     f'{self.tubeset.tubes[i].name!r} proximal end behind the '
+                                     f'entry point), got {value!r}')
+        ends = beta + self.tubeset.lengths()
+        if not np.any(ends > 0.0):
+            raise MechanicsError(f'beta{where}: no tube reaches past the entry point s = 0 '
+                                 f'(distal ends {ends.tolist()})')
+        return beta, alpha
+
+    def _initial_guess(self, warm_start, loaded: bool) -> np.ndarray:
+        size = self.n_tubes + (2 if loaded else 0)
+        x0 = np.zeros(size)
+        if warm_start is None:
+            return x0
+        values = warm_start.shooting_variables if isinstance(warm_start, MechanicsResult) \
+            else warm_start
+        values = np.asarray(values, dtype=float).ravel()
+        if values.size not in (self.n_tubes, self.n_tubes + 2):
+            raise MechanicsError(f'warm_start: expected {self.n_tubes} or {self.n_tubes + 2} '
+                                 f'shooting variables, got {values.size}')
+        if not np.all(np.isfinite(values)):
+            raise MechanicsError('warm_start: shooting variables must be finite')
+        count = min(size, values.size)      # unloaded <-> loaded: keep u_z(0), pad moments
+        x0[:count] = values[:count]
+        return x0
+
+    def _result(self, x, residual, iterations, status, evaluations, out_s, out_y, tube_end,
+                loaded) -> MechanicsResult:
+        n = self.n_tubes
+        positions = out_y[:, 0:3].copy()
+        rotations = out_y[:, 3:12].reshape(-1, 3, 3).copy()
+        torsion = out_y[:, 15:15 + n].T.copy()
+        twist = out_y[:, 17 + 3 * n:17 + 4 * n].T.copy()
+        ended = out_s[None, :] > tube_end[:, None] + 1e-12
+        torsion[ended] = np.nan
+        twist[ended] = np.nan
+        tip_tube = max(i for i in range(n) if tube_end[i] >= tube_end.max() - 1e-12)
+        frame_angle = out_y[-1, 17 + 4 * n]
+        relative = out_y[-1, 17 + 3 * n + tip_tube] - frame_angle
+        success = status == _kernels.STATUS_CONVERGED
+        message = _STATUS_MESSAGES[status]
+        if success:
+            message = f'converged in {iterations} Newton iterations (residual {residual:.2e} 1/m)'
+        return MechanicsResult(
+            success=bool(success), message=message, iterations=int(iterations),
+            residual=float(residual), s=out_s.copy(), positions=positions, rotations=rotations,
+            tip_position=positions[-1].copy(), tip_rotation=rotations[-1].copy(),
+            torsion=torsion, twist=twist, base_torques=self._torsional * x[:n],
+            shooting_variables=x.copy(),
+            tip_material_rotation=rotations[-1] @ _rot_z(relative),
+            tube_ends=tube_end.copy(), evaluations=int(evaluations), loaded=loaded)
+
+
+# ----------------------------------------------------------------------------------------------
+
+def _section_tables(tubeset: TubeSet):
+    """Pad the tubes' sections into arrays the kernels take."""
+    n = tubeset.n_tubes
+    width = max(len(tube.sections) for tube in tubeset.tubes)
+    sec_ends = np.zeros((n, width))
+    sec_counts = np.zeros(n, dtype=np.int64)
+    sec_curv = np.zeros((n, width, 2))
+    for i, tube in enumerate(tubeset.tubes):
+        sec_counts[i] = len(tube.sections)
+        sec_ends[i, :len(tube.sections)] = tube.section_ends()
+        for k, section in enumerate(tube.sections):
+            sec_curv[i, k] = section.precurvature
+    return sec_ends, sec_counts, sec_curv, tubeset.bending_stiffnesses()
+
+
+def _rot_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _check_positive_scalar(name: str, value) -> None:
+    if isinstance(value, bool) or not np.isscalar(value) or not np.isfinite(value) \
+            or value <= 0:
+        raise MechanicsError(f'{name}: must be a finite number > 0, got {value!r}')
+
+
+def _vector(name: str, value, size: int) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise MechanicsError(f'{name}: must be a list of {size} numbers, got {value!r}') from None
+    if array.shape != (size,):
+        raise MechanicsError(f'{name}: expected {size} values, got shape {array.shape}')
+    bad = np.flatnonzero(~np.isfinite(array))
+    if bad.size:
+        raise MechanicsError(f'{name}[{bad[0]}]: must be finite, got {array[bad[0]]!r}')
+    return np.ascontiguousarray(array)
+
+
+def _vector3(name: str, value) -> np.ndarray:
+    if value is None:
+        return np.zeros(3)
+    return _vector(name, value, 3)
+
+
+def _matrix(name: str, value, columns: int) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise MechanicsError(f'{name}: must be an (M, {columns}) array of numbers') from None
+    if array.ndim != 2 or array.shape[1] != columns:
+        raise MechanicsError(f'{name}: expected shape (M, {columns}), got {array.shape}')
+    return np.ascontiguousarray(array)
