@@ -1,0 +1,341 @@
+"""Joint mapping of a CTR whose tubes translate in groups (seed 002's robot and its kin).
+
+Three descriptions of one configuration are used in the stack:
+
+* **joints** -- what the motors move, in this order: one rotation per tube
+  (``tube1_rotation`` ... ``tubeN_rotation``, rad, tube 1 outermost), then one
+  translation per *translation group* (tubes carried by one carriage; seed 002
+  translates tubes 1 and 2 together: ``outer_translation``, ``tube3_translation``),
+  in m.  A translation joint is the position of its carriage (the proximal ends of
+  the group's tubes) along z.
+* **coordinates** ``u = (theta, z, v)`` -- the rigid rotation ``theta`` (= tube 1's
+  rotation) and rigid insertion ``z`` (= the first carriage's position) of the whole
+  tube assembly, followed by the Fourier model variables ``v`` (seed 002, eq 1):
+  ``alpha_i`` = rotation of tube i relative to tube 1 (i = 2..n) and ``l_k`` =
+  extension of the distal end of translation group g's innermost tube k beyond the
+  distal end of group g-1's innermost tube (g = 2..G).  Seed 002's robot has
+  ``v = (alpha_2, alpha_3, l_3)`` and five joints.
+* **mechanics** ``(beta, alpha)`` -- the mechanics model's configuration with
+  ``ctr_base`` at the first carriage: ``beta_i <= 0`` = proximal end of tube i
+  relative to the first carriage, ``alpha_i`` = tube i's actuator rotation.  The
+  rigid insertion ``z`` translates that frame along the robot's z axis (the seed's
+  robot translates the whole tube assembly; the Fourier model has no insertion
+  variable of its own).
+
+Joints and coordinates are related by a constant affine map (``u = A joints + b``)
+so limits, Jacobians and inverse kinematics can work in either.  Limits are boxes on
+the coordinates: ``theta`` and the relative rotations (unbounded by default), the
+assembly insertion ``z`` and each extension ``l_k`` (default: from 0, the inner tip
+flush with the outer tip, to the travel at which the inner carriage reaches the
+outer carriage, ``beta <= 0``).
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+
+class JointConfigError(ValueError):
+    """Invalid joint-map configuration or joint vector; ``field`` names the culprit."""
+
+    def __init__(self, field: str, reason: str):
+        super().__init__(f'{field}: {reason}')
+        self.field = field
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class JointLimit:
+    """Closed interval [lower, upper] of one coordinate (SI units; +-inf allowed)."""
+
+    lower: float
+    upper: float
+
+
+def _check_groups(groups: Sequence[Sequence[int]], n_tubes: int) -> tuple[tuple[int, ...], ...]:
+    """Validate translation groups: contiguous, ordered, covering every tube once."""
+    flat = [int(i) for group in groups for i in group]
+    if any(len(group) == 0 for group in groups):
+        raise JointConfigError('translation_groups', 'a group is empty')
+    if flat != list(range(n_tubes)):
+        raise JointConfigError(
+            'translation_groups',
+            f'must list the tube indices 0..{n_tubes - 1} once each, outermost first, '
+            f'in contiguous groups (got {[list(g) for g in groups]})')
+    return tuple(tuple(int(i) for i in group) for group in groups)
+
+
+def _default_translation_names(groups: tuple[tuple[int, ...], ...]) -> list[str]:
+    names = []
+    for index, group in enumerate(groups):
+        if len(group) == 1:
+            names.append(f'tube{group[0] + 1}_translation')
+        elif index == 0:
+            names.append('outer_translation')
+        else:
+            names.append(f'tubes{group[0] + 1}_{group[-1] + 1}_translation')
+    return names
+
+
+class JointMap:
+    """Affine map between joints, model coordinates and mechanics configurations.
+
+    ``tube_lengths`` are the tubes' lengths (m), outermost first;
+    ``translation_groups`` lists 0-based tube indices per carriage (default: one
+    carriage per tube); ``limits`` maps coordinate names (``theta``, ``z``,
+    ``alpha_i``, ``l_k``) to ``(lower, upper)``.
+    """
+
+    def __init__(self, tube_lengths: Sequence[float],
+                 translation_groups: Sequence[Sequence[int]] | None = None,
+                 limits: Mapping[str, Sequence[float]] | None = None,
+                 translation_names: Sequence[str] | None = None):
+        lengths = np.asarray(tube_lengths, dtype=float)
+        if lengths.ndim != 1 or lengths.size < 1:
+            raise JointConfigError('tube_lengths', 'needs at least one tube length')
+        if not np.all(np.isfinite(lengths)) or np.any(lengths <= 0):
+            raise JointConfigError('tube_lengths', f'must be positive and finite: {lengths}')
+        self.tube_lengths = lengths
+        n = lengths.size
+        groups = translation_groups if translation_groups is not None else [[i] for i in range(n)]
+        self.translation_groups = _check_groups(groups, n)
+        self.group_of_tube = np.empty(n, dtype=int)
+        for g, group in enumerate(self.translation_groups):
+            self.group_of_tube[list(group)] = g
+        # Each group's reference tube (its innermost) defines the group's distal end.
+        self.reference_tubes = tuple(group[-1] for group in self.translation_groups)
+        names = (list(translation_names) if translation_names is not None
+                 else _default_translation_names(self.translation_groups))
+        if len(names) != len(self.translation_groups):
+            raise JointConfigError('translation_names',
+                                   f'needs {len(self.translation_groups)} names, got {len(names)}')
+        self.joint_names = tuple([f'tube{i + 1}_rotation' for i in range(n)] + names)
+        if len(set(self.joint_names)) != len(self.joint_names):
+            raise JointConfigError('translation_names',
+                                   f'duplicate joint names {self.joint_names}')
+        self.variable_names = tuple(
+            [f'alpha_{i + 1}' for i in range(1, n)]
+            + [f'l_{k + 1}' for k in self.reference_tubes[1:]])
+        self.coordinate_names = ('theta', 'z') + self.variable_names
+        self._build_affine_map()
+        self.limits = self._build_limits(limits or {})
+
+    # -- sizes -------------------------------------------------------------------------------
+    @property
+    def n_tubes(self) -> int:
+        """Number of tubes."""
+        return int(self.tube_lengths.size)
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints (= number of coordinates)."""
+        return len(self.joint_names)
+
+    @property
+    def n_rotation_variables(self) -> int:
+        """Number of relative-rotation model variables (n - 1)."""
+        return self.n_tubes - 1
+
+    @property
+    def n_variables(self) -> int:
+        """Number of Fourier model variables (relative rotations, then extensions)."""
+        return len(self.variable_names)
+
+    # -- the affine map u = A joints + b ------------------------------------------------------
+    def _reference_length_step(self, g: int) -> float:
+        """len(ref tube of group g) - len(ref tube of group g-1)."""
+        return float(self.tube_lengths[self.reference_tubes[g]]
+                     - self.tube_lengths[self.reference_tubes[g - 1]])
+
+    def _build_affine_map(self) -> None:
+        n, n_groups = self.n_tubes, len(self.translation_groups)
+        size = n + n_groups
+        a = np.zeros((size, size))
+        b = np.zeros(size)
+        a[0, 0] = 1.0                # theta = tube 1 rotation
+        a[1, n] = 1.0                # z = first carriage
+        for i in range(1, n):        # alpha_i = rot_i - rot_1
+            a[1 + i, i] = 1.0
+            a[1 + i, 0] = -1.0
+        for g in range(1, n_groups):  # l_g = t_g - t_{g-1} + len_ref(g) - len_ref(g-1)
+            row = 1 + n - 1 + g
+            a[row, n + g] = 1.0
+            a[row, n + g - 1] = -1.0
+            b[row] = self._reference_length_step(g)
+        self.coordinates_from_joints_matrix = a
+        self.coordinates_from_joints_offset = b
+        self.joints_from_coordinates_matrix = np.linalg.inv(a)
+
+    def joints_to_coordinates(self, joints: Sequence[float]) -> np.ndarray:
+        """Return ``u = (theta, z, v)`` for a joint vector."""
+        q = self._check_joint_vector(joints, 'joints')
+        return self.coordinates_from_joints_matrix @ q + self.coordinates_from_joints_offset
+
+    def coordinates_to_joints(self, coordinates: Sequence[float]) -> np.ndarray:
+        """Return the joint vector of coordinates ``u = (theta, z, v)``."""
+        u = self._check_joint_vector(coordinates, 'coordinates')
+        return self.joints_from_coordinates_matrix @ (u - self.coordinates_from_joints_offset)
+
+    def _check_joint_vector(self, values: Sequence[float], field: str) -> np.ndarray:
+        q = np.asarray(values, dtype=float)
+        if q.shape != (self.n_joints,):
+            raise JointConfigError(field, f'expected {self.n_joints} values, got shape {q.shape}')
+        if not np.all(np.isfinite(q)):
+            raise JointConfigError(field, f'contains a non-finite value: {q}')
+        return q
+
+    # -- mechanics ---------------------------------------------------------------------------
+    def carriage_offsets(self, extensions: Sequence[float]) -> np.ndarray:
+        """Carriage positions relative to the first carriage for extensions ``l_2..l_G``."""
+        ext = np.asarray(extensions, dtype=float).reshape(-1)
+        offsets = np.zeros(len(self.translation_groups))
+        for g in range(1, offsets.size):
+            offsets[g] = offsets[g - 1] + ext[g - 1] - self._reference_length_step(g)
+        return offsets
+
+    def variables_to_mechanics(self, variables: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        """Return mechanics ``(beta, alpha)`` for model variables ``v`` at theta = z = 0."""
+        v = np.asarray(variables, dtype=float).reshape(-1)
+        if v.size != self.n_variables:
+            raise JointConfigError('variables',
+                                   f'expected {self.n_variables} values, got {v.size}')
+        n = self.n_tubes
+        alpha = np.concatenate([[0.0], v[:n - 1]])
+        beta = self.carriage_offsets(v[n - 1:])[self.group_of_tube]
+        return beta, alpha
+
+    def variables_to_mechanics_batch(self, variables: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Vectorized :meth:`variables_to_mechanics` for an (M, n_variables) array."""
+        v = np.asarray(variables, dtype=float)
+        n, m = self.n_tubes, v.shape[0]
+        alpha = np.concatenate([np.zeros((m, 1)), v[:, :n - 1]], axis=1)
+        offsets = np.zeros((m, len(self.translation_groups)))
+        for g in range(1, offsets.shape[1]):
+            offsets[:, g] = (offsets[:, g - 1] + v[:, n - 1 + g - 1]
+                             - self._reference_length_step(g))
+        return offsets[:, self.group_of_tube], alpha
+
+    def to_mechanics(self, joints: Sequence[float]) -> tuple[np.ndarray, np.ndarray, float]:
+        """Return ``(beta, alpha, z)``: mechanics configuration and the frame's insertion ``z``.
+
+        The robot's tip is ``z e3 + p_mech(beta, alpha)`` and its orientation that of
+        the mechanics model (a common rotation of every tube is the rigid ``theta``).
+        """
+        q = self._check_joint_vector(joints, 'joints')
+        n = self.n_tubes
+        carriages = q[n:]
+        beta = (carriages - carriages[0])[self.group_of_tube]
+        return beta, q[:n].copy(), float(carriages[0])
+
+    def from_mechanics(self, beta: Sequence[float], alpha: Sequence[float],
+                       z: float = 0.0) -> np.ndarray:
+        """Return the joint vector of a mechanics configuration plus insertion ``z``.
+
+        Raises :class:`JointConfigError` when tubes of one group have different ``beta``.
+        """
+        beta = np.asarray(beta, dtype=float)
+        alpha = np.asarray(alpha, dtype=float)
+        if beta.shape != (self.n_tubes,) or alpha.shape != (self.n_tubes,):
+            raise JointConfigError('beta', f'beta and alpha need {self.n_tubes} values each')
+        carriages = np.empty(len(self.translation_groups))
+        for g, group in enumerate(self.translation_groups):
+            if np.ptp(beta[list(group)]) > 1e-12:
+                raise JointConfigError('beta', f'tubes {[i + 1 for i in group]} translate together '
+                                               f'but have different beta {beta[list(group)]}')
+            carriages[g] = beta[group[0]] - beta[0] + z
+        return np.concatenate([alpha, carriages])
+
+    # -- limits ------------------------------------------------------------------------------
+    def _build_limits(self, limits: Mapping[str, Sequence[float]]) -> dict[str, JointLimit]:
+        unknown = set(limits) - set(self.coordinate_names)
+        if unknown:
+            raise JointConfigError('limits', f'unknown coordinate(s) {sorted(unknown)}; '
+                                             f'known: {list(self.coordinate_names)}')
+        out = {name: JointLimit(-math.inf, math.inf) for name in self.coordinate_names}
+        for g in range(1, len(self.translation_groups)):
+            # l_g >= 0: inner tip not behind the outer tip; l_g <= step: carriage g not
+            # ahead of carriage g-1 (beta <= 0 for every tube).
+            name = self.variable_names[self.n_rotation_variables + g - 1]
+            out[name] = JointLimit(0.0, self._reference_length_step(g))
+        for name, pair in limits.items():
+            try:
+                lower, upper = (float(x) for x in pair)
+            except (TypeError, ValueError):
+                raise JointConfigError(f'limits.{name}', f'expected [lower, upper], got {pair!r}')\
+                    from None
+            if math.isnan(lower) or math.isnan(upper) or lower > upper:
+                raise JointConfigError(f'limits.{name}', f'need lower <= upper, got {pair!r}')
+            out[name] = JointLimit(lower, upper)
+        return out
+
+    def coordinate_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return (lower, upper) arrays over the coordinates ``u``."""
+        lower = np.array([self.limits[name].lower for name in self.coordinate_names])
+        upper = np.array([self.limits[name].upper for name in self.coordinate_names])
+        return lower, upper
+
+    def variable_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return (lower, upper) arrays over the Fourier model variables ``v``."""
+        lower, upper = self.coordinate_bounds()
+        return lower[2:], upper[2:]
+
+    def violated_limits(self, joints: Sequence[float], tolerance: float = 1e-12) -> list[str]:
+        """Return the names of the coordinates of ``joints`` outside their limits."""
+        u = self.joints_to_coordinates(joints)
+        lower, upper = self.coordinate_bounds()
+        bad = (u < lower - tolerance) | (u > upper + tolerance)
+        return [name for name, flag in zip(self.coordinate_names, bad, strict=False) if flag]
+
+    def clip_joints(self, joints: Sequence[float]) -> np.ndarray:
+        """Return the joints whose coordinates are clipped into their limits."""
+        lower, upper = self.coordinate_bounds()
+        clipped = np.clip(self.joints_to_coordinates(joints), lower, upper)
+        return self.coordinates_to_joints(clipped)
+
+    # -- persistence -------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """Return a JSON/YAML-friendly description (inverse of :meth:`from_dict`)."""
+        return {
+            'tube_lengths': [float(x) for x in self.tube_lengths],
+            'translation_groups': [list(g) for g in self.translation_groups],
+            'translation_names': list(self.joint_names[self.n_tubes:]),
+            'limits': {name: [lim.lower, lim.upper] for name, lim in self.limits.items()},
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> JointMap:
+        """Build a joint map from :meth:`to_dict` output or a config mapping."""
+        if not isinstance(data, Mapping):
+            raise JointConfigError('joint_map', f'expected a mapping, got {type(data).__name__}')
+        if 'tube_lengths' not in data:
+            raise JointConfigError('tube_lengths', 'missing')
+        allowed = {'tube_lengths', 'translation_groups', 'translation_names', 'limits'}
+        unknown = set(data) - allowed
+        if unknown:
+            raise JointConfigError('joint_map', f'unknown key(s) {sorted(unknown)}')
+        return cls(data['tube_lengths'], data.get('translation_groups'),
+                   data.get('limits'), data.get('translation_names'))
+
+    @classmethod
+    def from_tubeset(cls, tubeset, translation_groups: Sequence[Sequence[int]] | None = None,
+                     limits: Mapping[str, Sequence[float]] | None = None) -> JointMap:
+        """Build a joint map from a :class:`ctr_models.tubeset.TubeSet` (tubes outermost first)."""
+        return cls([tube.length for tube in tubeset.tubes], translation_groups, limits)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, JointMap) and self.to_dict() == other.to_dict()
+
+    def __repr__(self) -> str:
+        return f'JointMap(joints={list(self.joint_names)}, variables={list(self.variable_names)})'
+
+
+# Seed 002 (section III): tubes 1 and 2 translate together, tube 3 on its own.
+SEED002_TRANSLATION_GROUPS = ((0, 1), (2,))
+
+
+def seed002_joint_map(tubeset, limits: Mapping[str, Sequence[float]] | None = None) -> JointMap:
+    """Joint map of seed 002's three-tube robot (tubes 1 and 2 on one carriage)."""
+    return JointMap.from_tubeset(tubeset, SEED002_TRANSLATION_GROUPS, limits)
