@@ -285,7 +285,7 @@ def _integrate_full(y, s_break, nsteps, ux, uy, kb, ratio, tube1_present, force,
 
 @njit(cache=True)
 def _full_initial_state(x, beta, alpha, torsional, tube_end, kb0, loaded, y):
-    """Initial full state from the shooting unknowns.
+    """Fill y with the initial full state for the shooting unknowns x.
 
     psi_i(0) = alpha_i - beta_i u_iz(0) (straight transmission twist); R(0) = Rz(psi_1(0)),
     tube 1's material frame at the entry point; p(0) = 0. Under load x[n], x[n+1] are the
@@ -402,78 +402,189 @@ def _max_abs(v):
 
 
 @njit(cache=True)
-def _residual(x, loaded, beta, alpha, torsional, grid, tube1_present, force, moment,
-              torque_tube, y_torsion, work_torsion, y_full, work_full, r):
+def expand_unknowns(z, loaded, torsional, torque_tube, x):
+    """Map the Newton unknowns z to the shooting variables x.
+
+    Under load z = x. Unloaded, the torque balance eliminates one unknown: with m = 0 the
+    summed torsional moment sum_i GJ_i u_iz is constant along s (eq 6 summed over the tubes
+    gives sum_i EI_i (U x w_i)_z = U x (sum_i EI_i w_i) = 0, a linear invariant that RK4 keeps
+    exactly), and it is 0 at the tip, so u_tz(0) = -sum_{i != t} GJ_i u_iz(0) / GJ_t for the
+    torque-carrying tip tube t, whose end condition then holds automatically.
+    """
+    n = torsional.shape[0]
+    if loaded:
+        x[:] = z
+        return
+    acc = 0.0
+    j = 0
+    for i in range(n):
+        if i == torque_tube:
+            continue
+        x[i] = z[j]
+        acc += torsional[i] * z[j]
+        j += 1
+    x[torque_tube] = -acc / torsional[torque_tube]
+
+
+@njit(cache=True)
+def reduce_unknowns(x, loaded, torque_tube, z):
+    """Inverse of expand_unknowns (drops the eliminated tube when unloaded)."""
+    if loaded:
+        z[:] = x
+        return
+    j = 0
+    for i in range(x.shape[0]):
+        if i != torque_tube:
+            z[j] = x[i]
+            j += 1
+
+
+@njit(cache=True)
+def _reduced_residual(z, loaded, beta, alpha, torsional, grid, tube1_present, force, moment,
+                      torque_tube, x, r_full, y_torsion, work_torsion, y_full, work_full, r):
+    expand_unknowns(z, loaded, torsional, torque_tube, x)
     if loaded:
         _loaded_residual(x, beta, alpha, torsional, grid, tube1_present, force, moment,
                          torque_tube, y_full, work_full, r)
-    else:
-        s_break, nsteps, ux, uy, kb, ratio, tube_end = grid
-        _unloaded_residual(x, beta, alpha, s_break, nsteps, ux, uy, kb, ratio, y_torsion,
-                           work_torsion, r)
+        return
+    s_break, nsteps, ux, uy, kb, ratio, tube_end = grid
+    _unloaded_residual(x, beta, alpha, s_break, nsteps, ux, uy, kb, ratio, y_torsion,
+                       work_torsion, r_full)
+    reduce_unknowns(r_full, False, torque_tube, r)
 
 
 @njit(cache=True)
 def newton_solve(x0, loaded, beta, alpha, torsional, grid, tube1_present, force, moment,
-                 torque_tube, tol, max_iterations):
-    """Shooting by Newton's method; returns (x, residual, iterations, status, n_integrations)."""
+                 torque_tube, tol, max_iterations, jac0):
+    """Shooting by a Newton-Broyden iteration.
+
+    The Jacobian of the (reduced) residual starts as ``jac0`` when it has the right shape
+    (a warm start) or by forward differences; after each accepted step it gets Broyden's
+    rank-one update, and it is recomputed by forward differences whenever a step fails to
+    halve the residual. Returns (x, residual, iterations, status, evaluations, jacobian).
+    """
     n = beta.shape[0]
-    m = x0.shape[0]
+    m = n + 2 if loaded else n - 1
     y_torsion = np.empty(3 * n)
     work_torsion = np.empty((5, 3 * n))
     size = full_size(n)
     y_full = np.empty(size)
     work_full = np.empty((5, size))
     x = x0.copy()
+    r_full = np.empty(n)
+    z = np.empty(m)
+    reduce_unknowns(x0, loaded, torque_tube, z)
+    expand_unknowns(z, loaded, torsional, torque_tube, x)
+    jac = np.empty((m, m))
+    if m == 0:
+        return x, 0.0, 0, STATUS_CONVERGED, 0, jac
     r = np.empty(m)
     r_trial = np.empty(m)
-    x_trial = np.empty(m)
-    jac = np.empty((m, m))
-    dx = np.empty(m)
+    z_trial = np.empty(m)
+    x_trial = np.empty(n if not loaded else m)
+    dz = np.empty(m)
     neg_r = np.empty(m)
-    _residual(x, loaded, beta, alpha, torsional, grid, tube1_present, force, moment,
-              torque_tube, y_torsion, work_torsion, y_full, work_full, r)
+    _reduced_residual(z, loaded, beta, alpha, torsional, grid, tube1_present, force, moment,
+                      torque_tube, x_trial, r_full, y_torsion, work_torsion, y_full, work_full,
+                      r)
     evaluations = 1
     norm = _max_abs(r)
     if not norm < np.inf:
-        return x, norm, 0, STATUS_NOT_FINITE, evaluations
+        return x, norm, 0, STATUS_NOT_FINITE, evaluations, jac
+    fresh = False
+    if jac0.shape[0] == m and jac0.shape[1] == m:
+        jac[:, :] = jac0
+    else:
+        evaluations += _fd_jacobian(z, r, loaded, beta, alpha, torsional, grid, tube1_present,
+                                    force, moment, torque_tube, x_trial, r_full, y_torsion,
+                                    work_torsion, y_full, work_full, z_trial, r_trial, jac)
+        fresh = True
     iterations = 0
     while norm > tol:
         if iterations >= max_iterations:
-            return x, norm, iterations, STATUS_MAX_ITERATIONS, evaluations
-        iterations += 1
-        for j in range(m):
-            h = _FD_RELATIVE_STEP * (1.0 + abs(x[j]))
-            x_trial[:] = x
-            x_trial[j] += h
-            _residual(x_trial, loaded, beta, alpha, torsional, grid, tube1_present, force,
-                      moment, torque_tube, y_torsion, work_torsion, y_full, work_full, r_trial)
-            evaluations += 1
-            for row in range(m):
-                jac[row, j] = (r_trial[row] - r[row]) / h
+            return x, norm, iterations, STATUS_MAX_ITERATIONS, evaluations, jac
         for row in range(m):
             neg_r[row] = -r[row]
-        if not _solve_linear(jac, neg_r, dx):
-            return x, norm, iterations, STATUS_SINGULAR, evaluations
-        step = 1.0
+        solved = _solve_linear(jac, neg_r, dz)
         accepted = False
-        for _ in range(_MAX_HALVINGS + 1):
-            for j in range(m):
-                x_trial[j] = x[j] + step * dx[j]
-            _residual(x_trial, loaded, beta, alpha, torsional, grid, tube1_present, force,
-                      moment, torque_tube, y_torsion, work_torsion, y_full, work_full, r_trial)
-            evaluations += 1
-            trial_norm = _max_abs(r_trial)
-            if trial_norm < norm:
-                accepted = True
-                break
-            step *= 0.5
+        step = 1.0
+        if solved:
+            for _ in range(_MAX_HALVINGS + 1):
+                for j in range(m):
+                    z_trial[j] = z[j] + step * dz[j]
+                _reduced_residual(z_trial, loaded, beta, alpha, torsional, grid,
+                                  tube1_present, force, moment, torque_tube, x_trial, r_full,
+                                  y_torsion, work_torsion, y_full, work_full, r_trial)
+                evaluations += 1
+                trial_norm = _max_abs(r_trial)
+                if trial_norm < norm:
+                    accepted = True
+                    break
+                if not fresh:       # a stale Jacobian: refresh it before backtracking
+                    break
+                step *= 0.5
         if not accepted:
-            return x, norm, iterations, STATUS_STALLED, evaluations
-        x[:] = x_trial
-        r[:] = r_trial
+            if fresh:
+                status = STATUS_STALLED if solved else STATUS_SINGULAR
+                return x, norm, iterations, status, evaluations, jac
+            evaluations += _fd_jacobian(z, r, loaded, beta, alpha, torsional, grid,
+                                        tube1_present, force, moment, torque_tube, x_trial,
+                                        r_full, y_torsion, work_torsion, y_full, work_full,
+                                        z_trial, r_trial, jac)
+            fresh = True
+            continue
+        iterations += 1
+        _broyden_update(jac, step, dz, r, r_trial)
+        good = trial_norm <= 0.5 * norm
+        for j in range(m):
+            z[j] = z_trial[j]
+            r[j] = r_trial[j]
         norm = trial_norm
-    return x, norm, iterations, STATUS_CONVERGED, evaluations
+        fresh = False
+        if not good and norm > tol:
+            evaluations += _fd_jacobian(z, r, loaded, beta, alpha, torsional, grid,
+                                        tube1_present, force, moment, torque_tube, x_trial,
+                                        r_full, y_torsion, work_torsion, y_full, work_full,
+                                        z_trial, r_trial, jac)
+            fresh = True
+    expand_unknowns(z, loaded, torsional, torque_tube, x)
+    return x, norm, iterations, STATUS_CONVERGED, evaluations, jac
+
+
+@njit(cache=True)
+def _fd_jacobian(z, r, loaded, beta, alpha, torsional, grid, tube1_present, force, moment,
+                 torque_tube, x_work, r_full, y_torsion, work_torsion, y_full, work_full,
+                 z_trial, r_trial, jac):
+    """Forward-difference Jacobian of the reduced residual at z; returns evaluations used."""
+    m = z.shape[0]
+    for j in range(m):
+        h = _FD_RELATIVE_STEP * (1.0 + abs(z[j]))
+        z_trial[:] = z
+        z_trial[j] += h
+        _reduced_residual(z_trial, loaded, beta, alpha, torsional, grid, tube1_present, force,
+                          moment, torque_tube, x_work, r_full, y_torsion, work_torsion, y_full,
+                          work_full, r_trial)
+        for row in range(m):
+            jac[row, j] = (r_trial[row] - r[row]) / h
+    return m
+
+
+@njit(cache=True)
+def _broyden_update(jac, step, dz, r_old, r_new):
+    """Broyden's rank-one update J += (dr - J dz) dz^T / (dz^T dz) for the step taken."""
+    m = dz.shape[0]
+    denom = 0.0
+    for j in range(m):
+        denom += (step * dz[j]) ** 2
+    if denom == 0.0:
+        return
+    for row in range(m):
+        predicted = 0.0
+        for j in range(m):
+            predicted += jac[row, j] * step * dz[j]
+        mismatch = (r_new[row] - r_old[row]) - predicted
+        for j in range(m):
+            jac[row, j] += mismatch * step * dz[j] / denom
 
 
 @njit(cache=True)
@@ -509,21 +620,32 @@ def tube1_presence(kb):
 
 @njit(cache=True)
 def solve_one(beta, alpha, x0, sec_ends, sec_counts, sec_curv, bending, torsional, step, tol,
-              max_iterations, force, moment, loaded):
+              max_iterations, force, moment, loaded, jac0):
     """Build the grid and solve one configuration (no recording).
 
-    Returns (x, residual, iterations, status, evaluations, final full state).
+    Returns (x, residual, iterations, status, evaluations, final full state, jacobian).
     """
     s_break, nsteps, ux, uy, kb, ratio, tube_end, tip = build_intervals(
         beta, sec_ends, sec_counts, sec_curv, bending, torsional, step)
     grid = (s_break, nsteps, ux, uy, kb, ratio, tube_end)
     present = tube1_presence(kb)
     torque_tube = torque_carrying_tube(tube_end, tip)
-    x, res, its, status, evals = newton_solve(
+    x, res, its, status, evals, jac = newton_solve(
         x0, loaded, beta, alpha, torsional, grid, present, force, moment, torque_tube, tol,
-        max_iterations)
+        max_iterations, jac0)
     y, _, _ = integrate_solution(x, loaded, beta, alpha, torsional, grid, present, force, False)
-    return x, res, its, status, evals, y
+    if not loaded:
+        res = max(res, end_residual(y, n_tubes=beta.shape[0]))
+    return x, res, its, status, evals, y, jac
+
+
+@njit(cache=True)
+def end_residual(y, n_tubes):
+    """Largest |u_iz| at the tubes' distal ends from a final full state (unloaded check)."""
+    out = 0.0
+    for i in range(n_tubes):
+        out = max(out, abs(y[15 + i]))
+    return out
 
 
 @njit(cache=True)
@@ -544,11 +666,12 @@ def solve_batch_unloaded(betas, alphas, sec_ends, sec_counts, sec_curv, bending,
     count = betas.shape[0]
     n = betas.shape[1]
     zero = np.zeros(3)
+    no_jacobian = np.empty((0, 0))
     for k in prange(count):
         x0 = np.zeros(n)
-        x, res, its, status, _, y = solve_one(
+        x, res, its, status, _, y, _ = solve_one(
             betas[k], alphas[k], x0, sec_ends, sec_counts, sec_curv, bending, torsional, step,
-            tol, max_iterations, zero, zero, False)
+            tol, max_iterations, zero, zero, False, no_jacobian)
         for j in range(3):
             tip_positions[k, j] = y[j]
             for c in range(3):

@@ -61,6 +61,9 @@ _STATUS_MESSAGES = {
 }
 
 
+_NO_JACOBIAN = np.empty((0, 0))
+
+
 class MechanicsError(ValueError):
     """Invalid input to the mechanics model; the message names the field."""
 
@@ -86,6 +89,8 @@ class MechanicsResult:
     tube_ends: np.ndarray = field(default_factory=lambda: np.zeros(0))
     evaluations: int = 0
     loaded: bool = False
+    jacobian: np.ndarray | None = None     # shooting Jacobian, reused by warm starts
+    jacobian_tag: tuple = ()
 
 
 @dataclass
@@ -141,14 +146,23 @@ class MechanicsModel:
             beta, sec_ends, sec_counts, sec_curv, bending, self._torsional, self.step)
         grid = (s_break, nsteps, ux, uy, kb, ratio, tube_end)
         present = _kernels.tube1_presence(kb)
-        torque_tube = _kernels.torque_carrying_tube(tube_end, tip)
-        x, residual, iterations, status, evaluations = _kernels.newton_solve(
+        torque_tube = int(_kernels.torque_carrying_tube(tube_end, tip))
+        jacobian_tag = (loaded, torque_tube)
+        jac0 = _NO_JACOBIAN
+        if isinstance(warm_start, MechanicsResult) and warm_start.jacobian_tag == jacobian_tag:
+            jac0 = warm_start.jacobian
+        x, residual, iterations, status, evaluations, jacobian = _kernels.newton_solve(
             x0, loaded, beta, alpha, self._torsional, grid, present, force, moment,
-            torque_tube, self.tol, self.max_iterations)
-        _, out_s, out_y = _kernels.integrate_solution(
+            torque_tube, self.tol, self.max_iterations, jac0)
+        y_end, out_s, out_y = _kernels.integrate_solution(
             x, loaded, beta, alpha, self._torsional, grid, present, force, True)
-        return self._result(x, residual, iterations, status, evaluations, out_s, out_y,
-                            tube_end, loaded)
+        if not loaded:      # the eliminated tube's end condition, checked on the full pass
+            residual = max(residual, _kernels.end_residual(y_end, self.n_tubes))
+        result = self._result(x, residual, iterations, status, evaluations, out_s, out_y,
+                              tube_end, loaded)
+        result.jacobian = jacobian
+        result.jacobian_tag = jacobian_tag
+        return result
 
     def solve_batch(self, betas, alphas) -> BatchResult:
         """Solve M unloaded configurations (rows of betas, alphas) in parallel, cold start each."""
