@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The whole test suite: bootstrap (idempotent), lint, then every test of every package.
+# The whole test suite: bootstrap (idempotent), then lint and every test of every package.
 # Extra arguments go to pytest (e.g. -k fourier, -m "not slow").
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -7,7 +7,5 @@ ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 # shellcheck disable=SC1091
 . "$ROOT/env.sh"
 cd "$ROOT"
-echo "[tests] ruff check (pyflakes, pycodestyle, isort, pep257)"
-ruff check src tests tools
-echo "[tests] pytest"
+# Lint (ruff: pyflakes, pycodestyle, import order, pep257) runs as tests/test_lint.py.
 exec python -m pytest "$@"

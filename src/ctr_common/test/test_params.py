@@ -3,8 +3,13 @@ from __future__ import annotations
 
 import pytest
 
-from ctr_common.params import (ParameterError, ParameterSpec, check_parameter_files,
-                               check_parameters, load_parameter_file)
+from ctr_common.params import (
+    ParameterError,
+    ParameterSpec,
+    check_parameter_files,
+    check_parameters,
+    load_parameter_file,
+)
 
 SPECS = (
     ParameterSpec('rate_hz', 240.0, 'rate', min=1.0, max=1000.0),
@@ -86,5 +91,6 @@ def test_malformed_files(tmp_path, text, needle):
 
 
 def test_array_spec_needs_typed_default():
-    with pytest.raises(TypeError):
-        ParameterSpec('x', [], 'empty').element_type
+    spec = ParameterSpec('x', [], 'empty')
+    with pytest.raises(TypeError, match='array default must not be empty'):
+        _ = spec.element_type
