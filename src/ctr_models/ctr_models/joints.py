@@ -15,19 +15,21 @@ Three descriptions of one configuration are used in the stack:
   extension of the distal end of translation group g's innermost tube k beyond the
   distal end of group g-1's innermost tube (g = 2..G).  Seed 002's robot has
   ``v = (alpha_2, alpha_3, l_3)`` and five joints.
-* **mechanics** ``(beta, alpha)`` -- the mechanics model's configuration with
-  ``ctr_base`` at the first carriage: ``beta_i <= 0`` = proximal end of tube i
-  relative to the first carriage, ``alpha_i`` = tube i's actuator rotation.  The
-  rigid insertion ``z`` translates that frame along the robot's z axis (the seed's
-  robot translates the whole tube assembly; the Fourier model has no insertion
-  variable of its own).
+* **mechanics** ``(beta, alpha)`` -- the mechanics model's configuration:
+  ``beta_i <= 0`` = proximal end of tube i relative to the entry point s = 0,
+  ``alpha_i`` = tube i's actuator rotation.  At zero translation joints every tube is
+  at its ``reference_beta``; translation joint g moves group g's tubes relative to the
+  first group, ``beta_i = reference_beta_i + t_g(i) - t_1``.  The first carriage's
+  translation ``t_1`` is the rigid insertion ``z``: it translates the mechanics
+  model's frame along the robot's z axis (the seed's robot translates the whole tube
+  assembly; its Fourier model has no insertion variable of its own).
 
 Joints and coordinates are related by a constant affine map (``u = A joints + b``)
 so limits, Jacobians and inverse kinematics can work in either.  Limits are boxes on
 the coordinates: ``theta`` and the relative rotations (unbounded by default), the
 assembly insertion ``z`` and each extension ``l_k`` (default: from 0, the inner tip
-flush with the outer tip, to the travel at which the inner carriage reaches the
-outer carriage, ``beta <= 0``).
+flush with the outer tip, to the travel at which a tube of the group reaches
+``beta = 0``).
 """
 from __future__ import annotations
 
@@ -86,13 +88,17 @@ class JointMap:
     ``tube_lengths`` are the tubes' lengths (m), outermost first;
     ``translation_groups`` lists 0-based tube indices per carriage (default: one
     carriage per tube); ``limits`` maps coordinate names (``theta``, ``z``,
-    ``alpha_i``, ``l_k``) to ``(lower, upper)``.
+    ``alpha_i``, ``l_k``) to ``(lower, upper)``; ``reference_beta`` is every tube's
+    beta at zero translation joints (default: the first group's distal ends at the
+    length of its shortest tube, every later group's distal ends flush with the
+    previous group's).
     """
 
     def __init__(self, tube_lengths: Sequence[float],
                  translation_groups: Sequence[Sequence[int]] | None = None,
                  limits: Mapping[str, Sequence[float]] | None = None,
-                 translation_names: Sequence[str] | None = None):
+                 translation_names: Sequence[str] | None = None,
+                 reference_beta: Sequence[float] | None = None):
         lengths = np.asarray(tube_lengths, dtype=float)
         if lengths.ndim != 1 or lengths.size < 1:
             raise JointConfigError('tube_lengths', 'needs at least one tube length')
@@ -107,6 +113,7 @@ class JointMap:
             self.group_of_tube[list(group)] = g
         # Each group's reference tube (its innermost) defines the group's distal end.
         self.reference_tubes = tuple(group[-1] for group in self.translation_groups)
+        self.reference_beta = self._check_reference_beta(reference_beta)
         names = (list(translation_names) if translation_names is not None
                  else _default_translation_names(self.translation_groups))
         if len(names) != len(self.translation_groups):
@@ -144,11 +151,34 @@ class JointMap:
         """Number of Fourier model variables (relative rotations, then extensions)."""
         return len(self.variable_names)
 
+    def _default_reference_beta(self) -> np.ndarray:
+        beta = np.empty(self.n_tubes)
+        distal = float(min(self.tube_lengths[list(self.translation_groups[0])]))
+        for group in self.translation_groups:
+            distal = max(distal, 0.0)
+            for i in group:
+                beta[i] = min(distal - self.tube_lengths[i], 0.0)
+            distal = beta[group[-1]] + self.tube_lengths[group[-1]]
+        return beta
+
+    def _check_reference_beta(self, reference_beta) -> np.ndarray:
+        if reference_beta is None:
+            return self._default_reference_beta()
+        beta = np.asarray(reference_beta, dtype=float)
+        if beta.shape != (self.n_tubes,) or not np.all(np.isfinite(beta)):
+            raise JointConfigError('reference_beta', f'expected {self.n_tubes} finite values, '
+                                                     f'got {reference_beta!r}')
+        if np.any(beta > 0):
+            raise JointConfigError('reference_beta', f'must be <= 0 (proximal ends behind the '
+                                                     f'entry point), got {beta.tolist()}')
+        return beta
+
     # -- the affine map u = A joints + b ------------------------------------------------------
     def _reference_length_step(self, g: int) -> float:
-        """len(ref tube of group g) - len(ref tube of group g-1)."""
-        return float(self.tube_lengths[self.reference_tubes[g]]
-                     - self.tube_lengths[self.reference_tubes[g - 1]])
+        """Distal end of group g minus that of group g-1 at zero translation joints."""
+        inner, outer = self.reference_tubes[g], self.reference_tubes[g - 1]
+        return float(self.reference_beta[inner] + self.tube_lengths[inner]
+                     - self.reference_beta[outer] - self.tube_lengths[outer])
 
     def _build_affine_map(self) -> None:
         n, n_groups = self.n_tubes, len(self.translation_groups)
@@ -160,7 +190,7 @@ class JointMap:
         for i in range(1, n):        # alpha_i = rot_i - rot_1
             a[1 + i, i] = 1.0
             a[1 + i, 0] = -1.0
-        for g in range(1, n_groups):  # l_g = t_g - t_{g-1} + len_ref(g) - len_ref(g-1)
+        for g in range(1, n_groups):  # l_g = t_g - t_{g-1} + (distal end step at zero joints)
             row = 1 + n - 1 + g
             a[row, n + g] = 1.0
             a[row, n + g - 1] = -1.0
@@ -189,7 +219,7 @@ class JointMap:
 
     # -- mechanics ---------------------------------------------------------------------------
     def carriage_offsets(self, extensions: Sequence[float]) -> np.ndarray:
-        """Carriage positions relative to the first carriage for extensions ``l_2..l_G``."""
+        """Carriage translations relative to the first for extensions ``l_2..l_G``."""
         ext = np.asarray(extensions, dtype=float).reshape(-1)
         offsets = np.zeros(len(self.translation_groups))
         for g in range(1, offsets.size):
@@ -204,7 +234,7 @@ class JointMap:
                                    f'expected {self.n_variables} values, got {v.size}')
         n = self.n_tubes
         alpha = np.concatenate([[0.0], v[:n - 1]])
-        beta = self.carriage_offsets(v[n - 1:])[self.group_of_tube]
+        beta = self.reference_beta + self.carriage_offsets(v[n - 1:])[self.group_of_tube]
         return beta, alpha
 
     def variables_to_mechanics_batch(self, variables: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -216,7 +246,7 @@ class JointMap:
         for g in range(1, offsets.shape[1]):
             offsets[:, g] = (offsets[:, g - 1] + v[:, n - 1 + g - 1]
                              - self._reference_length_step(g))
-        return offsets[:, self.group_of_tube], alpha
+        return self.reference_beta + offsets[:, self.group_of_tube], alpha
 
     def to_mechanics(self, joints: Sequence[float]) -> tuple[np.ndarray, np.ndarray, float]:
         """Return ``(beta, alpha, z)``: mechanics configuration and the frame's insertion ``z``.
@@ -227,25 +257,33 @@ class JointMap:
         q = self._check_joint_vector(joints, 'joints')
         n = self.n_tubes
         carriages = q[n:]
-        beta = (carriages - carriages[0])[self.group_of_tube]
+        beta = self.reference_beta + (carriages - carriages[0])[self.group_of_tube]
         return beta, q[:n].copy(), float(carriages[0])
 
     def from_mechanics(self, beta: Sequence[float], alpha: Sequence[float],
                        z: float = 0.0) -> np.ndarray:
         """Return the joint vector of a mechanics configuration plus insertion ``z``.
 
-        Raises :class:`JointConfigError` when tubes of one group have different ``beta``.
+        Raises :class:`JointConfigError` when the tubes of a group are not displaced
+        alike from their reference, or the first group is not at its reference (its
+        translation is the rigid ``z``).
         """
         beta = np.asarray(beta, dtype=float)
         alpha = np.asarray(alpha, dtype=float)
         if beta.shape != (self.n_tubes,) or alpha.shape != (self.n_tubes,):
             raise JointConfigError('beta', f'beta and alpha need {self.n_tubes} values each')
+        shift = beta - self.reference_beta
         carriages = np.empty(len(self.translation_groups))
         for g, group in enumerate(self.translation_groups):
-            if np.ptp(beta[list(group)]) > 1e-12:
-                raise JointConfigError('beta', f'tubes {[i + 1 for i in group]} translate together '
-                                               f'but have different beta {beta[list(group)]}')
-            carriages[g] = beta[group[0]] - beta[0] + z
+            if np.ptp(shift[list(group)]) > 1e-12:
+                raise JointConfigError('beta', f'tubes {[i + 1 for i in group]} translate '
+                                               f'together but are displaced differently from '
+                                               f'their reference_beta: {shift[list(group)]}')
+            carriages[g] = shift[group[0]] + z
+        if abs(shift[0]) > 1e-12:
+            raise JointConfigError('beta', f'the first group must be at its reference_beta '
+                                           f'(its translation is the rigid z); displaced by '
+                                           f'{shift[0]!r}')
         return np.concatenate([alpha, carriages])
 
     # -- limits ------------------------------------------------------------------------------
@@ -255,11 +293,12 @@ class JointMap:
             raise JointConfigError('limits', f'unknown coordinate(s) {sorted(unknown)}; '
                                              f'known: {list(self.coordinate_names)}')
         out = {name: JointLimit(-math.inf, math.inf) for name in self.coordinate_names}
-        for g in range(1, len(self.translation_groups)):
-            # l_g >= 0: inner tip not behind the outer tip; l_g <= step: carriage g not
-            # ahead of carriage g-1 (beta <= 0 for every tube).
+        for g, group in enumerate(self.translation_groups[1:], start=1):
+            # l_g >= 0: inner tip not behind the outer tip; upper: with the earlier groups
+            # at their reference, the first tube of group g to reach beta = 0 stops it.
             name = self.variable_names[self.n_rotation_variables + g - 1]
-            out[name] = JointLimit(0.0, self._reference_length_step(g))
+            slack = float(min(-self.reference_beta[list(group)]))
+            out[name] = JointLimit(0.0, max(self._reference_length_step(g) + slack, 0.0))
         for name, pair in limits.items():
             try:
                 lower, upper = (float(x) for x in pair)
@@ -302,6 +341,7 @@ class JointMap:
             'tube_lengths': [float(x) for x in self.tube_lengths],
             'translation_groups': [list(g) for g in self.translation_groups],
             'translation_names': list(self.joint_names[self.n_tubes:]),
+            'reference_beta': [float(x) for x in self.reference_beta],
             'limits': {name: [lim.lower, lim.upper] for name, lim in self.limits.items()},
         }
 
@@ -312,18 +352,22 @@ class JointMap:
             raise JointConfigError('joint_map', f'expected a mapping, got {type(data).__name__}')
         if 'tube_lengths' not in data:
             raise JointConfigError('tube_lengths', 'missing')
-        allowed = {'tube_lengths', 'translation_groups', 'translation_names', 'limits'}
+        allowed = {'tube_lengths', 'translation_groups', 'translation_names', 'limits',
+                   'reference_beta'}
         unknown = set(data) - allowed
         if unknown:
             raise JointConfigError('joint_map', f'unknown key(s) {sorted(unknown)}')
         return cls(data['tube_lengths'], data.get('translation_groups'),
-                   data.get('limits'), data.get('translation_names'))
+                   data.get('limits'), data.get('translation_names'),
+                   data.get('reference_beta'))
 
     @classmethod
     def from_tubeset(cls, tubeset, translation_groups: Sequence[Sequence[int]] | None = None,
-                     limits: Mapping[str, Sequence[float]] | None = None) -> JointMap:
+                     limits: Mapping[str, Sequence[float]] | None = None,
+                     reference_beta: Sequence[float] | None = None) -> JointMap:
         """Build a joint map from a :class:`ctr_models.tubeset.TubeSet` (tubes outermost first)."""
-        return cls([tube.length for tube in tubeset.tubes], translation_groups, limits)
+        return cls([tube.length for tube in tubeset.tubes], translation_groups, limits,
+                   reference_beta=reference_beta)
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, JointMap) and self.to_dict() == other.to_dict()
@@ -334,8 +378,25 @@ class JointMap:
 
 # Seed 002 (section III): tubes 1 and 2 translate together, tube 3 on its own.
 SEED002_TRANSLATION_GROUPS = ((0, 1), (2,))
+# Insertion travel of the tube assembly: not given by the seed; chosen so that the seed's
+# square (centred 210 mm out) and circle (180 mm out) lie inside the workspace.
+SEED002_INSERTION_RANGE = (0.0, 0.1)
 
 
 def seed002_joint_map(tubeset, limits: Mapping[str, Sequence[float]] | None = None) -> JointMap:
-    """Joint map of seed 002's three-tube robot (tubes 1 and 2 on one carriage)."""
-    return JointMap.from_tubeset(tubeset, SEED002_TRANSLATION_GROUPS, limits)
+    """Joint map of seed 002's three-tube robot (tubes 1 and 2 on one carriage).
+
+    Reference (zero translation joints): the distal (Table I) sections of tubes 1 and 2
+    start at the entry point and tube 3's tip is flush with theirs.  ``l_3`` travels
+    from 0 to the length of tube 3's distal section (its curved part fully out, Table I:
+    86.39 mm); the insertion ``z`` over :data:`SEED002_INSERTION_RANGE`.
+    """
+    lengths = np.array([tube.length for tube in tubeset.tubes])
+    if len(lengths) != 3:
+        raise JointConfigError('tubeset', f'seed 002 has three tubes, got {len(lengths)}')
+    exposed = tubeset.tubes[0].sections[-1].length
+    reference_beta = [exposed - lengths[0], exposed - lengths[1], exposed - lengths[2]]
+    defaults = {'z': SEED002_INSERTION_RANGE,
+                'l_3': (0.0, tubeset.tubes[2].sections[-1].length)}
+    defaults.update(limits or {})
+    return JointMap.from_tubeset(tubeset, SEED002_TRANSLATION_GROUPS, defaults, reference_beta)
