@@ -21,6 +21,7 @@ setup(
     entry_points={
         'console_scripts': [
             'haptic_sim = ctr_control.haptic_sim_node:main',
+            'sensor_ingest = ctr_control.sensor_ingest_node:main',
             'ctr-bringup = ctr_control.bringup:main',
         ],
     },

@@ -58,8 +58,8 @@ class HapticSimNode(Node):
         ParameterSpec('frame_id', 'ctr_base', 'Frame of the published pose.'),
     )
 
-    def __init__(self):
-        super().__init__(self.NODE_NAME)
+    def __init__(self, **node_kwargs):
+        super().__init__(self.NODE_NAME, **node_kwargs)
         self.params = declare_parameters(self, self.PARAMETERS)
         p = self.params
         self.trajectory = SquareTrajectory(center=tuple(p.square_center), side=p.square_side,

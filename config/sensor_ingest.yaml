@@ -1,0 +1,17 @@
+# F/T + EM-tracker ingest (ctr_control/sensor_ingest).
+sensor_ingest:
+  ros__parameters:
+    # Tracker -> ctr_base, from `ctr-models register` (seed 002's circle fit). The simulated
+    # tracker (sim_robot) uses the same transform, so the defaults here match it.
+    em_to_base_translation: [0.0, 0.0, 0.0]      # m
+    em_to_base_quaternion: [0.0, 0.0, 0.0, 1.0]  # x, y, z, w
+    em_measurement_std: 0.0005     # m (TrackStar-class tracker, ~0.5 mm)
+    em_acceleration_std: 0.5       # m/s^2
+    em_gate_chi2: 16.27            # 99.9 % of chi-square(3)
+    em_timeout_s: 0.1
+    ft_to_base_quaternion: [0.0, 0.0, 0.0, 1.0]
+    ft_tare_samples: 500           # 0.5 s at 1 kHz
+    ft_tare_on_start: true
+    ft_saturation: [100.0, 100.0, 200.0, 2.0, 2.0, 2.0]
+    ft_timeout_s: 0.05
+    frame_id: ctr_base

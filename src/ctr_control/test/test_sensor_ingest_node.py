@@ -1,0 +1,105 @@
+"""sensor_ingest node in-process: registration applied, bad samples dropped, tare service."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+rclpy = pytest.importorskip('rclpy', reason='rclpy not importable: source env.sh')
+
+
+@pytest.fixture
+def ros():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    context.try_shutdown()
+
+
+def _spin(executor, predicate, timeout_s=5.0):
+    deadline = time.monotonic() + timeout_s
+    while not predicate() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.01)
+    return predicate()
+
+
+def test_em_samples_registered_and_bad_ones_dropped(ros):
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.qos import qos_profile_sensor_data
+    from std_srvs.srv import Trigger
+
+    from ctr_control.sensor_ingest_node import SensorIngestNode
+
+    # Tracker frame rotated 90 deg about z and offset by (0.1, 0, 0) from ctr_base.
+    s = np.sqrt(0.5)
+    node = SensorIngestNode(context=ros, parameter_overrides=[
+        Parameter('em_to_base_translation', value=[0.1, 0.0, 0.0]),
+        Parameter('em_to_base_quaternion', value=[0.0, 0.0, s, s]),
+        Parameter('ft_tare_samples', value=3)])
+    probe = rclpy.create_node('probe', context=ros)
+    executor = SingleThreadedExecutor(context=ros)
+    executor.add_node(node)
+    executor.add_node(probe)
+    tips, wrenches = [], []
+    probe.create_subscription(PoseStamped, '/ctr/tip_measured', tips.append, 10)
+    probe.create_subscription(WrenchStamped, '/ctr/base_wrench', wrenches.append, 10)
+    em = probe.create_publisher(PoseStamped, '/em_tracker/raw', qos_profile_sensor_data)
+    ft = probe.create_publisher(WrenchStamped, '/ft_sensor/raw', qos_profile_sensor_data)
+    tare = probe.create_client(Trigger, '/sensor_ingest/tare')
+    try:
+        assert _spin(executor, lambda: em.get_subscription_count() > 0)
+
+        def em_processed():
+            c = node.tip_filter.counters
+            return (c.accepted + c.rejected_outlier + c.rejected_nonfinite
+                    + c.rejected_out_of_order)
+
+        def send(k, xyz):
+            # Sensor-data QoS keeps only the newest sample: wait until each is processed.
+            before = em_processed()
+            msg = PoseStamped()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = 100, int(k * 1e9 / 240)
+            msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = xyz
+            msg.pose.orientation.w = 1.0
+            em.publish(msg)
+            assert _spin(executor, lambda: em_processed() > before)
+
+        for k in range(5):
+            send(k, (0.0, -0.02, 0.2))          # tracker frame
+        send(5, (np.nan, 0.0, 0.2))             # dropped
+        send(6, (0.0, -0.5, 0.2))               # a 480 mm jump: outlier, dropped
+        assert _spin(executor, lambda: len(tips) >= 5)
+        time.sleep(0.05)
+        executor.spin_once(timeout_sec=0.05)
+        assert len(tips) == 5
+        last = tips[-1].pose.position
+        # Rz(90) (0, -0.02, 0.2) + (0.1, 0, 0) = (0.12, 0, 0.2)
+        assert [last.x, last.y, last.z] == pytest.approx([0.12, 0.0, 0.2], abs=1e-9)
+        o = tips[-1].pose.orientation
+        assert [o.x, o.y, o.z, o.w] == pytest.approx([0, 0, s, s], abs=1e-9)
+        assert tips[-1].header.frame_id == 'ctr_base'
+        c = node.tip_filter.counters
+        assert c.rejected_nonfinite == 1 and c.rejected_outlier == 1
+
+        # F/T: the first three samples are the tare; the next comes out bias-free.
+        for value in (1.0, 1.0, 1.0, 1.5):
+            msg = WrenchStamped()
+            msg.wrench.force.z = value
+            seen = node.wrench.samples_seen
+            ft.publish(msg)
+            assert _spin(executor, lambda seen=seen: node.wrench.samples_seen > seen)
+        # Nothing is published while taring; the sample completing the tare comes out as 0.
+        assert _spin(executor, lambda: len(wrenches) >= 2)
+        assert [w.wrench.force.z for w in wrenches] == pytest.approx([0.0, 0.5])
+        assert _spin(executor, tare.service_is_ready)
+        future = tare.call_async(Trigger.Request())
+        assert _spin(executor, future.done) and future.result().success
+        assert node.wrench.taring
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        probe.destroy_node()
