@@ -1,0 +1,222 @@
+"""Benchmark of the motor loop: rate achieved, cycle time, command-to-frame latency, bus load.
+
+Two measurements, both with the simulated amplifiers on python-can's virtual bus:
+
+* real time: the driver on its :class:`~ctr_hw_can.runner.MotorLoopRunner` thread, the
+  amplifier bank on its own thread, and a set-point feeder thread at the teleoperation rate
+  (1 kHz by default) standing in for the teleoperation node;
+* stepped: ``MotorDriver.step`` alone, timed cycle by cycle in simulated time (its CPU cost,
+  free of scheduling noise).
+
+Command-to-frame latency is the time from ``set_command`` (set point received) to the SYNC
+that makes the RPDO1 frames computed from it take effect (sent right after them).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+import math
+import threading
+import time
+
+import can
+
+from ctr_hw_can.busload import BusLoadReport
+from ctr_hw_can.config import (
+    AmplifierDynamics,
+    DriverConfig,
+    seed002_dynamics,
+    seed002_joints,
+)
+from ctr_hw_can.driver import MotorDriver, Phase
+from ctr_hw_can.runner import LoopSummary, MotorLoopRunner
+from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
+from ctr_hw_can.virtual_rig import VirtualRig, unique_channel
+from ctr_models.timing import TimingSummary, machine_description, summarize
+
+
+@dataclass(frozen=True)
+class RealtimeResult:
+    """Result of :func:`run_realtime`."""
+
+    loop: LoopSummary
+    latency: TimingSummary | None
+    bus_load: BusLoadReport
+    measured_load: float
+    frames_sent: int
+    frames_received: int
+    frame_errors: int
+    faults: tuple[str, ...]
+    max_tracking_error: tuple[float, ...]   # |true position - set point| per joint, joint units
+
+
+def _bench_config(rate_hz: float, n_drives: int) -> DriverConfig:
+    joints = seed002_joints()[:n_drives]
+    if len(joints) != n_drives:
+        raise ValueError(f'drives: the seed-002 robot has {len(seed002_joints())} drives, '
+                         f'asked for {n_drives}')
+    return DriverConfig(joints=joints, motor_loop_rate_hz=rate_hz, channel=unique_channel())
+
+
+def _dynamics(config: DriverConfig) -> list[AmplifierDynamics]:
+    """Return the seed-002 dynamics with each joint starting mid-range."""
+    return [replace(d, initial_position=0.5 * (j.position_min + j.position_max))
+            for d, j in zip(seed002_dynamics(config.joints), config.joints)]
+
+
+def _setpoint(config: DriverConfig, t: float) -> tuple[list[float], list[float]]:
+    """Return a 0.5 Hz sinusoid inside each joint's position and half its velocity limits."""
+    w = 2 * math.pi * 0.5
+    q, v = [], []
+    for joint in config.joints:
+        middle = 0.5 * (joint.position_min + joint.position_max)
+        amplitude = min(0.05 * (joint.position_max - joint.position_min),
+                        0.5 * joint.velocity_max / w)
+        q.append(middle + amplitude * math.sin(w * t))
+        v.append(amplitude * w * math.cos(w * t))
+    return q, v
+
+
+def _wait(predicate, timeout_s: float) -> bool:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.005)
+    return predicate()
+
+
+def run_realtime(rate_hz: float = 500.0, duration_s: float = 5.0, n_drives: int = 5,
+                 command_rate_hz: float = 1000.0) -> RealtimeResult:
+    """Run driver, amplifiers and a set-point feeder in real time; return the statistics."""
+    config = _bench_config(rate_hz, n_drives)
+    driver_bus = can.Bus(interface='virtual', channel=config.channel)
+    sim_bus = can.Bus(interface='virtual', channel=config.channel)
+    bank = SimulatedAmplifierBank.for_joints(sim_bus, config.joints, _dynamics(config))
+    driver = MotorDriver(config, driver_bus)
+    runner = MotorLoopRunner(driver)
+    stop_feeding = threading.Event()
+    errors = [0.0] * n_drives
+    t0 = [0.0]
+
+    def feed() -> None:
+        period = 1.0 / command_rate_hz
+        deadline = time.monotonic()
+        while not stop_feeding.is_set():
+            t = time.monotonic() - t0[0]
+            q, v = _setpoint(config, t)
+            driver.set_command(q, v)
+            true = bank.true_positions()
+            for i in range(n_drives):
+                errors[i] = max(errors[i], abs(true[i] - q[i]))
+            deadline += period
+            time.sleep(max(0.0, deadline - time.monotonic()))
+
+    try:
+        bank.power_on()
+        bank.start()
+        driver.start()
+        runner.start()
+        if not _wait(lambda: driver.phase is not Phase.STARTING, 10.0) or \
+                driver.phase is not Phase.RUNNING:
+            raise RuntimeError(f'start-up failed: {driver.startup_error or driver.phase}')
+        driver.enable()
+        if not _wait(lambda: driver.all_enabled, 2.0):
+            raise RuntimeError(f'enable failed: {driver.faults}')
+        driver.set_command(*_setpoint(config, 0.0))   # converge onto the trajectory's start
+        _wait(lambda: False, 0.3)
+        t0[0] = time.monotonic()
+        feeder = threading.Thread(target=feed, name='setpoint-feeder', daemon=True)
+        feeder.start()
+        _wait(lambda: False, 0.5)
+        errors[:] = [0.0] * n_drives
+        runner.timing = type(runner.timing)(runner.period_s)
+        driver.take_latencies()
+        before = driver.status()
+        time.sleep(duration_s)
+        after = driver.status()
+        loop = runner.timing.summary()
+        latencies = driver.take_latencies()
+        stop_feeding.set()
+        feeder.join(timeout=1.0)
+        driver.request_shutdown()
+        _wait(lambda: driver.stopped, 2.0)
+    finally:
+        stop_feeding.set()
+        runner.stop()
+        bank.stop()
+        driver_bus.shutdown()
+        sim_bus.shutdown()
+    return RealtimeResult(
+        loop=loop, latency=summarize(latencies) if latencies else None,
+        bus_load=driver.bus_load, measured_load=after.measured_load,
+        frames_sent=after.counters.frames_sent - before.counters.frames_sent,
+        frames_received=after.counters.frames_received - before.counters.frames_received,
+        frame_errors=sum(after.frame_errors.values()),
+        faults=tuple(f.text() for f in after.faults), max_tracking_error=tuple(errors))
+
+
+def run_stepped(rate_hz: float = 500.0, cycles: int = 5000, n_drives: int = 5) -> TimingSummary:
+    """Time ``MotorDriver.step`` alone, in simulated time, while following a trajectory."""
+    config = _bench_config(rate_hz, n_drives)
+    with VirtualRig(config, _dynamics(config)) as rig:
+        rig.bring_up()
+        clock, driver, samples = rig.clock, rig.driver, []
+        perf = time.perf_counter
+        for k in range(cycles + 100):
+            q, v = _setpoint(rig.config, k * rig.period_s)
+            driver.set_command(q, v)
+            clock.advance(rig.period_s)
+            start = perf()
+            driver.step()
+            samples.append(perf() - start)
+            rig.bank.poll()
+        if driver.faults:
+            raise RuntimeError(f'faults during the stepped benchmark: {driver.faults}')
+    return summarize(samples[100:])
+
+
+def format_realtime(result: RealtimeResult, duration_s: float, command_rate_hz: float) -> str:
+    """Return the report lines of a real-time run."""
+    loop = result.loop
+    lines = [
+        f'real time, {duration_s:g} s, set points at {command_rate_hz:g} Hz:',
+        f'  motor loop rate: configured {loop.configured_rate_hz:.1f} Hz, achieved '
+        f'{loop.achieved_rate_hz:.1f} Hz, {loop.cycles} cycles, {loop.overruns} overruns',
+        '  ' + summarize_format('cycle time (driver.step)', loop.cycle_median_s,
+                                loop.cycle_p99_s, loop.cycle_max_s, loop.cycles),
+        '  ' + summarize_format('period (start to start)', loop.period_median_s,
+                                loop.period_p99_s, loop.period_max_s, loop.cycles - 1),
+    ]
+    if result.latency is not None:
+        lines.append('  ' + result.latency.format('command-to-frame latency'))
+    lines += [
+        f'  bus load: {result.bus_load.format()}',
+        f'  frames seen by the driver: {result.frames_sent} sent, {result.frames_received} '
+        f'received; load from them {100 * result.measured_load:.1f} % (no stuffing)',
+        f'  frame errors {result.frame_errors}; faults: {list(result.faults) or "none"}',
+        '  max |true position - set point|: ' + ', '.join(
+            f'{e:.2e}' for e in result.max_tracking_error)
+        + ' (rad or m; sampled by the feeder thread, includes the set point age)',
+    ]
+    return '\n'.join(lines)
+
+
+def summarize_format(label: str, median: float, p99: float, maximum: float, count: int) -> str:
+    """Format loop statistics like :meth:`TimingSummary.format`."""
+    return TimingSummary(count=count, median=median, p99=p99, max=maximum,
+                         mean=math.nan).format(label)
+
+
+def main_bench(rate_hz: float, duration_s: float, n_drives: int, command_rate_hz: float,
+               cycles: int, mode: str) -> str:
+    """Run the requested benchmark(s) and return the report."""
+    lines = [f'ctr-hw-can bench: {n_drives} drives, motor loop {rate_hz:g} Hz, '
+             f'virtual bus (no bit timing)', f'machine: {machine_description()}']
+    if mode in ('stepped', 'both'):
+        stepped = run_stepped(rate_hz, cycles, n_drives)
+        lines.append(f'stepped (CPU cost of one cycle, simulated time, {cycles} cycles):')
+        lines.append('  ' + stepped.format('driver.step'))
+    if mode in ('realtime', 'both'):
+        result = run_realtime(rate_hz, duration_s, n_drives, command_rate_hz)
+        lines.append(format_realtime(result, duration_s, command_rate_hz))
+    return '\n'.join(lines)

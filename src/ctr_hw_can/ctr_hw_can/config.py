@@ -1,0 +1,349 @@
+"""Configuration of the driver and the simulated amplifiers, validated field by field.
+
+Joint units are SI: rad for rotations, m for translations. Drive units are encoder counts
+(position actual 0x6064) and counts per second (target velocity 0x60FF).
+
+counts per joint unit (what :attr:`JointConfig.counts_per_unit` returns):
+
+* rotation:    encoder_counts_per_rev * gear_ratio / (2 pi)           [counts/rad]
+* translation: encoder_counts_per_rev * gear_ratio / lead_screw_pitch [counts/m]
+
+where ``encoder_counts_per_rev`` counts at the motor shaft (after quadrature), ``gear_ratio``
+is motor turns per output turn, and ``lead_screw_pitch_m`` is the carriage travel per output
+turn.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields, replace
+import math
+from typing import Any
+
+from ctr_hw_can import cia402 as co
+from ctr_hw_can.busload import DEFAULT_LOAD_LIMIT
+
+JOINT_KINDS = ('rotation', 'translation')
+SEED002_JOINT_NAMES = ('tube1_rotation', 'tube2_rotation', 'tube3_rotation',
+                       'outer_translation', 'tube3_translation')
+
+
+class ConfigError(ValueError):
+    """An invalid configuration value; ``field`` names the parameter."""
+
+    def __init__(self, field: str, reason: str):
+        super().__init__(f'{field}: {reason}')
+        self.field = field
+        self.reason = reason
+
+
+def _require(condition: bool, field_name: str, reason: str) -> None:
+    if not condition:
+        raise ConfigError(field_name, reason)
+
+
+def _finite(value: float) -> bool:
+    return isinstance(value, (int, float)) and math.isfinite(value)
+
+
+@dataclass(frozen=True)
+class JointConfig:
+    """One joint: its drive, scaling, limits and position-loop gain."""
+
+    name: str
+    node_id: int
+    kind: str                          # 'rotation' or 'translation'
+    encoder_counts_per_rev: float
+    gear_ratio: float
+    lead_screw_pitch_m: float          # carriage travel per output turn; 0 for rotations
+    position_min: float
+    position_max: float
+    velocity_max: float                # joint units / s
+    acceleration_max: float            # joint units / s^2 (driver ramps and braking)
+    position_gain: float               # 1/s: velocity command per unit position error
+    position_offset: float = 0.0       # joint value at encoder count 0
+
+    @property
+    def counts_per_unit(self) -> float:
+        """Encoder counts per rad (rotation) or per m (translation)."""
+        per_output_turn = self.encoder_counts_per_rev * self.gear_ratio
+        if self.kind == 'rotation':
+            return per_output_turn / (2.0 * math.pi)
+        return per_output_turn / self.lead_screw_pitch_m
+
+    def validate(self, prefix: str) -> None:
+        """Raise :class:`ConfigError` naming ``prefix``.field for the first bad value."""
+        _require(bool(self.name), f'{prefix}.name', 'must not be empty')
+        _require(isinstance(self.node_id, int)
+                 and co.MIN_NODE_ID <= self.node_id <= co.MAX_NODE_ID,
+                 f'{prefix}.node_id', f'must be an integer in 1..127, got {self.node_id!r}')
+        _require(self.kind in JOINT_KINDS, f'{prefix}.kind',
+                 f'must be one of {JOINT_KINDS}, got {self.kind!r}')
+        for name in ('encoder_counts_per_rev', 'gear_ratio', 'velocity_max',
+                     'acceleration_max', 'position_gain'):
+            value = getattr(self, name)
+            _require(_finite(value) and value > 0, f'{prefix}.{name}',
+                     f'must be a finite number > 0, got {value!r}')
+        if self.kind == 'translation':
+            _require(_finite(self.lead_screw_pitch_m) and self.lead_screw_pitch_m > 0,
+                     f'{prefix}.lead_screw_pitch_m',
+                     f'must be > 0 for translation joint {self.name}, '
+                     f'got {self.lead_screw_pitch_m!r}')
+        for name in ('position_min', 'position_max', 'position_offset'):
+            value = getattr(self, name)
+            _require(_finite(value), f'{prefix}.{name}', f'must be finite, got {value!r}')
+        _require(self.position_min < self.position_max, f'{prefix}.position_min',
+                 f'must be below position_max ({self.position_min} >= {self.position_max})')
+
+
+@dataclass(frozen=True)
+class DriverConfig:
+    """Everything the motor driver needs; see ``config/can_motor_driver.yaml``."""
+
+    joints: tuple[JointConfig, ...]
+    interface: str = 'virtual'
+    channel: str = 'ctr_can'
+    bitrate: int = 1_000_000
+    motor_loop_rate_hz: float = 500.0
+    command_timeout_s: float = 0.05       # watchdog: no fresh set point for this long
+    heartbeat_period_s: float = 0.1       # drives' heartbeat producer time (set by SDO)
+    heartbeat_timeout_s: float = 0.35     # consumer: heartbeat missing for this long = fault
+    feedback_timeout_s: float = 0.05      # no TPDO1 for this long while running = fault
+    startup_timeout_s: float = 1.0        # per drive, for the whole bring-up of that drive
+    enable_timeout_s: float = 0.5         # reaching operation enabled after an enable request
+    shutdown_timeout_s: float = 0.5       # ramp to zero before drives are disabled anyway
+    drive_lag_s: float = 0.004            # drives' velocity-loop lag (position-loop predictor)
+    bus_load_limit: float = DEFAULT_LOAD_LIMIT
+    auto_enable: bool = False             # enable the drives once start-up succeeds
+    fault_on_error_frame: bool = True     # a CAN error frame stops all motion
+
+    @property
+    def period_s(self) -> float:
+        """Motor-loop period in seconds."""
+        return 1.0 / self.motor_loop_rate_hz
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Joint names in drive order."""
+        return tuple(j.name for j in self.joints)
+
+    def validate(self) -> DriverConfig:
+        """Return ``self`` or raise :class:`ConfigError` naming the first bad field."""
+        _require(len(self.joints) > 0, 'joint_names', 'at least one joint is needed')
+        for i, joint in enumerate(self.joints):
+            joint.validate(f'joints[{i}]')
+        names = [j.name for j in self.joints]
+        ids = [j.node_id for j in self.joints]
+        _require(len(set(names)) == len(names), 'joint_names', f'duplicate names in {names}')
+        _require(len(set(ids)) == len(ids), 'node_ids', f'duplicate node ids in {ids}')
+        _require(bool(self.interface), 'interface', 'must not be empty')
+        _require(isinstance(self.bitrate, int) and self.bitrate > 0, 'bitrate',
+                 f'must be a positive integer, got {self.bitrate!r}')
+        for name in ('motor_loop_rate_hz', 'command_timeout_s', 'heartbeat_period_s',
+                     'heartbeat_timeout_s', 'feedback_timeout_s', 'startup_timeout_s',
+                     'enable_timeout_s', 'shutdown_timeout_s'):
+            value = getattr(self, name)
+            _require(_finite(value) and value > 0, name,
+                     f'must be a finite number > 0, got {value!r}')
+        _require(self.heartbeat_timeout_s > self.heartbeat_period_s, 'heartbeat_timeout_s',
+                 f'must exceed heartbeat_period_s ({self.heartbeat_timeout_s} <= '
+                 f'{self.heartbeat_period_s})')
+        _require(round(self.heartbeat_period_s * 1000) <= 0xFFFF, 'heartbeat_period_s',
+                 'must fit the u16 millisecond producer time (<= 65.535 s)')
+        _require(self.feedback_timeout_s > self.period_s, 'feedback_timeout_s',
+                 f'must exceed one motor period ({self.period_s:.4f} s)')
+        _require(_finite(self.drive_lag_s) and self.drive_lag_s >= 0, 'drive_lag_s',
+                 f'must be a finite number >= 0, got {self.drive_lag_s!r}')
+        _require(_finite(self.bus_load_limit) and 0 < self.bus_load_limit <= 1,
+                 'bus_load_limit', f'must be in (0, 1], got {self.bus_load_limit!r}')
+        return self
+
+
+@dataclass(frozen=True)
+class AmplifierDynamics:
+    """Simulated drive behaviour of one joint, in joint units (converted to counts inside)."""
+
+    time_constant_s: float = 0.004           # first-order velocity lag
+    acceleration_limit: float = 20.0         # drive's own limit, joint units / s^2
+    quick_stop_deceleration: float = 50.0    # quick-stop and fault-reaction ramp
+    initial_position: float = 0.0            # joint units
+
+    def validate(self, prefix: str) -> None:
+        """Raise :class:`ConfigError` naming ``prefix``.field for the first bad value."""
+        for name in ('time_constant_s', 'acceleration_limit', 'quick_stop_deceleration'):
+            value = getattr(self, name)
+            _require(_finite(value) and value > 0, f'{prefix}.{name}',
+                     f'must be a finite number > 0, got {value!r}')
+        _require(_finite(self.initial_position), f'{prefix}.initial_position',
+                 f'must be finite, got {self.initial_position!r}')
+
+
+# --- defaults for the seed-002 robot -------------------------------------------------------
+
+
+def seed002_joints() -> tuple[JointConfig, ...]:
+    """Return the five joints of the seed-002 three-tube robot with plausible lab values.
+
+    Rotations: 4096 counts/rev motor encoder, 19:1 gearhead (12,387 counts/rad). Translations:
+    4096 counts/rev, direct drive on a 2 mm lead screw (2.048e6 counts/m, 0.49 um per count).
+    Tubes 1 and 2 translate together (``outer_translation``).
+    """
+    def rotation(name: str, node_id: int) -> JointConfig:
+        return JointConfig(name=name, node_id=node_id, kind='rotation',
+                           encoder_counts_per_rev=4096, gear_ratio=19.0, lead_screw_pitch_m=0.0,
+                           position_min=-2 * math.pi, position_max=2 * math.pi,
+                           velocity_max=3.0, acceleration_max=15.0, position_gain=25.0)
+
+    def translation(name: str, node_id: int, travel: float) -> JointConfig:
+        return JointConfig(name=name, node_id=node_id, kind='translation',
+                           encoder_counts_per_rev=4096, gear_ratio=1.0, lead_screw_pitch_m=0.002,
+                           position_min=-travel, position_max=0.0,
+                           velocity_max=0.02, acceleration_max=0.2, position_gain=25.0)
+
+    return (rotation('tube1_rotation', 1), rotation('tube2_rotation', 2),
+            rotation('tube3_rotation', 3), translation('outer_translation', 4, 0.10),
+            translation('tube3_translation', 5, 0.15))
+
+
+def seed002_dynamics(joints: Sequence[JointConfig]) -> tuple[AmplifierDynamics, ...]:
+    """Return simulated drive dynamics a little faster than each joint's driver limits."""
+    return tuple(AmplifierDynamics(time_constant_s=0.004,
+                                   acceleration_limit=2.0 * j.acceleration_max,
+                                   quick_stop_deceleration=5.0 * j.acceleration_max)
+                 for j in joints)
+
+
+# --- flat (ROS parameter) form ---------------------------------------------------------------
+
+# Per-joint array parameters and the JointConfig field each fills.
+JOINT_ARRAY_PARAMETERS = {
+    'node_ids': 'node_id',
+    'joint_kinds': 'kind',
+    'encoder_counts_per_rev': 'encoder_counts_per_rev',
+    'gear_ratios': 'gear_ratio',
+    'lead_screw_pitches_m': 'lead_screw_pitch_m',
+    'position_min': 'position_min',
+    'position_max': 'position_max',
+    'velocity_max': 'velocity_max',
+    'acceleration_max': 'acceleration_max',
+    'position_gains': 'position_gain',
+    'position_offsets': 'position_offset',
+}
+SCALAR_PARAMETERS = tuple(f.name for f in fields(DriverConfig) if f.name != 'joints')
+DYNAMICS_ARRAY_PARAMETERS = {
+    'sim_time_constants_s': 'time_constant_s',
+    'sim_acceleration_limits': 'acceleration_limit',
+    'sim_quick_stop_decelerations': 'quick_stop_deceleration',
+    'sim_initial_positions': 'initial_position',
+}
+
+
+def _per_joint(values: Mapping[str, Any], key: str, n: int) -> list:
+    seq = list(values[key])
+    _require(len(seq) == n, key, f'needs one value per joint ({n}), got {len(seq)}')
+    return seq
+
+
+def joints_from_parameters(values: Mapping[str, Any]) -> tuple[JointConfig, ...]:
+    """Build the joints from flat per-joint arrays (``joint_names`` + JOINT_ARRAY_PARAMETERS).
+
+    Missing arrays take the seed-002 defaults when the joint names are the seed-002 ones.
+    """
+    names = list(values.get('joint_names', SEED002_JOINT_NAMES))
+    _require(len(names) > 0, 'joint_names', 'at least one joint is needed')
+    n = len(names)
+    defaults = seed002_joints() if tuple(names) == SEED002_JOINT_NAMES else None
+    columns: dict[str, list] = {}
+    for key, attr in JOINT_ARRAY_PARAMETERS.items():
+        if key in values:
+            columns[attr] = _per_joint(values, key, n)
+        elif attr == 'position_offset':
+            columns[attr] = [0.0] * n
+        elif defaults is not None:
+            columns[attr] = [getattr(j, attr) for j in defaults]
+        else:
+            raise ConfigError(key, f'required for joints {names} (no defaults for these names)')
+    joints = []
+    for i, name in enumerate(names):
+        kwargs = {attr: column[i] for attr, column in columns.items()}
+        kwargs['node_id'] = _as_int(kwargs['node_id'], f'node_ids[{i}]')
+        for attr in kwargs:
+            if attr not in ('node_id', 'kind'):
+                kwargs[attr] = _as_float(kwargs[attr], f'{_param_of(attr)}[{i}]')
+        joints.append(JointConfig(name=str(name), **kwargs))
+    return tuple(joints)
+
+
+def _param_of(attr: str) -> str:
+    return next(k for k, v in JOINT_ARRAY_PARAMETERS.items() if v == attr)
+
+
+def _as_int(value: Any, field_name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value):
+        raise ConfigError(field_name, f'must be an integer, got {value!r}')
+    return int(value)
+
+
+def _as_float(value: Any, field_name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(field_name, f'must be a number, got {value!r}')
+    return float(value)
+
+
+def driver_config_from_parameters(values: Mapping[str, Any]) -> DriverConfig:
+    """Build and validate a :class:`DriverConfig` from flat parameter values.
+
+    Unknown keys are ignored (the node passes its own parameters too); scalar keys missing
+    from ``values`` keep the dataclass defaults.
+    """
+    joints = joints_from_parameters(values)
+    config = DriverConfig(joints=joints)
+    scalars = {k: values[k] for k in SCALAR_PARAMETERS if k in values}
+    for key in ('bitrate',):
+        if key in scalars:
+            scalars[key] = _as_int(scalars[key], key)
+    for key in ('auto_enable', 'fault_on_error_frame'):
+        if key in scalars and not isinstance(scalars[key], bool):
+            raise ConfigError(key, f'must be true or false, got {scalars[key]!r}')
+    for key in ('interface', 'channel'):
+        if key in scalars:
+            scalars[key] = str(scalars[key])
+    for key, value in scalars.items():
+        if key not in ('bitrate', 'auto_enable', 'fault_on_error_frame', 'interface',
+                       'channel'):
+            scalars[key] = _as_float(value, key)
+    return replace(config, **scalars).validate()
+
+
+def dynamics_from_parameters(values: Mapping[str, Any],
+                             joints: Sequence[JointConfig]) -> tuple[AmplifierDynamics, ...]:
+    """Build the simulated drives' dynamics from flat arrays (DYNAMICS_ARRAY_PARAMETERS)."""
+    n = len(joints)
+    result = list(seed002_dynamics(joints))
+    for key, attr in DYNAMICS_ARRAY_PARAMETERS.items():
+        if key not in values:
+            continue
+        column = _per_joint(values, key, n)
+        for i, value in enumerate(column):
+            result[i] = replace(result[i], **{attr: _as_float(value, f'{key}[{i}]')})
+    for i, dyn in enumerate(result):
+        dyn.validate(f'sim[{joints[i].name}]')
+    return tuple(result)
+
+
+@dataclass
+class ParameterTable:
+    """Flat parameter defaults (for nodes and YAML files) built from the seed-002 config."""
+
+    values: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def seed002(cls) -> ParameterTable:
+        """Return the flat defaults of the seed-002 driver configuration."""
+        joints = seed002_joints()
+        config = DriverConfig(joints=joints)
+        values: dict[str, Any] = {'joint_names': [j.name for j in joints]}
+        for key, attr in JOINT_ARRAY_PARAMETERS.items():
+            values[key] = [getattr(j, attr) for j in joints]
+        for key in SCALAR_PARAMETERS:
+            values[key] = getattr(config, key)
+        return cls(values)

@@ -1,0 +1,795 @@
+"""The motor driver core: start-up, the motor cycle, safety supervision, shutdown.
+
+:class:`MotorDriver` owns one python-can bus and the drives in ``DriverConfig.joints``. It is
+stepped: each :meth:`MotorDriver.step` is one motor cycle
+
+1. read every received frame (TPDO1 feedback of the previous SYNC, heartbeats, EMCY, SDO
+   responses, error frames); malformed or unknown frames are counted by reason and ignored;
+2. supervise: heartbeat and feedback timeouts, drive fault states, enable timeout;
+3. compute each drive's controlword and velocity command (position loop, watchdog ramp,
+   quick stop under e-stop or fault);
+4. send one RPDO1 per drive, then SYNC (drives apply the RPDO1 and sample their position at
+   the SYNC, and answer with TPDO1, read at the start of the next cycle).
+
+A runner thread (:mod:`ctr_hw_can.runner`) calls ``step`` at the motor-loop rate in the node;
+tests call it directly with a manual clock. The public methods are thread-safe (one lock).
+"""
+from __future__ import annotations
+
+import collections
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+import enum
+import math
+import threading
+import time
+
+import can
+
+from ctr_hw_can import cia402 as co
+from ctr_hw_can import codec
+from ctr_hw_can.busload import BusLoadReport, TrafficMeter, check_bus_load
+from ctr_hw_can.config import DriverConfig, JointConfig
+from ctr_hw_can.position_loop import (
+    clip_setpoint,
+    loop_delay,
+    ramp_to_zero,
+    velocity_command,
+)
+
+# SocketCAN error-frame classes (linux/can/error.h), found in the error frame's identifier.
+CAN_ERROR_CLASSES = {
+    0x001: 'TX timeout', 0x002: 'lost arbitration', 0x004: 'controller problem',
+    0x008: 'protocol violation', 0x010: 'transceiver status', 0x020: 'no ACK on transmission',
+    0x040: 'bus off', 0x080: 'bus error', 0x100: 'controller restarted',
+}
+CAN_ERR_BUSOFF = 0x040
+
+LATENCY_SAMPLES = 20_000
+BUS_DRIVE = 'bus'
+
+
+class Phase(enum.Enum):
+    """Life cycle of the driver."""
+
+    IDLE = 'idle'            # constructed, start() not called
+    STARTING = 'starting'    # bringing drives to NMT operational, one after another
+    RUNNING = 'running'      # motor loop active (drives enabled or not)
+    STOPPING = 'stopping'    # shutdown: ramping to zero, then disabling
+    STOPPED = 'stopped'      # drives disabled and NMT pre-operational
+    FAILED = 'failed'        # start-up failed; reset() retries
+
+
+class CommandError(ValueError):
+    """A rejected joint command; ``field`` names what is wrong."""
+
+    def __init__(self, field: str, reason: str):
+        super().__init__(f'{field}: {reason}')
+        self.field = field
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A latched fault: which drive (or the bus), what kind, details, when."""
+
+    drive: str
+    node_id: int | None
+    kind: str
+    detail: str
+    time: float
+
+    def text(self) -> str:
+        """One-line description naming the drive and the fault."""
+        where = self.drive if self.node_id is None else f'{self.drive} (node {self.node_id})'
+        return f'{where}: {self.kind}: {self.detail}'
+
+
+@dataclass(frozen=True)
+class JointSample:
+    """Joint positions and velocities from the counts sampled at one SYNC."""
+
+    stamp: float                        # driver clock time of the SYNC that sampled them
+    names: tuple[str, ...]
+    positions: tuple[float, ...]
+    velocities: tuple[float, ...]
+
+
+@dataclass
+class DriveChannel:
+    """The master's view of one drive."""
+
+    joint: JointConfig
+    counts_per_unit: float
+    nmt_state: co.NmtState | None = None
+    last_heartbeat: float | None = None
+    started: bool = False                   # brought up (NMT started) by this driver
+    statusword: int = 0
+    state: co.DriveState = co.DriveState.UNKNOWN
+    position_counts: int | None = None
+    position: float = math.nan              # joint units
+    velocity: float = 0.0                   # joint units / s, from successive samples
+    sample_time: float | None = None
+    last_feedback: float | None = None      # when the last TPDO1 arrived
+    command: float = 0.0                    # last velocity command, joint units / s
+    controlword: int = 0
+    target_velocity: int = 0                # counts / s
+    hold_position: float = math.nan
+    fault_reset_pending: bool = False       # send the fault-reset controlword next cycle
+    fault_grace_until: float = -math.inf    # fault state tolerated until (after a reset)
+    started_at: float = -math.inf
+    booted_at: float = -math.inf            # last boot-up message
+
+    @property
+    def label(self) -> str:
+        """Joint name and node id, for messages."""
+        return f'{self.joint.name} (node {self.joint.node_id})'
+
+
+@dataclass
+class _BringUp:
+    """Start-up progress: drives brought up one after another, each within a timeout."""
+
+    queue: list[int]
+    step: str = ''
+    step_start: float = 0.0
+    deadline: float = 0.0
+    sdo: tuple[int, int] | None = None      # (index, subindex) awaiting a response
+    done: bool = False
+
+
+@dataclass
+class DriverCounters:
+    """Traffic and error counters (monotonic since construction)."""
+
+    frames_sent: int = 0
+    frames_received: int = 0
+    send_errors: int = 0
+    error_frames: int = 0
+    setpoints_clipped: int = 0
+    commands_rejected: int = 0
+    watchdog_trips: int = 0
+    cycles: int = 0
+
+
+@dataclass(frozen=True)
+class DriveStatus:
+    """Status of one drive for diagnostics."""
+
+    name: str
+    node_id: int
+    nmt_state: str
+    drive_state: str
+    position: float
+    velocity: float
+    command: float
+    heartbeat_age_s: float
+
+
+@dataclass(frozen=True)
+class DriverStatus:
+    """Snapshot of the driver for diagnostics and services."""
+
+    phase: Phase
+    enabled_requested: bool
+    all_enabled: bool
+    estop_latched: bool
+    watchdog_active: bool
+    faults: tuple[Fault, ...]
+    startup_error: str
+    drives: tuple[DriveStatus, ...]
+    counters: DriverCounters
+    frame_errors: dict[str, int]
+    last_frame_error: str
+    bus_load: BusLoadReport
+    measured_load: float
+    latencies_s: tuple[float, ...] = field(default=())
+
+
+class MotorDriver:
+    """CiA 402 profile-velocity motor driver over one python-can bus (see module docstring)."""
+
+    def __init__(self, config: DriverConfig, bus: can.BusABC,
+                 clock: Callable[[], float] = time.monotonic):
+        self.config = config.validate()
+        self.bus_load = check_bus_load(len(config.joints), config.motor_loop_rate_hz,
+                                       config.bitrate, config.heartbeat_period_s,
+                                       config.bus_load_limit)
+        self.bus = bus
+        self.clock = clock
+        self.drives = [DriveChannel(j, j.counts_per_unit) for j in config.joints]
+        self._by_node = {d.joint.node_id: d for d in self.drives}
+        self.decoder = codec.FrameDecoder(self._by_node, role='master')
+        self.frame_errors = codec.FrameErrorCounts()
+        self.counters = DriverCounters()
+        self.traffic = TrafficMeter(config.bitrate)
+        self.latencies = collections.deque(maxlen=LATENCY_SAMPLES)
+        self.events: collections.deque[tuple[float, str, str]] = collections.deque(maxlen=200)
+        self._lock = threading.RLock()
+        self.phase = Phase.IDLE
+        self.startup_error = ''
+        self._bringup: _BringUp | None = None
+        self.faults: list[Fault] = []
+        self.estop_latched = False
+        self.enabled_requested = False
+        self._enable_deadline = math.inf
+        self._stop_ramp = False                 # disable/shutdown: ramp to zero first
+        self._stop_deadline = math.inf
+        self.watchdog_active = False
+        self._setpoints: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+        self._command_time = -math.inf
+        self._command_seq = 0
+        self._sent_seq = 0
+        self._last_step = None
+        self._last_sync = None
+        self._last_send_ok = -math.inf
+        self._targets_follow = False
+        self.latest_sample: JointSample | None = None
+        self._names = config.joint_names
+        self._delay = loop_delay(config.period_s, config.drive_lag_s)
+
+    # --- public API (thread-safe) -------------------------------------------------------------
+
+    def start(self) -> None:
+        """Begin start-up: every drive, in order, to NMT operational (non-blocking)."""
+        with self._lock:
+            self._begin_bringup(list(range(len(self.drives))))
+
+    def set_command(self, positions: Sequence[float],
+                    velocities: Sequence[float] | None = None) -> None:
+        """Store new set points (joint order, joint units) with velocity feed-forward.
+
+        Raises :class:`CommandError` (and keeps the previous set point) on a wrong length or a
+        non-finite value. Set points outside the position limits are clipped (counted).
+        """
+        n = len(self.drives)
+        received = self.clock()
+        with self._lock:
+            try:
+                positions, velocities = self._validated_command(positions, velocities, n)
+            except CommandError:
+                self.counters.commands_rejected += 1
+                raise
+            clipped_q, clipped_v = [], []
+            for drive, q, v in zip(self.drives, positions, velocities):
+                q, v, clipped = clip_setpoint(drive.joint, q, v)
+                self.counters.setpoints_clipped += clipped
+                clipped_q.append(q)
+                clipped_v.append(v)
+            self._setpoints = (tuple(clipped_q), tuple(clipped_v))
+            self._command_time = received
+            self._command_seq += 1
+
+    def estop(self) -> tuple[bool, str]:
+        """Latch the e-stop: the next cycle quick-stops every drive. Cleared by reset()."""
+        with self._lock:
+            if self.estop_latched:
+                return True, 'e-stop already latched'
+            self.estop_latched = True
+            self.enabled_requested = False
+            self._event('error', 'e-stop latched: quick stop on all drives; reset to clear')
+            return True, 'e-stop latched: all drives quick-stopped; call reset to clear'
+
+    def enable(self) -> tuple[bool, str]:
+        """Request operation enabled on every drive (refused under e-stop or faults)."""
+        with self._lock:
+            if self.phase is not Phase.RUNNING:
+                return False, f'cannot enable: driver is {self.phase.value}'
+            if self.estop_latched:
+                return False, 'cannot enable: e-stop latched; call reset first'
+            if self.faults:
+                return False, 'cannot enable: faults latched; call reset first: ' + \
+                    '; '.join(f.text() for f in self.faults)
+            if self.enabled_requested and not self._stop_ramp:
+                return True, 'drives already enabled'
+            self.enabled_requested = True
+            self._stop_ramp = False
+            self._enable_deadline = self.clock() + self.config.enable_timeout_s
+            for drive in self.drives:
+                drive.hold_position = drive.position
+            self.watchdog_active = False
+            self._event('info', 'enabling drives')
+            return True, 'enabling drives'
+
+    def disable(self) -> tuple[bool, str]:
+        """Ramp velocities to zero, then disable every drive (ready to switch on)."""
+        with self._lock:
+            if not self.enabled_requested:
+                return True, 'drives already disabled'
+            self._begin_stop_ramp()
+            self._event('info', 'disabling drives: ramping to zero first')
+            return True, 'disabling drives'
+
+    def reset(self) -> tuple[bool, str]:
+        """Clear the e-stop latch and faults once their causes are gone; drives stay disabled.
+
+        Returns (False, reason) and changes nothing when a fault condition persists.
+        """
+        with self._lock:
+            now = self.clock()
+            if self.phase is Phase.FAILED:
+                self.startup_error = ''
+                self._begin_bringup(list(range(len(self.drives))))
+                return True, 'retrying start-up'
+            persisting = [msg for f in self.faults if (msg := self._persisting(f, now))]
+            if persisting:
+                return False, 'cannot reset: ' + '; '.join(persisting)
+            cleared = [f.text() for f in self.faults]
+            self.faults.clear()
+            self.estop_latched = False
+            self.enabled_requested = False
+            self._stop_ramp = False
+            for drive in self.drives:
+                if drive.state in (co.DriveState.FAULT, co.DriveState.FAULT_REACTION_ACTIVE):
+                    drive.fault_reset_pending = True
+                    drive.fault_grace_until = now + self.config.enable_timeout_s
+                drive.command = 0.0
+            lost = [i for i, d in enumerate(self.drives)
+                    if d.nmt_state is not co.NmtState.OPERATIONAL]
+            if lost and self.phase in (Phase.RUNNING, Phase.STARTING):
+                self._begin_bringup(lost)
+            message = 'reset: ' + ('; '.join(cleared) if cleared else 'e-stop cleared') + \
+                '; drives disabled (call enable)'
+            self._event('info', message)
+            return True, message
+
+    def request_shutdown(self) -> None:
+        """Ramp to zero, disable the drives, then put them in NMT pre-operational."""
+        with self._lock:
+            if self.phase in (Phase.STOPPING, Phase.STOPPED):
+                return
+            self.phase = Phase.STOPPING
+            self._begin_stop_ramp()
+            self._stop_deadline = self.clock() + self.config.shutdown_timeout_s
+            self._event('info', 'shutting down: velocities to zero, then disabling drives')
+
+    @property
+    def all_enabled(self) -> bool:
+        """True when every drive reports operation enabled."""
+        with self._lock:
+            return self._all_enabled()
+
+    @property
+    def stopped(self) -> bool:
+        """True once shutdown finished (or the driver never started)."""
+        return self.phase in (Phase.STOPPED, Phase.IDLE)
+
+    def drain_events(self) -> list[tuple[float, str, str]]:
+        """Return and forget the (time, level, text) events since the previous call."""
+        with self._lock:
+            events = list(self.events)
+            self.events.clear()
+            return events
+
+    def take_latencies(self) -> list[float]:
+        """Return and forget the command-to-frame latencies (s) recorded so far."""
+        with self._lock:
+            values = list(self.latencies)
+            self.latencies.clear()
+            return values
+
+    def status(self) -> DriverStatus:
+        """Return a snapshot for diagnostics."""
+        with self._lock:
+            now = self.clock()
+            drives = tuple(DriveStatus(
+                name=d.joint.name, node_id=d.joint.node_id,
+                nmt_state=d.nmt_state.name.lower() if d.nmt_state is not None else 'unknown',
+                drive_state=d.state.value, position=d.position, velocity=d.velocity,
+                command=d.command,
+                heartbeat_age_s=(now - d.last_heartbeat) if d.last_heartbeat else math.inf)
+                for d in self.drives)
+            return DriverStatus(
+                phase=self.phase, enabled_requested=self.enabled_requested,
+                all_enabled=self._all_enabled(), estop_latched=self.estop_latched,
+                watchdog_active=self.watchdog_active, faults=tuple(self.faults),
+                startup_error=self.startup_error, drives=drives,
+                counters=DriverCounters(**vars(self.counters)),
+                frame_errors=dict(self.frame_errors.counts),
+                last_frame_error=self.frame_errors.last_detail, bus_load=self.bus_load,
+                measured_load=self.traffic.take_load(now))
+
+    # --- the motor cycle ------------------------------------------------------------------------
+
+    def step(self) -> JointSample | None:
+        """Run one motor cycle; return the joint sample read in it (None before feedback)."""
+        with self._lock:
+            now = self.clock()
+            dt = self.config.period_s if self._last_step is None else min(
+                max(now - self._last_step, 0.0), 3.0 * self.config.period_s)
+            self._last_step = now
+            self.counters.cycles += 1
+            if self.phase in (Phase.IDLE, Phase.STOPPED):
+                self._receive_all(now)
+                return None
+            fresh = self._receive_all(now)
+            self._supervise(now)
+            if self.phase is Phase.STARTING:
+                self._advance_bringup(now)
+            self._send_cycle(now, dt)
+            if fresh:
+                self.latest_sample = self._sample()
+                return self.latest_sample
+            return None
+
+    # --- receiving ------------------------------------------------------------------------------
+
+    def _receive_all(self, now: float) -> bool:
+        fresh = False
+        while True:
+            try:
+                msg = self.bus.recv(timeout=0.0)
+            except can.CanError as error:
+                self._bus_fault('receive_failed', str(error), now)
+                return fresh
+            if msg is None:
+                return fresh
+            self.counters.frames_received += 1
+            if msg.is_error_frame:
+                self._on_error_frame(msg, now)
+                continue
+            self.traffic.add(len(msg.data))
+            try:
+                frame = self.decoder.decode(msg)
+            except codec.FrameError as error:
+                self.frame_errors.record(error)
+                continue
+            fresh |= self._dispatch(frame, now)
+
+    def _dispatch(self, frame: codec.Frame, now: float) -> bool:
+        drive = self._by_node[frame.node_id]
+        if isinstance(frame, codec.FeedbackPdo):
+            self._on_feedback(drive, frame, now)
+            return True
+        if isinstance(frame, codec.Heartbeat):
+            self._on_heartbeat(drive, frame, now)
+        elif isinstance(frame, codec.Emergency):
+            self._on_emergency(drive, frame, now)
+        elif isinstance(frame, codec.SdoResponse):
+            self._on_sdo_response(drive, frame, now)
+        return False
+
+    def _on_feedback(self, drive: DriveChannel, frame: codec.FeedbackPdo, now: float) -> None:
+        stamp = self._last_sync if self._last_sync is not None else now
+        position = frame.position / drive.counts_per_unit + drive.joint.position_offset
+        if drive.sample_time is not None and stamp > drive.sample_time:
+            drive.velocity = (position - drive.position) / (stamp - drive.sample_time)
+        drive.position = position
+        drive.position_counts = frame.position
+        drive.sample_time = stamp
+        drive.statusword = frame.statusword
+        drive.state = co.decode_statusword(frame.statusword)
+        drive.last_feedback = now
+        if math.isnan(drive.hold_position):
+            drive.hold_position = position
+
+    def _on_heartbeat(self, drive: DriveChannel, frame: codec.Heartbeat, now: float) -> None:
+        previous = drive.nmt_state
+        drive.nmt_state = frame.state
+        drive.last_heartbeat = now
+        if frame.state is co.NmtState.BOOT_UP:
+            drive.booted_at = now
+        if drive.started and frame.state is not co.NmtState.OPERATIONAL:
+            what = ('rebooted (boot-up message)' if frame.state is co.NmtState.BOOT_UP
+                    else f'left NMT operational (now {frame.state.name.lower()})')
+            self._fault(drive, 'nmt_state', what, now)
+            drive.started = False
+        elif previous is None:
+            self._event('info', f'{drive.label}: heartbeat {frame.state.name.lower()}')
+
+    def _on_emergency(self, drive: DriveChannel, frame: codec.Emergency, now: float) -> None:
+        text = co.emcy_text(frame.error_code)
+        if frame.error_code == 0:
+            self._event('info', f'{drive.label}: EMCY {text}')
+            return
+        self._fault(drive, 'emcy', f'EMCY 0x{frame.error_code:04X} {text} '
+                    f'(error register 0x{frame.error_register:02X})', now)
+
+    def _on_error_frame(self, msg: can.Message, now: float) -> None:
+        self.counters.error_frames += 1
+        classes = [name for bit, name in CAN_ERROR_CLASSES.items() if msg.arbitration_id & bit]
+        detail = 'error frame: ' + (', '.join(classes) if classes else
+                                    f'class 0x{msg.arbitration_id:03X}')
+        if msg.arbitration_id & CAN_ERR_BUSOFF:
+            self._bus_fault('bus_off', detail, now)
+        elif self.config.fault_on_error_frame:
+            self._bus_fault('error_frame', detail, now)
+
+    # --- supervision ----------------------------------------------------------------------------
+
+    def _supervise(self, now: float) -> None:
+        cfg = self.config
+        for drive in self.drives:
+            if not drive.started:
+                continue
+            heard = drive.last_heartbeat if drive.last_heartbeat is not None else -math.inf
+            if now - max(heard, drive.started_at) > cfg.heartbeat_timeout_s:
+                age = 'never' if drive.last_heartbeat is None else f'{now - heard:.3f} s ago'
+                self._fault(drive, 'heartbeat_lost', f'no heartbeat within '
+                            f'{cfg.heartbeat_timeout_s:g} s (last {age})', now)
+            fed = drive.last_feedback if drive.last_feedback is not None else -math.inf
+            if now - max(fed, drive.started_at) > cfg.feedback_timeout_s:
+                self._fault(drive, 'feedback_lost', f'no TPDO1 feedback within '
+                            f'{cfg.feedback_timeout_s:g} s', now)
+            if (drive.state is co.DriveState.FAULT and now > drive.fault_grace_until
+                    and not drive.fault_reset_pending and not self._has_fault(drive)):
+                recently_reset = now - drive.fault_grace_until < cfg.enable_timeout_s
+                after = ' after fault reset (cause not cleared)' if recently_reset else ''
+                self._fault(drive, 'drive_fault', 'drive reports the fault state'
+                            f'{after} (statusword 0x{drive.statusword:04X})', now)
+        if (self.enabled_requested and not self._stop_ramp and not self._all_enabled()
+                and now > self._enable_deadline):
+            for drive in self.drives:
+                if drive.state is not co.DriveState.OPERATION_ENABLED:
+                    self._fault(drive, 'enable_timeout', f'not operation enabled within '
+                                f'{cfg.enable_timeout_s:g} s (state: {drive.state.value})', now)
+
+    def _persisting(self, fault: Fault, now: float) -> str:
+        """Return why ``fault`` cannot be reset now, or '' when its cause is gone."""
+        cfg = self.config
+        drive = self._by_node.get(fault.node_id)
+        if fault.kind == 'heartbeat_lost' and (
+                drive.last_heartbeat is None
+                or now - drive.last_heartbeat > cfg.heartbeat_timeout_s):
+            return f'{drive.label}: heartbeat still missing'
+        if fault.kind == 'feedback_lost' and (
+                drive.last_feedback is None or now - drive.last_feedback > cfg.feedback_timeout_s):
+            return f'{drive.label}: feedback still missing'
+        if fault.kind in ('bus_off', 'send_failed') and self._last_send_ok <= fault.time:
+            return f'bus: no successful transmission since the {fault.kind.replace("_", " ")}'
+        return ''
+
+    # --- start-up -------------------------------------------------------------------------------
+
+    def _begin_bringup(self, indices: list[int]) -> None:
+        self.phase = Phase.STARTING
+        for i in indices:
+            self.drives[i].started = False
+        self._bringup = _BringUp(queue=list(indices))
+        self._next_bringup_drive(self.clock())
+
+    def _next_bringup_drive(self, now: float) -> None:
+        bringup = self._bringup
+        if not bringup.queue:
+            bringup.done = True
+            self.phase = Phase.RUNNING
+            self._event('info', 'start-up complete: all drives operational')
+            if self.config.auto_enable and not self.faults and not self.estop_latched:
+                self.enable()
+            return
+        drive = self.drives[bringup.queue[0]]
+        bringup.deadline = now + self.config.startup_timeout_s
+        self._set_bringup_step('boot-up after NMT reset communication', now)
+        self._send(codec.encode_nmt(co.NmtCommand.RESET_COMMUNICATION, drive.joint.node_id),
+                   now)
+
+    def _set_bringup_step(self, step: str, now: float,
+                          sdo: tuple[int, int] | None = None) -> None:
+        self._bringup.step = step
+        self._bringup.step_start = now
+        self._bringup.sdo = sdo
+
+    def _advance_bringup(self, now: float) -> None:
+        """Move the current drive's bring-up on (boot-up, NMT start); SDOs move on reply."""
+        bringup = self._bringup
+        if bringup is None or bringup.done:
+            return
+        drive = self.drives[bringup.queue[0]]
+        node = drive.joint.node_id
+        if bringup.step.startswith('boot-up') and drive.booted_at >= bringup.step_start:
+            period_ms = round(self.config.heartbeat_period_s * 1000)
+            self._set_bringup_step('SDO write 0x1017 heartbeat producer time', now,
+                                   (co.OD_HEARTBEAT_PRODUCER_TIME, 0))
+            self._send(codec.encode_sdo_download(node, co.OD_HEARTBEAT_PRODUCER_TIME, 0,
+                                                 period_ms, 2), now)
+        elif bringup.step == 'NMT start' and self._answered_start(drive, bringup.step_start):
+            drive.started = True
+            drive.started_at = now
+            self._event('info', f'{drive.label}: operational')
+            bringup.queue.pop(0)
+            self._next_bringup_drive(now)
+        elif now > bringup.deadline:
+            self._fail_startup(drive, f'did not answer within {self.config.startup_timeout_s:g}'
+                               f' s (waiting for {bringup.step})', now)
+
+    @staticmethod
+    def _answered_start(drive: DriveChannel, since: float) -> bool:
+        """Tell whether the drive showed NMT operational after ``since`` (heartbeat, TPDO1)."""
+        heartbeat = (drive.nmt_state is co.NmtState.OPERATIONAL
+                     and (drive.last_heartbeat or -math.inf) >= since)
+        return heartbeat or (drive.last_feedback or -math.inf) >= since
+
+    def _on_sdo_response(self, drive: DriveChannel, frame: codec.SdoResponse, now: float) -> None:
+        bringup = self._bringup
+        if (bringup is None or bringup.done or self.phase is not Phase.STARTING
+                or self.drives[bringup.queue[0]] is not drive
+                or bringup.sdo != (frame.index, frame.subindex)):
+            return                                   # late or unsolicited: ignore
+        if frame.is_abort:
+            reason = co.SDO_ABORT_TEXT.get(frame.abort_code, f'code 0x{frame.abort_code:08X}')
+            self._fail_startup(drive, f'aborted {bringup.step}: {reason}', now)
+            return
+        node = drive.joint.node_id
+        if frame.index == co.OD_HEARTBEAT_PRODUCER_TIME:
+            self._set_bringup_step('SDO write 0x6060 profile velocity mode', now,
+                                   (co.OD_MODES_OF_OPERATION, 0))
+            self._send(codec.encode_sdo_download(node, co.OD_MODES_OF_OPERATION, 0,
+                                                 co.MODE_PROFILE_VELOCITY, 1), now)
+        elif frame.index == co.OD_MODES_OF_OPERATION:
+            self._set_bringup_step('NMT start', now)
+            self._send(codec.encode_nmt(co.NmtCommand.START, node), now)
+
+    def _fail_startup(self, drive: DriveChannel, reason: str, now: float) -> None:
+        self.startup_error = f'start-up failed: drive {drive.label} {reason}'
+        self.phase = Phase.FAILED
+        self._bringup.done = True
+        self._event('error', self.startup_error)
+
+    # --- sending --------------------------------------------------------------------------------
+
+    def _send_cycle(self, now: float, dt: float) -> None:
+        targets = self._targets(now, dt)
+        sent_new_command = False
+        for drive, (controlword, velocity) in zip(self.drives, targets):
+            if not drive.started:
+                continue
+            drive.command = velocity
+            drive.controlword = controlword
+            counts_per_s = velocity * drive.counts_per_unit
+            drive.target_velocity = (codec.saturate_int32(counts_per_s)
+                                     if math.isfinite(counts_per_s) else 0)
+            self._send(codec.encode_command(drive.joint.node_id, controlword,
+                                            drive.target_velocity), now)
+            sent_new_command = True
+        self._send(codec.encode_sync(), now)
+        self._last_sync = self.clock()
+        if sent_new_command and self._command_seq != self._sent_seq and self._targets_follow:
+            self.latencies.append(self._last_sync - self._command_time)
+            self._sent_seq = self._command_seq
+        if self.phase is Phase.STOPPING:
+            self._advance_shutdown(now)
+
+    def _targets(self, now: float, dt: float) -> list[tuple[int, float]]:
+        """Return (controlword, velocity command) per drive; sets _targets_follow."""
+        self._targets_follow = False
+        if self.phase is Phase.STOPPING and not self._stop_ramp:
+            return [(co.controlword_toward(d.state, co.Target.DISABLED), 0.0)
+                    for d in self.drives]
+        if self.estop_latched or self.faults:
+            return [(co.Controlword.QUICK_STOP, 0.0)] * len(self.drives)
+        if self.phase is Phase.STARTING or not (self.enabled_requested or self._stop_ramp):
+            return [(self._reset_or(d, co.Target.DISABLED), 0.0) for d in self.drives]
+        if self._stop_ramp:
+            commands = [ramp_to_zero(d.joint, d.command, dt) for d in self.drives]
+            if all(c == 0.0 for c in commands) and self.phase is not Phase.STOPPING:
+                self.enabled_requested = False
+                self._stop_ramp = False
+                self._event('info', 'drives disabled')
+            return [(co.controlword_toward(d.state, co.Target.ENABLED), c)
+                    for d, c in zip(self.drives, commands)]
+        words = [self._reset_or(d, co.Target.ENABLED) for d in self.drives]
+        if not self._all_enabled():
+            return [(w, 0.0) for w in words]          # move only once every drive follows
+        return list(zip(words, self._follow(now, dt)))
+
+    @staticmethod
+    def _reset_or(drive: DriveChannel, target: co.Target) -> int:
+        if drive.fault_reset_pending:
+            drive.fault_reset_pending = False
+            return co.Controlword.FAULT_RESET
+        return co.controlword_toward(drive.state, target)
+
+    def _follow(self, now: float, dt: float) -> list[float]:
+        """Velocity commands from the set points, or the watchdog ramp when they are stale."""
+        stale = now - self._command_time > self.config.command_timeout_s
+        if stale and not self.watchdog_active:
+            self.watchdog_active = True
+            if self._setpoints is not None:
+                self.counters.watchdog_trips += 1
+                self._event('warn', f'command watchdog: no set point for '
+                            f'{now - self._command_time:.3f} s '
+                            f'(timeout {self.config.command_timeout_s:g} s); '
+                            'ramping velocities to zero')
+            for drive in self.drives:
+                drive.hold_position = drive.position
+        elif not stale and self.watchdog_active:
+            self.watchdog_active = False
+            self._event('info', 'set points resumed')
+        if stale:
+            return [self._hold(d, dt) for d in self.drives]
+        self._targets_follow = True
+        positions, feedforward = self._setpoints
+        age = self.config.period_s
+        return [velocity_command(d.joint, q, v, d.position, d.command, dt, self._delay, age)
+                for d, q, v in zip(self.drives, positions, feedforward)]
+
+    def _hold(self, drive: DriveChannel, dt: float) -> float:
+        if drive.command != 0.0:
+            drive.hold_position = drive.position
+            return ramp_to_zero(drive.joint, drive.command, dt)
+        return velocity_command(drive.joint, drive.hold_position, 0.0, drive.position, 0.0, dt,
+                                self._delay)
+
+    def _advance_shutdown(self, now: float) -> None:
+        ramp_done = all(d.command == 0.0 for d in self.drives)
+        if ramp_done or now > self._stop_deadline:
+            self.enabled_requested = False
+            self._stop_ramp = False
+        disabled = all(d.state not in (co.DriveState.OPERATION_ENABLED,
+                                       co.DriveState.QUICK_STOP_ACTIVE)
+                       for d in self.drives if d.started)
+        if (ramp_done and disabled) or now > self._stop_deadline + self.config.enable_timeout_s:
+            self._send(codec.encode_nmt(co.NmtCommand.ENTER_PRE_OPERATIONAL, 0), now)
+            for drive in self.drives:
+                drive.started = False
+            self.phase = Phase.STOPPED
+            self._event('info', 'shutdown complete: drives disabled, NMT pre-operational')
+
+    def _send(self, msg: can.Message, now: float) -> bool:
+        try:
+            self.bus.send(msg, timeout=0.0)
+        except can.CanError as error:
+            self.counters.send_errors += 1
+            self._bus_fault('send_failed', f'{type(error).__name__}: {error}', now)
+            return False
+        self.counters.frames_sent += 1
+        self.traffic.add(len(msg.data))
+        self._last_send_ok = now
+        return True
+
+    # --- helpers --------------------------------------------------------------------------------
+
+    def _begin_stop_ramp(self) -> None:
+        if self.enabled_requested and self._all_enabled() and not self.faults:
+            self._stop_ramp = True
+        else:
+            self.enabled_requested = False
+
+    def _all_enabled(self) -> bool:
+        return all(d.state is co.DriveState.OPERATION_ENABLED for d in self.drives)
+
+    def _sample(self) -> JointSample:
+        return JointSample(stamp=max((d.sample_time or 0.0) for d in self.drives),
+                           names=self._names,
+                           positions=tuple(d.position for d in self.drives),
+                           velocities=tuple(d.velocity for d in self.drives))
+
+    def _has_fault(self, drive: DriveChannel) -> bool:
+        return any(f.node_id == drive.joint.node_id for f in self.faults)
+
+    def _fault(self, drive: DriveChannel, kind: str, detail: str, now: float) -> None:
+        for fault in self.faults:
+            if fault.node_id == drive.joint.node_id and fault.kind == kind:
+                return
+        fault = Fault(drive.joint.name, drive.joint.node_id, kind, detail, now)
+        self._latch(fault)
+
+    def _bus_fault(self, kind: str, detail: str, now: float) -> None:
+        if any(f.drive == BUS_DRIVE and f.kind == kind for f in self.faults):
+            return
+        self._latch(Fault(BUS_DRIVE, None, kind, detail, now))
+
+    def _latch(self, fault: Fault) -> None:
+        self.faults.append(fault)
+        self.enabled_requested = False
+        self._stop_ramp = False
+        self._event('error', f'fault, all motion stopped: {fault.text()}')
+
+    def _event(self, level: str, text: str) -> None:
+        self.events.append((self.clock(), level, text))
+
+    @staticmethod
+    def _validated_command(positions, velocities, n):
+        positions = tuple(float(q) for q in positions)
+        if len(positions) != n:
+            raise CommandError('position', f'expected {n} values, got {len(positions)}')
+        if velocities is None or len(velocities) == 0:
+            velocities = (0.0,) * n
+        velocities = tuple(float(v) for v in velocities)
+        if len(velocities) != n:
+            raise CommandError('velocity', f'expected 0 or {n} values, got {len(velocities)}')
+        for name, values in (('position', positions), ('velocity', velocities)):
+            for i, value in enumerate(values):
+                if not math.isfinite(value):
+                    raise CommandError(f'{name}[{i}]', f'non-finite value {value}')
+        return positions, velocities
