@@ -22,6 +22,7 @@ setup(
         'console_scripts': [
             'haptic_sim = ctr_control.haptic_sim_node:main',
             'sensor_ingest = ctr_control.sensor_ingest_node:main',
+            'sim_robot = ctr_control.sim_robot_node:main',
             'ctr-bringup = ctr_control.bringup:main',
         ],
     },

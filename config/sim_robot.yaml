@@ -1,0 +1,16 @@
+# Simulated robot and sensors (ctr_control/sim_robot).
+sim_robot:
+  ros__parameters:
+    tubeset_file: tubesets/seed002_three_tube_simulated_truth.yaml   # relative: config/
+    integration_step: 0.002        # m (RK4 step of the mechanics model)
+    em_rate_hz: 240.0              # seed 002's EM tracker rate
+    ft_rate_hz: 1000.0
+    tracker_to_base_translation: [0.0, 0.0, 0.0]
+    tracker_to_base_quaternion: [0.0, 0.0, 0.0, 1.0]
+    em_position_std: 0.0005        # m
+    em_outlier_probability: 0.0
+    ft_force_std: 0.02             # N
+    ft_torque_std: 0.0002          # N*m
+    ft_bias: [0.3, -0.1, 0.5, 0.002, -0.001, 0.003]
+    seed: 0
+    joint_timeout_s: 0.2

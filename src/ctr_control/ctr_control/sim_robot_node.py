@@ -1,0 +1,170 @@
+"""Simulated robot and sensors: true joints in, EM-tracker and F/T streams out.
+
+Subscribes ``/sim/true_joint_states`` (sensor_msgs/JointState from the simulated
+amplifiers: where the motors really are). At the EM rate (240 Hz, seed 002) it solves the
+mechanics model of the "true" tube set at the newest joints (warm-started) and publishes
+``/sim/tip_pose`` (the truth, ctr_base, for evaluation only) and ``/em_tracker/raw``
+(tracker frame, noisy). At the F/T rate (1 kHz) it publishes ``/ft_sensor/raw`` from the
+newest solve (zero-order hold). Sensor streams use sensor-data QoS. The work is done by
+:class:`ctr_control.sim_robot.SimulatedRobot`.
+"""
+from __future__ import annotations
+
+import sys
+
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+
+from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status
+from ctr_common.node_runner import run_node
+from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
+from ctr_common.paths import resolve_config_path
+from ctr_control.ingest import RigidTransform, matrix_to_quaternion
+from ctr_control.sim_robot import SensorNoise, SimulatedRobot
+from ctr_models.joints import seed002_joint_map
+from ctr_models.mechanics import MechanicsModel
+from ctr_models.tubeset import TubeSetError, load_tubeset
+
+
+class SimRobotNode(Node):
+    """Publish the simulated robot's true tip and its sensors' readings."""
+
+    NODE_NAME = 'sim_robot'
+    PARAMETERS = (
+        ParameterSpec('tubeset_file', 'tubesets/seed002_three_tube_simulated_truth.yaml',
+                      'The true tube set (relative paths: the config directory).'),
+        ParameterSpec('integration_step', 2e-3, 'Mechanics model RK4 step (m).',
+                      min=1e-5, max=0.05),
+        ParameterSpec('em_rate_hz', 240.0, 'EM tracker rate (Hz).', min=1.0, max=1000.0),
+        ParameterSpec('ft_rate_hz', 1000.0, 'F/T sensor rate (Hz).', min=1.0, max=5000.0),
+        ParameterSpec('tracker_to_base_translation', [0.0, 0.0, 0.0],
+                      'Where the tracker frame sits in ctr_base (m).', length=3),
+        ParameterSpec('tracker_to_base_quaternion', [0.0, 0.0, 0.0, 1.0],
+                      'Rotation tracker -> ctr_base (x, y, z, w).', length=4),
+        ParameterSpec('em_position_std', 5e-4, 'EM position noise (m).', min=0.0, max=0.1),
+        ParameterSpec('em_outlier_probability', 0.0, 'Chance of an outlier sample.',
+                      min=0.0, max=1.0),
+        ParameterSpec('ft_force_std', 0.02, 'F/T force noise (N).', min=0.0, max=10.0),
+        ParameterSpec('ft_torque_std', 2e-4, 'F/T torque noise (N·m).', min=0.0, max=1.0),
+        ParameterSpec('ft_bias', [0.3, -0.1, 0.5, 0.002, -0.001, 0.003],
+                      'Constant F/T bias (N, N·m).', length=6),
+        ParameterSpec('seed', 0, 'Random seed of the sensor noise.', min=0),
+        ParameterSpec('joint_timeout_s', 0.2, 'True joints declared stale after (s).',
+                      min=1e-3, max=10.0),
+    )
+
+    def __init__(self, **node_kwargs):
+        super().__init__(self.NODE_NAME, **node_kwargs)
+        p = self.params = declare_parameters(self, self.PARAMETERS)
+        path = resolve_config_path(p.tubeset_file)
+        try:
+            tubeset = load_tubeset(path)
+            joint_map = seed002_joint_map(tubeset)
+            tracker = RigidTransform.from_xyz_quaternion(p.tracker_to_base_translation,
+                                                         p.tracker_to_base_quaternion)
+        except (TubeSetError, OSError, ValueError) as exc:
+            raise ParameterError('tubeset_file' if 'tube' in str(exc).lower()
+                                 else 'tracker_to_base_quaternion', f'{path}: {exc}') from None
+        noise = SensorNoise(em_position_std=p.em_position_std,
+                            em_outlier_probability=p.em_outlier_probability,
+                            ft_force_std=p.ft_force_std, ft_torque_std=p.ft_torque_std,
+                            ft_bias=tuple(p.ft_bias))
+        self.robot = SimulatedRobot(MechanicsModel(tubeset, step=p.integration_step),
+                                    joint_map, tracker, noise, seed=p.seed)
+        self.joint_names = joint_map.joint_names
+        self._joints: np.ndarray | None = None
+        self._joints_rx: float | None = None
+        self.bad_joint_messages = 0
+        self.last_problem = ''
+        self.tip_pub = self.create_publisher(PoseStamped, '/sim/tip_pose', 10)
+        self.em_pub = self.create_publisher(PoseStamped, '/em_tracker/raw',
+                                            qos_profile_sensor_data)
+        self.ft_pub = self.create_publisher(WrenchStamped, '/ft_sensor/raw',
+                                            qos_profile_sensor_data)
+        self.create_subscription(JointState, '/sim/true_joint_states', self._on_joints,
+                                 qos_profile_sensor_data)
+        self.create_timer(1.0 / p.em_rate_hz, self._em_tick)
+        self.create_timer(1.0 / p.ft_rate_hz, self._ft_tick)
+        DiagnosticsTimer(self, self._diagnostics)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_joints(self, msg: JointState) -> None:
+        index = {name: i for i, name in enumerate(msg.name)}
+        missing = [n for n in self.joint_names if n not in index]
+        if missing or len(msg.position) != len(msg.name):
+            self.bad_joint_messages += 1
+            self.last_problem = (f'joint state without {missing}' if missing
+                                 else 'joint state with mismatched name/position lengths')
+            return
+        joints = np.array([msg.position[index[n]] for n in self.joint_names])
+        if not np.all(np.isfinite(joints)):
+            self.bad_joint_messages += 1
+            self.last_problem = 'joint state with non-finite positions'
+            return
+        self._joints = joints
+        self._joints_rx = self._now()
+
+    def _em_tick(self) -> None:
+        if self._joints is None:
+            return
+        problem = self.robot.update(self._joints)
+        if problem is not None:
+            self.last_problem = f'mechanics: {problem}'
+        if not np.all(np.isfinite(self.robot.tip_position)):
+            return
+        stamp = self.get_clock().now().to_msg()
+        truth = PoseStamped()
+        truth.header.stamp = stamp
+        truth.header.frame_id = 'ctr_base'
+        _fill_pose(truth, self.robot.tip_position,
+                   matrix_to_quaternion(self.robot.tip_rotation))
+        self.tip_pub.publish(truth)
+        position, quaternion = self.robot.em_sample()
+        em = PoseStamped()
+        em.header.stamp = stamp
+        em.header.frame_id = 'em_tracker'
+        _fill_pose(em, position, quaternion)
+        self.em_pub.publish(em)
+
+    def _ft_tick(self) -> None:
+        if self.robot.last is None:
+            return
+        w = self.robot.ft_sample()
+        msg = WrenchStamped()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = 'ft_sensor'
+        f, t = msg.wrench.force, msg.wrench.torque
+        f.x, f.y, f.z, t.x, t.y, t.z = (float(v) for v in w)
+        self.ft_pub.publish(msg)
+
+    def _diagnostics(self):
+        values = {'failed_solves': self.robot.failed_solves,
+                  'bad_joint_messages': self.bad_joint_messages,
+                  'last_problem': self.last_problem,
+                  'tip_position_mm': np.round(self.robot.tip_position * 1e3, 3).tolist()}
+        if self._joints_rx is None:
+            return [make_status('sim_robot', WARN, 'waiting for /sim/true_joint_states', values)]
+        age = self._now() - self._joints_rx
+        if age > self.params.joint_timeout_s:
+            return [make_status('sim_robot', ERROR, f'true joints stale for {age:.2f} s', values)]
+        return [make_status('sim_robot', OK, 'simulating', values)]
+
+
+def _fill_pose(msg: PoseStamped, position, quaternion) -> None:
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in position)
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = (float(v) for v in quaternion)
+
+
+def main(args=None) -> int:
+    """Entry point of the ``sim_robot`` executable."""
+    return run_node(SimRobotNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,74 @@
+"""Simulated robot: the true tip is the mechanics model's, sensors add what they should."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ctr_control.ingest import RigidTransform, quaternion_to_matrix
+from ctr_control.sim_robot import SensorNoise, SimulatedRobot
+from ctr_models.joints import seed002_joint_map
+from ctr_models.mechanics import MechanicsModel
+from ctr_models.tubeset import load_tubeset
+
+CONFIG_DIR = Path(__file__).resolve().parents[3] / 'config'
+
+
+@pytest.fixture(scope='module')
+def robot_parts():
+    tubeset = load_tubeset(CONFIG_DIR / 'tubesets' / 'seed002_three_tube_simulated_truth.yaml')
+    return MechanicsModel(tubeset, step=2e-3), seed002_joint_map(tubeset)
+
+
+def _rot_z(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+def test_true_tip_is_mechanics_tip_plus_insertion(robot_parts):
+    mechanics, joint_map = robot_parts
+    robot = SimulatedRobot(mechanics, joint_map, RigidTransform(), SensorNoise(), seed=1)
+    joints = np.array([0.1, 0.8, -0.4, 0.03, 0.06])
+    assert robot.update(joints) is None
+    beta, alpha, z = joint_map.to_mechanics(joints)
+    reference = mechanics.solve(beta, alpha)
+    assert robot.tip_position == pytest.approx(reference.tip_position + [0, 0, z], abs=1e-9)
+    assert z == pytest.approx(0.03)
+    assert robot.base_torque == pytest.approx(reference.base_torques[0], abs=1e-9)
+
+
+def test_em_sample_is_tip_in_tracker_frame_with_the_stated_noise(robot_parts):
+    mechanics, joint_map = robot_parts
+    tracker = RigidTransform(_rot_z(0.7), np.array([0.05, -0.02, 0.1]))
+    noise = SensorNoise(em_position_std=5e-4)
+    robot = SimulatedRobot(mechanics, joint_map, tracker, noise, seed=2)
+    robot.update(np.array([0.0, 0.3, 0.2, 0.0, 0.04]))
+    samples = np.array([tracker.apply(robot.em_sample()[0]) for _ in range(2000)])
+    assert samples.mean(axis=0) == pytest.approx(robot.tip_position, abs=1e-4)
+    assert samples.std(axis=0) == pytest.approx([5e-4] * 3, rel=0.1)
+    _, q = robot.em_sample()
+    assert tracker.rotate(quaternion_to_matrix(q)) == pytest.approx(robot.tip_rotation, abs=1e-9)
+
+
+def test_ft_sample_carries_bias_and_base_torque(robot_parts):
+    mechanics, joint_map = robot_parts
+    bias = (0.3, -0.1, 0.5, 0.002, -0.001, 0.003)
+    robot = SimulatedRobot(mechanics, joint_map, RigidTransform(),
+                           SensorNoise(ft_force_std=0.0, ft_torque_std=0.0, ft_bias=bias))
+    robot.update(np.array([0.0, 1.2, -0.5, 0.0, 0.05]))
+    expected = np.array(bias) + np.array([0, 0, 0, 0, 0, robot.base_torque])
+    assert robot.ft_sample() == pytest.approx(expected, abs=1e-12)
+    assert abs(robot.base_torque) > 1e-5   # relative rotation of curved tubes twists them
+
+
+def test_unreachable_configuration_keeps_last_pose_and_says_why(robot_parts):
+    mechanics, joint_map = robot_parts
+    robot = SimulatedRobot(mechanics, joint_map, RigidTransform())
+    robot.update(np.array([0.0, 0.0, 0.0, 0.0, 0.02]))
+    before = robot.tip_position.copy()
+    # Tube 3's carriage pulled 1 m back: no tube 3 past the entry point; beta stays <= 0,
+    # and if the model rejects it, the pose is kept and the reason recorded.
+    reason = robot.update(np.array([0.0, 0.0, 0.0, 0.0, 5.0]))
+    assert reason is not None and robot.failed_solves == 1
+    assert robot.tip_position == pytest.approx(before)
