@@ -6,7 +6,7 @@ from pathlib import Path
 
 
 def config_dir() -> Path:
-    """The stack's config directory: $CTR_CONFIG_DIR (set by env.sh), else ./config."""
+    """Return the config directory: $CTR_CONFIG_DIR (set by env.sh), else ./config."""
     return Path(os.environ.get('CTR_CONFIG_DIR', 'config'))
 
 
