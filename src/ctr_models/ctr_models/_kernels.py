@@ -442,15 +442,21 @@ def reduce_unknowns(x, loaded, torque_tube, z):
 @njit(cache=True)
 def _reduced_residual(z, loaded, beta, alpha, torsional, grid, tube1_present, force, moment,
                       torque_tube, x, r_full, y_torsion, work_torsion, y_full, work_full, r):
+    """Residual r of the Newton unknowns z; returns the largest end-condition violation.
+
+    Unloaded, the returned norm includes the eliminated tube's end value (the invariant makes
+    it -sum_{i != t} GJ_i r_i / GJ_t, which can exceed the others by the ratio of GJs).
+    """
     expand_unknowns(z, loaded, torsional, torque_tube, x)
     if loaded:
         _loaded_residual(x, beta, alpha, torsional, grid, tube1_present, force, moment,
                          torque_tube, y_full, work_full, r)
-        return
+        return _max_abs(r)
     s_break, nsteps, ux, uy, kb, ratio, tube_end = grid
     _unloaded_residual(x, beta, alpha, s_break, nsteps, ux, uy, kb, ratio, y_torsion,
                        work_torsion, r_full)
     reduce_unknowns(r_full, False, torque_tube, r)
+    return _max_abs(r_full)
 
 
 @njit(cache=True)
@@ -484,11 +490,10 @@ def newton_solve(x0, loaded, beta, alpha, torsional, grid, tube1_present, force,
     x_trial = np.empty(n if not loaded else m)
     dz = np.empty(m)
     neg_r = np.empty(m)
-    _reduced_residual(z, loaded, beta, alpha, torsional, grid, tube1_present, force, moment,
-                      torque_tube, x_trial, r_full, y_torsion, work_torsion, y_full, work_full,
-                      r)
+    norm = _reduced_residual(z, loaded, beta, alpha, torsional, grid, tube1_present, force,
+                             moment, torque_tube, x_trial, r_full, y_torsion, work_torsion,
+                             y_full, work_full, r)
     evaluations = 1
-    norm = _max_abs(r)
     if not norm < np.inf:
         return x, norm, 0, STATUS_NOT_FINITE, evaluations, jac
     fresh = False
@@ -512,11 +517,11 @@ def newton_solve(x0, loaded, beta, alpha, torsional, grid, tube1_present, force,
             for _ in range(_MAX_HALVINGS + 1):
                 for j in range(m):
                     z_trial[j] = z[j] + step * dz[j]
-                _reduced_residual(z_trial, loaded, beta, alpha, torsional, grid,
-                                  tube1_present, force, moment, torque_tube, x_trial, r_full,
-                                  y_torsion, work_torsion, y_full, work_full, r_trial)
+                trial_norm = _reduced_residual(
+                    z_trial, loaded, beta, alpha, torsional, grid, tube1_present, force,
+                    moment, torque_tube, x_trial, r_full, y_torsion, work_torsion, y_full,
+                    work_full, r_trial)
                 evaluations += 1
-                trial_norm = _max_abs(r_trial)
                 if trial_norm < norm:
                     accepted = True
                     break

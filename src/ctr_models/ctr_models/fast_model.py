@@ -108,7 +108,8 @@ class FastModel:
         torques = _checked(_vector, 'base_torques', base_torques, n)
         positive = np.flatnonzero(beta > 0.0)
         if positive.size:
-            raise FastModelError(f'beta[{positive[0]}]: must be <= 0, got {beta[positive[0]]!r}')
+            raise FastModelError(f'beta[{positive[0]}]: must be <= 0, got '
+                                 f'{float(beta[positive[0]])!r}')
         if not np.any(beta + self._lengths > 0.0):
             raise FastModelError('beta: no tube reaches past the entry point s = 0')
         status, s, states, rotations, torsion, theta3, tip_material = _kernels_fast.run(

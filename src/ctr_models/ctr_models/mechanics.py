@@ -193,7 +193,7 @@ class MechanicsModel:
             if value > 0.0:
                 raise MechanicsError(f'beta{where}[{i}]: must be <= 0 (tube '
                                      f'{self.tubeset.tubes[i].name!r} proximal end behind the '
-                                     f'entry point), got {value!r}')
+                                     f'entry point), got {float(value)!r}')
         ends = beta + self.tubeset.lengths()
         if not np.any(ends > 0.0):
             raise MechanicsError(f'beta{where}: no tube reaches past the entry point s = 0 '
@@ -281,7 +281,7 @@ def _vector(name: str, value, size: int) -> np.ndarray:
         raise MechanicsError(f'{name}: expected {size} values, got shape {array.shape}')
     bad = np.flatnonzero(~np.isfinite(array))
     if bad.size:
-        raise MechanicsError(f'{name}[{bad[0]}]: must be finite, got {array[bad[0]]!r}')
+        raise MechanicsError(f'{name}[{bad[0]}]: must be finite, got {float(array[bad[0]])!r}')
     return np.ascontiguousarray(array)
 
 

@@ -1,0 +1,1 @@
+"""Benchmark suites of ``ctr-models bench``: each module exposes ``run(args) -> int``."""
