@@ -33,8 +33,13 @@ Guards for a running robot:
 * symmetry: eq 6 is evaluated on the upper triangle and mirrored, so M stays exactly
   symmetric;
 * wind-up: with kappa < 1 and poorly exciting motion, M grows like kappa^-k along
-  unexcited directions; when trace(M) exceeds ``trace_limit`` (default: trace(M_0) =
-  sigma P when kappa < 1) M is scaled back to that trace;
+  unexcited directions; when trace(M) exceeds ``trace_limit`` M is scaled back to that
+  trace.  The default, 100 sigma P when kappa < 1, sits well above the steady state
+  under full excitation: for the seed-002 basis (q = 2, regressors uniform over the
+  workspace) trace(M) settles near 25 sigma P at kappa = 0.995, because the extension
+  variable's basis is poorly conditioned on its travel (lambda_min of E[phi phi^T] is
+  about 5e-4).  Faster forgetting (kappa < 0.99: a memory of 1/(1 - kappa) < 100
+  samples for 125 coefficients) cannot identify the model and runs on the limit;
 * innovation gate: a measurement whose innovation norm |eps_k| exceeds
   ``innovation_gate`` (output units, e.g. m) is skipped and counted;
 * loss of positive definiteness (phi^T M phi < 0 from round-off): M is reset to
@@ -53,6 +58,7 @@ import numpy as np
 from ctr_models.fourier import OUTPUT_NAMES, FourierModel, tensor_basis_and_gradient
 
 ACCEPTED, REJECTED, CLAMPED, NUMERICAL_RESET = 0, 1, 2, 3
+DEFAULT_TRACE_FACTOR = 100.0   # default trace_limit = factor * sigma * P when kappa < 1
 
 
 class RLSInputError(ValueError):
@@ -137,7 +143,7 @@ class RecursiveLeastSquares:
 
     ``sigma``: M_0 = sigma I; ``forgetting``: kappa in (0, 1]; ``innovation_gate``:
     largest accepted |eps| (None: no gate); ``trace_limit``: largest trace(M) (None:
-    sigma P when kappa < 1, no limit when kappa = 1).
+    100 sigma P when kappa < 1, no limit when kappa = 1).
     """
 
     def __init__(self, coefficients: np.ndarray, sigma: float = 0.1, forgetting: float = 1.0,
@@ -158,7 +164,7 @@ class RecursiveLeastSquares:
         self.innovation_gate = innovation_gate
         size = c.shape[1]
         if trace_limit is None and forgetting < 1.0:
-            trace_limit = self.sigma * size
+            trace_limit = DEFAULT_TRACE_FACTOR * self.sigma * size
         self.trace_limit = trace_limit
         self._initial = c.copy()
         self._c = c.copy()
