@@ -276,7 +276,8 @@ def emcy_text(code: int) -> str:
     """Return a readable name of an EMCY error code (falls back to its class)."""
     if code in EMCY_TEXT:
         return EMCY_TEXT[code]
-    generic = EMCY_TEXT.get(code & 0xFF00) or EMCY_CLASS_TEXT.get(code & 0xF000)
+    generic = (EMCY_TEXT.get(code & 0xFF00) or EMCY_CLASS_TEXT.get(code & 0xF000)
+               if code & 0xFF00 else None)
     if generic is not None:
         return f'{generic} (0x{code:04X})'
     return f'error code 0x{code:04X}'

@@ -46,6 +46,7 @@ CAN_ERROR_CLASSES = {
 CAN_ERR_BUSOFF = 0x040
 
 LATENCY_SAMPLES = 20_000
+STILL_FRACTION = 0.01      # a joint below 1 % of its velocity limit counts as stopped
 BUS_DRIVE = 'bus'
 
 
@@ -297,6 +298,7 @@ class MotorDriver:
             if not self.enabled_requested:
                 return True, 'drives already disabled'
             self._begin_stop_ramp()
+            self._stop_deadline = self.clock() + self.config.shutdown_timeout_s
             self._event('info', 'disabling drives: ramping to zero first')
             return True, 'disabling drives'
 
@@ -661,10 +663,11 @@ class MotorDriver:
             return [(self._reset_or(d, co.Target.DISABLED), 0.0) for d in self.drives]
         if self._stop_ramp:
             commands = [ramp_to_zero(d.joint, d.command, dt) for d in self.drives]
-            if all(c == 0.0 for c in commands) and self.phase is not Phase.STOPPING:
+            if self._stop_ramp_done(commands, now):
                 self.enabled_requested = False
                 self._stop_ramp = False
-                self._event('info', 'drives disabled')
+                if self.phase is not Phase.STOPPING:
+                    self._event('info', 'drives stopped: disabling')
             return [(co.controlword_toward(d.state, co.Target.ENABLED), c)
                     for d, c in zip(self.drives, commands)]
         words = [self._reset_or(d, co.Target.ENABLED) for d in self.drives]
@@ -710,15 +713,20 @@ class MotorDriver:
         return velocity_command(drive.joint, drive.hold_position, 0.0, drive.position, 0.0, dt,
                                 self._delay)
 
+    def _stop_ramp_done(self, commands: list[float], now: float) -> bool:
+        """Tell whether the ramp is over: commands zero and joints still (or the timeout)."""
+        still = all(abs(d.velocity) <= STILL_FRACTION * d.joint.velocity_max
+                    for d in self.drives)
+        return (still and all(c == 0.0 for c in commands)) or now > self._stop_deadline
+
     def _advance_shutdown(self, now: float) -> None:
-        ramp_done = all(d.command == 0.0 for d in self.drives)
-        if ramp_done or now > self._stop_deadline:
-            self.enabled_requested = False
-            self._stop_ramp = False
+        """After the ramp: once no drive is enabled, NMT pre-operational and STOPPED."""
+        if self._stop_ramp:
+            return
         disabled = all(d.state not in (co.DriveState.OPERATION_ENABLED,
                                        co.DriveState.QUICK_STOP_ACTIVE)
                        for d in self.drives if d.started)
-        if (ramp_done and disabled) or now > self._stop_deadline + self.config.enable_timeout_s:
+        if disabled or now > self._stop_deadline + self.config.enable_timeout_s:
             self._send(codec.encode_nmt(co.NmtCommand.ENTER_PRE_OPERATIONAL, 0), now)
             for drive in self.drives:
                 drive.started = False

@@ -256,7 +256,12 @@ class SimulatedAmplifier:
         return float(self.target_velocity) if self._following() else 0.0
 
     def advance(self, now: float) -> None:
-        """Integrate the motor from the previous call to ``now`` (first-order lag, a-limit)."""
+        """Integrate the motor from the previous call to ``now``.
+
+        Each substep is exact: for the unsaturated lag v -> V + (v - V) e^{-h/tau} with
+        x advanced by the integral V h + (v - V) tau (1 - e^{-h/tau}); when the lag would
+        demand more than the acceleration limit, constant acceleration at the limit.
+        """
         if self._last_time is None:
             self._last_time = now
             return
@@ -264,24 +269,42 @@ class SimulatedAmplifier:
         if span <= 0:
             return
         self._last_time = now
-        following = self._following()
-        reference = self._reference_velocity()
         steps = max(1, math.ceil(span / SUBSTEP_S))
         h = span / steps
-        for _ in range(steps):
-            if following:
-                a = (reference - self.velocity) / self.tau
-                limit = self.acceleration_limit
-            else:                       # quick stop, fault reaction, disabled: ramp to zero
-                a = -math.copysign(self.quick_stop_deceleration, self.velocity) \
-                    if self.velocity else 0.0
-                if abs(self.velocity) <= self.quick_stop_deceleration * h:
-                    a = -self.velocity / h
-                limit = self.quick_stop_deceleration
-            a = limit if a > limit else -limit if a < -limit else a
-            self.velocity += a * h
-            self.position += self.velocity * h
-            self.acceleration = a
+        if self._following():
+            reference = float(self.target_velocity)
+            decay = math.exp(-h / self.tau)
+            for _ in range(steps):
+                self._lag_step(reference, h, decay)
+        else:                       # quick stop, fault reaction, disabled: ramp to zero
+            for _ in range(steps):
+                self._ramp_step(h)
+
+    def _lag_step(self, reference: float, h: float, decay: float) -> None:
+        v = self.velocity
+        if abs(reference - v) <= self.acceleration_limit * self.tau:
+            gap = v - reference
+            self.velocity = reference + gap * decay
+            self.position += reference * h + gap * self.tau * (1.0 - decay)
+            self.acceleration = (self.velocity - v) / h
+            return
+        a = math.copysign(self.acceleration_limit, reference - v)
+        self._constant_acceleration(a, h)
+
+    def _ramp_step(self, h: float) -> None:
+        v = self.velocity
+        if abs(v) <= self.quick_stop_deceleration * h:
+            t_stop = abs(v) / self.quick_stop_deceleration
+            self.position += 0.5 * v * t_stop
+            self.velocity = 0.0
+            self.acceleration = -v / h
+            return
+        self._constant_acceleration(-math.copysign(self.quick_stop_deceleration, v), h)
+
+    def _constant_acceleration(self, a: float, h: float) -> None:
+        self.position += self.velocity * h + 0.5 * a * h * h
+        self.velocity += a * h
+        self.acceleration = a
 
 
 class SimulatedAmplifierBank:

@@ -1,0 +1,148 @@
+import math
+
+import pytest
+
+from ctr_hw_can import cia402 as co
+from ctr_hw_can import codec
+from ctr_hw_can.config import AmplifierDynamics
+from ctr_hw_can.sim_amplifier import EMCY_SYNC_LOSS, SimulatedAmplifier
+
+TAU, A_LIM, QSD = 0.004, 50.0, 200.0      # counts_per_unit = 1: joint units = counts
+
+
+def decoder():
+    return codec.FrameDecoder([7])
+
+
+def make_amp(sync_timeout_s=0.0):
+    dyn = AmplifierDynamics(time_constant_s=TAU, acceleration_limit=A_LIM,
+                            quick_stop_deceleration=QSD)
+    return SimulatedAmplifier(7, 1.0, dyn, sync_timeout_s=sync_timeout_s)
+
+
+def operational(amp, t=0.0):
+    amp.advance(t)
+    amp.handle(codec.Nmt(co.NmtCommand.START, 7), t)
+    amp.handle(codec.SdoRequest(7, 0x2F, co.OD_MODES_OF_OPERATION, 0, b'\x03\0\0\0'), t)
+    return amp
+
+
+def command(amp, t, controlword, velocity):
+    amp.handle(codec.CommandPdo(7, controlword, velocity), t)
+    return amp.handle(codec.Sync(), t)
+
+
+def enabled(amp, t=0.0):
+    operational(amp, t)
+    for word in (co.Controlword.SHUTDOWN, co.Controlword.SWITCH_ON,
+                 co.Controlword.ENABLE_OPERATION):
+        command(amp, t, word, 0)
+    assert amp.state is co.DriveState.OPERATION_ENABLED
+    return amp
+
+
+def test_first_order_lag_matches_closed_form():
+    amp = enabled(make_amp())
+    V = 0.1                              # V / tau = 25 < A_LIM: never saturates
+    command(amp, 0.0, co.Controlword.ENABLE_OPERATION, 0)
+    amp.target_velocity = V              # integers on the bus; the model takes any value
+    for t in (0.001, 0.004, 0.0123, 0.05):
+        amp.advance(t)
+        assert amp.velocity == pytest.approx(V * (1 - math.exp(-t / TAU)), rel=1e-9)
+        assert amp.position == pytest.approx(V * (t - TAU * (1 - math.exp(-t / TAU))),
+                                             rel=1e-9)
+
+
+def test_acceleration_limit_then_lag():
+    amp = enabled(make_amp())
+    command(amp, 0.0, co.Controlword.ENABLE_OPERATION, 10)   # 10 / tau = 2500 >> A_LIM
+    amp.advance(0.1)
+    assert amp.velocity == pytest.approx(A_LIM * 0.1)
+    assert amp.position == pytest.approx(0.5 * A_LIM * 0.1 ** 2)
+    amp.advance(1.0)                     # limit ends at v = 10 - A_LIM tau, then the lag
+    assert amp.velocity == pytest.approx(10, rel=1e-6)
+
+
+def test_quick_stop_ramps_at_quick_stop_deceleration():
+    amp = enabled(make_amp())
+    command(amp, 0.0, co.Controlword.ENABLE_OPERATION, 10)
+    amp.advance(1.0)
+    x0, v0 = amp.position, amp.velocity
+    frames = command(amp, 1.0, co.Controlword.QUICK_STOP, 10)
+    assert amp.state is co.DriveState.QUICK_STOP_ACTIVE
+    assert co.decode_statusword(decoder().decode(frames[0]).statusword) is \
+        co.DriveState.QUICK_STOP_ACTIVE
+    amp.advance(1.0 + 0.5 * v0 / QSD)
+    assert amp.velocity == pytest.approx(0.5 * v0)
+    amp.advance(2.0)
+    assert amp.velocity == 0.0
+    assert amp.position - x0 == pytest.approx(v0 ** 2 / (2 * QSD), rel=1e-6)
+
+
+def test_pdos_ignored_until_operational_and_feedback_sampled_at_sync():
+    amp = make_amp()
+    amp.advance(0.0)
+    assert amp.handle(codec.Sync(), 0.0) == []
+    amp.handle(codec.CommandPdo(7, co.Controlword.SHUTDOWN, 0), 0.0)
+    operational(amp)
+    frames = amp.handle(codec.Sync(), 0.0)
+    fb = decoder().decode(frames[0])
+    assert co.decode_statusword(fb.statusword) is co.DriveState.SWITCH_ON_DISABLED
+    assert fb.position == 0
+
+
+def test_sdo_server_answers_and_aborts():
+    amp = make_amp()
+    d = decoder()
+
+    def ask(command, index, data=b'\0\0\0\0'):
+        return d.decode(amp.handle(codec.SdoRequest(7, command, index, 0, data), 0.0)[0])
+
+    r = ask(co.SDO_UPLOAD_REQUEST, co.OD_DEVICE_TYPE)
+    assert r.command == 0x43 and int.from_bytes(r.data, 'little') == 0x00020192
+    r = ask(0x2B, co.OD_HEARTBEAT_PRODUCER_TIME, b'\x32\x00\0\0')
+    assert r.command == co.SDO_DOWNLOAD_RESPONSE and amp.heartbeat_period_s == 0.05
+    assert ask(0x23, 0x2000).abort_code == co.SDO_ABORT_NO_OBJECT
+    assert ask(0x2B, co.OD_STATUSWORD).abort_code == co.SDO_ABORT_READ_ONLY
+    assert ask(0x2F, co.OD_MODES_OF_OPERATION, b'\x01\0\0\0').abort_code == \
+        co.SDO_ABORT_VALUE_RANGE
+
+
+def test_heartbeat_production_and_drop():
+    amp = make_amp()
+    amp.advance(0.0)
+    amp.handle(codec.SdoRequest(7, 0x2B, co.OD_HEARTBEAT_PRODUCER_TIME, 0, b'\x0a\0\0\0'), 0.0)
+    beats = [f for t in range(1, 51) for f in amp.tick(t * 0.001)]
+    assert len(beats) == 5                                   # every 10 ms over 50 ms
+    assert decoder().decode(beats[0]) == codec.Heartbeat(7, co.NmtState.PRE_OPERATIONAL)
+    amp.drop_heartbeat()
+    assert [f for t in range(51, 101) for f in amp.tick(t * 0.001)] == []
+
+
+def test_emcy_fault_and_persistent_reset_refusal():
+    amp = enabled(make_amp())
+    amp.raise_emcy(0x4210, persistent=True)
+    out = amp.tick(0.01)
+    emcy = decoder().decode(out[0])
+    assert (emcy.error_code, amp.state) == (0x4210, co.DriveState.FAULT)
+    command(amp, 0.02, co.Controlword.FAULT_RESET, 0)
+    assert amp.state is co.DriveState.FAULT                  # cause not cleared
+    amp.clear_fault()
+    command(amp, 0.03, 0, 0)
+    command(amp, 0.04, co.Controlword.FAULT_RESET, 0)
+    assert amp.state is co.DriveState.SWITCH_ON_DISABLED
+
+
+def test_silent_amplifier_answers_nothing():
+    amp = operational(make_amp())
+    amp.stop_answering()
+    assert amp.handle(codec.Sync(), 0.0) == []
+    assert amp.handle(codec.SdoRequest(7, 0x40, co.OD_DEVICE_TYPE, 0, b'\0' * 4), 0.0) == []
+
+
+def test_sync_loss_faults_an_enabled_drive():
+    amp = enabled(make_amp(sync_timeout_s=0.1))
+    assert amp.tick(0.05) == []
+    out = amp.tick(0.2)
+    assert amp.state is co.DriveState.FAULT
+    assert decoder().decode(out[0]).error_code == EMCY_SYNC_LOSS
