@@ -482,7 +482,7 @@ class FitErrors:
 
     def format(self) -> str:
         """One human-readable line."""
-        return (f'held-out n={self.count} (mechanics failed on {self.failed_mechanics}): '
+        return (f'n={self.count} (mechanics failed on {self.failed_mechanics} more): '
                 f'position RMS {self.rms_position_mm:.4f} mm, max {self.max_position_mm:.4f} mm; '
                 f'direction RMS {self.rms_direction_deg:.4f} deg, '
                 f'max {self.max_direction_deg:.4f} deg')
