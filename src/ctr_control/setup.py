@@ -23,6 +23,8 @@ setup(
             'haptic_sim = ctr_control.haptic_sim_node:main',
             'sensor_ingest = ctr_control.sensor_ingest_node:main',
             'sim_robot = ctr_control.sim_robot_node:main',
+            'teleop = ctr_control.teleop_node:main',
+            'adaptive_estimator = ctr_control.adaptive_estimator_node:main',
             'ctr-bringup = ctr_control.bringup:main',
         ],
     },

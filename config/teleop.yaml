@@ -1,0 +1,15 @@
+# Teleoperation loop (ctr_control/teleop): seed 002's 1 kHz loop.
+teleop:
+  ros__parameters:
+    model_file: models/seed002_fourier_q2.json   # relative: config/
+    rate_hz: 1000.0
+    # Joint order: tube1_rotation, tube2_rotation, tube3_rotation, outer_translation,
+    # tube3_translation (rad/s, m/s).
+    max_velocity: [1.5, 1.5, 1.5, 0.03, 0.03]
+    mapping: absolute           # the simulated master traces the square in robot coordinates
+    scale: 1.0
+    offset: [0.0, 0.0, 0.0]
+    haptic_timeout_s: 0.05
+    ik_time_limit_s: 0.0005
+    ik_max_iterations: 30
+    auto_engage: true

@@ -1,0 +1,174 @@
+"""Adaptive estimator node: RLS refinement of the Fourier model from the EM tracker (240 Hz).
+
+Seed 002: "The adaptive model estimator runs at 240 Hz reading the position of the robot
+tip from an electromagnetic (EM) sensor and updating the kinematic model." Each
+``/ctr/tip_measured`` sample (registered and filtered by ``sensor_ingest``) is paired with
+the joints at its time stamp (:class:`ctr_control.estimation.JointHistory`, fed by
+``/ctr/joint_states``) and given to recursive least squares
+(:class:`ctr_models.rls.FourierModelEstimator`, eqs 4-7). The newest model is published on
+``/ctr/kinematic_model`` (ctr_interfaces/FourierModel, transient-local, so a late teleop node
+still gets it) at most at ``publish_rate_hz``. Services: ``~/reset`` (std_srvs/Trigger: back
+to the offline model), ``~/enable`` (std_srvs/SetBool: adaptation on/off).
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from ctr_common.diagnostics import OK, WARN, DiagnosticsTimer, make_status
+from ctr_common.node_runner import run_node
+from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
+from ctr_common.paths import resolve_config_path
+from ctr_control.estimation import JointHistory
+from ctr_control.qos import MODEL_QOS
+from ctr_interfaces.msg import FourierModel as FourierModelMsg
+from ctr_models.fourier import FourierModel, FourierModelError
+from ctr_models.rls import FourierModelEstimator
+from ctr_models.timing import summarize
+
+
+def _stamp_seconds(stamp) -> float:
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+class AdaptiveEstimatorNode(Node):
+    """Refine the kinematic model online and publish it."""
+
+    NODE_NAME = 'adaptive_estimator'
+    PARAMETERS = (
+        ParameterSpec('model_file', 'models/seed002_fourier_q2.json',
+                      'Offline Fourier model (relative paths: the config directory).'),
+        ParameterSpec('sigma', 0.1, 'M_0 = sigma I (seed 002: 0.1).', min=1e-9, max=1e9),
+        ParameterSpec('forgetting_factor', 1.0, 'kappa of eq 4 (seed 002: 1).', min=0.5,
+                      max=1.0),
+        ParameterSpec('innovation_gate', 0.01, 'Skip a sample whose prediction error exceeds '
+                      'this (m); 0 disables the gate.', min=0.0, max=1.0),
+        ParameterSpec('trace_limit', 0.0, 'Bound on trace(M) against wind-up when kappa < 1; '
+                      '0: the library default (100 sigma P when kappa < 1).', min=0.0),
+        ParameterSpec('publish_rate_hz', 240.0, 'Highest rate of model publications (Hz).',
+                      min=0.1, max=1000.0),
+        ParameterSpec('adapt', True, 'Adapt from the start (else publish the offline model).'),
+        ParameterSpec('max_joint_age_s', 0.01, 'Largest gap between a tip sample and the '
+                      'newest joints that still pairs them (s).', min=1e-4, max=1.0),
+        ParameterSpec('frame_id', 'ctr_base', 'Frame of the published model.'),
+    )
+
+    def __init__(self, **node_kwargs):
+        super().__init__(self.NODE_NAME, **node_kwargs)
+        p = self.params = declare_parameters(self, self.PARAMETERS)
+        try:
+            self.offline = FourierModel.load(resolve_config_path(p.model_file))
+            self.estimator = FourierModelEstimator(
+                self.offline, sigma=p.sigma, forgetting=p.forgetting_factor,
+                innovation_gate=p.innovation_gate or None, trace_limit=p.trace_limit or None)
+        except FourierModelError as exc:
+            raise ParameterError('model_file', str(exc)) from None
+        self.joint_names = list(self.offline.joint_map.joint_names)
+        self.history = JointHistory(len(self.joint_names),
+                                    max_extrapolation_s=p.max_joint_age_s)
+        self.adapting = p.adapt
+        self.unpaired = 0
+        self.skipped = 0
+        self.last_problem = ''
+        self._update_times: list[float] = []
+        self._last_publish = -np.inf
+        self._published_version = -1
+        self.model_pub = self.create_publisher(FourierModelMsg, '/ctr/kinematic_model',
+                                               MODEL_QOS)
+        self.create_subscription(JointState, '/ctr/joint_states', self._on_joints,
+                                 qos_profile_sensor_data)
+        self.create_subscription(PoseStamped, '/ctr/tip_measured', self._on_tip, 10)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(SetBool, '~/enable', self._on_enable)
+        DiagnosticsTimer(self, self._diagnostics)
+        self._publish(force=True)
+
+    def _publish(self, force: bool = False) -> None:
+        now = time.monotonic()
+        model = self.estimator.current_model()
+        if not force and (model.version == self._published_version
+                          or now - self._last_publish < 1.0 / self.params.publish_rate_hz):
+            return
+        msg = FourierModelMsg(**model.to_message_fields())
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.params.frame_id
+        self.model_pub.publish(msg)
+        self._last_publish = now
+        self._published_version = model.version
+
+    def _on_joints(self, msg: JointState) -> None:
+        index = {name: i for i, name in enumerate(msg.name)}
+        if any(n not in index for n in self.joint_names) or len(msg.position) != len(msg.name):
+            self.last_problem = 'joint state does not name every joint'
+            return
+        t = _stamp_seconds(msg.header.stamp)
+        if not self.history.add(t, [msg.position[index[n]] for n in self.joint_names]):
+            self.last_problem = 'joint state out of order or not finite: dropped'
+
+    def _on_tip(self, msg: PoseStamped) -> None:
+        if not self.adapting:
+            return
+        joints = self.history.at(_stamp_seconds(msg.header.stamp))
+        if isinstance(joints, str):
+            self.unpaired += 1
+            self.last_problem = joints
+            return
+        p = msg.pose.position
+        start = time.perf_counter()
+        try:
+            accepted = self.estimator.update(joints, [p.x, p.y, p.z])
+        except ValueError as exc:
+            self.skipped += 1
+            self.last_problem = f'tip sample refused: {exc}'
+            return
+        self._update_times.append(time.perf_counter() - start)
+        if len(self._update_times) > 4096:
+            del self._update_times[:2048]
+        if not accepted:
+            self.skipped += 1
+            self.last_problem = 'innovation beyond the gate: sample skipped'
+            return
+        self._publish()
+
+    def _on_reset(self, _request, response):
+        self.estimator.reset()
+        self._publish(force=True)
+        response.success = True
+        response.message = f'reset to the offline model (version {self.estimator.version})'
+        return response
+
+    def _on_enable(self, request, response):
+        self.adapting = bool(request.data)
+        response.success = True
+        response.message = 'adapting' if self.adapting else 'adaptation paused'
+        return response
+
+    def _diagnostics(self):
+        stats = self.estimator.rls.stats
+        values = {'model_version': self.estimator.version, 'updates': stats.updates,
+                  'skipped': self.skipped, 'unpaired_tip_samples': self.unpaired,
+                  'last_problem': self.last_problem}
+        values.update(gated=stats.rejected, trace_clamps=stats.trace_clamps,
+                      numerical_resets=stats.numerical_resets, resets=stats.resets)
+        if self._update_times:
+            s = summarize(self._update_times)
+            values.update(update_median_s=s.median, update_p99_s=s.p99, update_max_s=s.max)
+        if not self.adapting:
+            return [make_status('adaptive_estimator', WARN, 'adaptation paused', values)]
+        return [make_status('adaptive_estimator', OK, 'adapting', values)]
+
+
+def main(args=None) -> int:
+    """Entry point of the ``adaptive_estimator`` executable."""
+    return run_node(AdaptiveEstimatorNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,58 @@
+"""Pairing tip measurements with the joints they were taken at (no ROS imports).
+
+The EM tracker samples the tip at 240 Hz; the driver publishes joint states at its own
+motor-loop rate. RLS (seed 002, eqs 5-7) needs the joints *at the instant of each tip
+sample*: :class:`JointHistory` keeps the recent joint samples in a ring buffer and
+interpolates linearly at the tip sample's time stamp. A tip sample older than the buffer
+or newer than the newest joints by more than ``max_extrapolation_s`` is refused (it would
+pair a tip with the wrong configuration).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+class JointHistory:
+    """Ring buffer of (time, joints) with linear interpolation at a given time."""
+
+    def __init__(self, n_joints: int, capacity: int = 512, max_extrapolation_s: float = 0.01):
+        if n_joints < 1 or capacity < 2:
+            raise ValueError('need n_joints >= 1 and capacity >= 2')
+        self._t = np.full(capacity, -np.inf)
+        self._q = np.zeros((capacity, n_joints))
+        self._next = 0
+        self._count = 0
+        self.capacity = capacity
+        self.max_extrapolation_s = max_extrapolation_s
+
+    def __len__(self) -> int:
+        return self._count
+
+    def add(self, t: float, joints) -> bool:
+        """Append a sample; False (and nothing stored) if out of order or not finite."""
+        q = np.asarray(joints, dtype=float)
+        newest = self._t[(self._next - 1) % self.capacity] if self._count else -np.inf
+        if not (np.isfinite(t) and np.all(np.isfinite(q))) or t <= newest:
+            return False
+        self._t[self._next] = t
+        self._q[self._next] = q
+        self._next = (self._next + 1) % self.capacity
+        self._count = min(self._count + 1, self.capacity)
+        return True
+
+    def at(self, t: float) -> np.ndarray | str:
+        """Joints at time ``t`` (interpolated), or why they are not known."""
+        if self._count == 0:
+            return 'no joint samples yet'
+        order = (np.arange(self._count) + self._next - self._count) % self.capacity
+        times = self._t[order]
+        if t < times[0]:
+            return f'tip sample {times[0] - t:.4f} s older than the joint history'
+        if t >= times[-1]:
+            if t - times[-1] > self.max_extrapolation_s:
+                return f'tip sample {t - times[-1]:.4f} s newer than the newest joints'
+            return self._q[order[-1]].copy()
+        k = int(np.searchsorted(times, t, side='right'))
+        t0, t1 = times[k - 1], times[k]
+        w = (t - t0) / (t1 - t0)
+        return (1.0 - w) * self._q[order[k - 1]] + w * self._q[order[k]]

@@ -1,0 +1,169 @@
+"""The teleoperation loop's work, one cycle at a time (no ROS imports).
+
+Seed 002 (section III): "The teleoperation loop operates at 1 kHz reading commands from
+the haptic device, computing the inverse kinematics using root finding and updating the
+set point for the motor controller." One :meth:`TeleopController.step`:
+
+1. maps the newest haptic stylus pose to a tip goal (absolute: ``offset + scale p``;
+   relative: the tip where the operator engaged plus ``scale`` times the stylus motion
+   since then, the usual clutch of a master-slave system);
+2. solves the inverse kinematics on the current Fourier model, warm-started
+   (``ctr_models.ik``); an unreachable goal yields the nearest reachable configuration;
+3. limits each joint's step to ``max_velocity * period`` so that no set point asks a motor
+   for more than its velocity limit, and computes the velocity feed-forward;
+4. holds (same set point, zero velocity) when the stylus stream is stale, the goal is
+   invalid or the loop is not engaged, and says why.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+import time
+
+import numpy as np
+
+from ctr_models.fourier import FourierModel
+from ctr_models.ik import IKInputError, IKResult, IKSolver
+
+
+@dataclass
+class TeleopCommand:
+    """One cycle's output: joint set points (rad, m), velocity feed-forward, and why."""
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    holding: bool
+    reason: str
+    ik: IKResult | None = None
+
+
+@dataclass
+class TeleopCounters:
+    """What the loop has done since start."""
+
+    cycles: int = 0
+    holds: int = 0
+    ik_failures: int = 0
+    velocity_limited: int = 0
+    invalid_goals: int = 0
+    ik_time_max_s: float = 0.0
+    ik_iterations_max: int = 0
+    last_problem: str = ''
+
+
+class TeleopController:
+    """Haptic pose -> tip goal -> IK -> rate-limited joint set points."""
+
+    def __init__(self, model: FourierModel, period_s: float, max_velocity,
+                 mapping: str = 'absolute', scale: float = 1.0, offset=(0.0, 0.0, 0.0),
+                 haptic_timeout_s: float = 0.05, ik_time_limit_s: float = 5e-4,
+                 ik_max_iterations: int = 30):
+        n = model.joint_map.n_joints
+        vmax = np.asarray(max_velocity, dtype=float)
+        if vmax.shape != (n,) or not np.all(np.isfinite(vmax)) or np.any(vmax <= 0):
+            raise ValueError(f'max_velocity: expected {n} positive finite values, got {vmax}')
+        if mapping not in ('absolute', 'relative'):
+            raise ValueError(f"mapping: must be 'absolute' or 'relative', got {mapping!r}")
+        if not (period_s > 0 and scale > 0 and haptic_timeout_s > 0):
+            raise ValueError('period_s, scale and haptic_timeout_s must be > 0')
+        self.model = model
+        self.joint_map = model.joint_map
+        self.period_s = float(period_s)
+        self.max_step = vmax * self.period_s
+        self.mapping = mapping
+        self.scale = float(scale)
+        self.offset = np.asarray(offset, dtype=float)
+        self.haptic_timeout_s = float(haptic_timeout_s)
+        self.ik = IKSolver(model, max_iterations=ik_max_iterations,
+                           time_limit_s=ik_time_limit_s)
+        self.counters = TeleopCounters()
+        self.engaged = False
+        self._command: np.ndarray | None = None
+        self._measured: np.ndarray | None = None
+        self._anchor_tip: np.ndarray | None = None
+        self._anchor_haptic: np.ndarray | None = None
+        self._warm_start: np.ndarray | None = None
+        self._zero = np.zeros(n)
+
+    # -- state from outside ---------------------------------------------------------------
+    def set_model(self, model: FourierModel) -> None:
+        """Swap in a new estimate of the model (same structure) for the next cycle."""
+        self.ik.set_model(model)
+        self.model = model
+
+    def set_measured_joints(self, joints) -> None:
+        """Newest measured joints (from the driver); used when engaging."""
+        self._measured = np.asarray(joints, dtype=float).copy()
+
+    def engage(self, haptic_position=None) -> str | None:
+        """Start following the master from the measured joints; return why not, or None."""
+        if self._measured is None:
+            return 'no measured joint state yet'
+        self._command = self._measured.copy()
+        self.ik.reset()
+        if self.mapping == 'relative':
+            if haptic_position is None:
+                return 'relative mapping needs a stylus pose to engage'
+            self._anchor_tip = self.model.evaluate(self._command).position
+            self._anchor_haptic = np.asarray(haptic_position, dtype=float).copy()
+        self._warm_start = self._command.copy()
+        self.engaged = True
+        return None
+
+    def disengage(self) -> None:
+        """Stop following the master; the next steps hold."""
+        self.engaged = False
+
+    @property
+    def command(self) -> np.ndarray | None:
+        """The last commanded joint set points."""
+        return None if self._command is None else self._command.copy()
+
+    # -- one cycle ----------------------------------------------------------------------------
+    def goal_from_haptic(self, haptic_position) -> np.ndarray:
+        """Map a stylus position to a tip goal position (m, ctr_base)."""
+        h = np.asarray(haptic_position, dtype=float)
+        if self.mapping == 'absolute':
+            return self.offset + self.scale * h
+        return self._anchor_tip + self.scale * (h - self._anchor_haptic)
+
+    def _hold(self, reason: str) -> TeleopCommand:
+        self.counters.holds += 1
+        self.counters.last_problem = reason
+        positions = self._command if self._command is not None else (
+            self._measured if self._measured is not None else self._zero)
+        return TeleopCommand(positions.copy(), self._zero.copy(), True, reason)
+
+    def step(self, now_s: float, haptic_position, haptic_direction,
+             haptic_time_s: float | None) -> TeleopCommand:
+        """Run one cycle at time ``now_s`` with the newest stylus sample."""
+        self.counters.cycles += 1
+        if not self.engaged:
+            return self._hold('not engaged')
+        if haptic_time_s is None or now_s - haptic_time_s > self.haptic_timeout_s:
+            age = math.inf if haptic_time_s is None else now_s - haptic_time_s
+            return self._hold(f'haptic stream stale ({age:.3f} s old)')
+        goal = self.goal_from_haptic(haptic_position)
+        initial = None
+        if self._warm_start is not None:
+            initial, self._warm_start = self._warm_start, None
+        t0 = time.perf_counter()
+        try:
+            result = self.ik.solve(goal, haptic_direction, initial_joints=initial)
+        except IKInputError as exc:
+            self.counters.invalid_goals += 1
+            return self._hold(f'invalid goal: {exc}')
+        elapsed = time.perf_counter() - t0
+        c = self.counters
+        c.ik_time_max_s = max(c.ik_time_max_s, elapsed)
+        c.ik_iterations_max = max(c.ik_iterations_max, result.iterations)
+        if not result.success:
+            c.ik_failures += 1
+            c.last_problem = result.message
+        step = result.joints - self._command
+        limited = np.clip(step, -self.max_step, self.max_step)
+        if np.any(limited != step):
+            c.velocity_limited += 1
+        self._command = self._command + limited
+        return TeleopCommand(self._command.copy(), limited / self.period_s, False,
+                             'tracking' if result.success else 'nearest reachable', result)

@@ -1,0 +1,203 @@
+"""Teleoperation node: the 1 kHz loop of seed 002 (haptic pose -> IK -> joint set points).
+
+Subscribes ``/haptic/measured_cp`` (geometry_msgs/PoseStamped, sensor-data QoS; the newest
+stylus pose is kept), ``/ctr/joint_states`` (sensor_msgs/JointState from the driver: used to
+engage from where the robot is) and ``/ctr/kinematic_model`` (ctr_interfaces/FourierModel,
+transient-local: the estimator's newest model). Publishes ``/ctr/joint_command``
+(sensor_msgs/JointState: position set points and velocity feed-forward, reliable, depth 1)
+every cycle. Services: ``~/engage`` (std_srvs/SetBool). Each cycle is timed
+(:class:`ctr_common.loop_stats.LoopStatistics`: overruns of the period are counted and
+reported on /diagnostics with the IK's own figures). The work is done by
+:class:`ctr_control.teleop.TeleopController`.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
+
+from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status
+from ctr_common.loop_stats import LoopStatistics
+from ctr_common.node_runner import run_node
+from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
+from ctr_common.paths import resolve_config_path
+from ctr_control.ingest import quaternion_to_matrix
+from ctr_control.qos import COMMAND_QOS, MODEL_QOS
+from ctr_control.teleop import TeleopController
+from ctr_interfaces.msg import FourierModel as FourierModelMsg
+from ctr_models.fourier import FourierModel, FourierModelError
+
+
+def _stamp_seconds(stamp) -> float:
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+class TeleopNode(Node):
+    """Run the teleoperation loop on a timer."""
+
+    NODE_NAME = 'teleop'
+    PARAMETERS = (
+        ParameterSpec('model_file', 'models/seed002_fourier_q2.json',
+                      'Offline Fourier model (relative paths: the config directory).'),
+        ParameterSpec('rate_hz', 1000.0, 'Loop rate (Hz); seed 002: 1 kHz.', min=1.0,
+                      max=5000.0),
+        ParameterSpec('max_velocity', [1.0, 1.0, 1.0, 0.02, 0.02],
+                      'Per-joint velocity limit (rad/s or m/s), joint order of the model.',
+                      length=-1, min=1e-6),
+        ParameterSpec('mapping', 'absolute', "'absolute' (goal = offset + scale p) or "
+                      "'relative' (clutch: motion since engaging).",
+                      choices=('absolute', 'relative')),
+        ParameterSpec('scale', 1.0, 'Master-to-slave motion scale.', min=1e-3, max=100.0),
+        ParameterSpec('offset', [0.0, 0.0, 0.0], 'Absolute mapping offset (m).', length=3),
+        ParameterSpec('haptic_timeout_s', 0.05, 'Stylus stream stale after (s): hold.',
+                      min=1e-3, max=5.0),
+        ParameterSpec('ik_time_limit_s', 5e-4, 'Wall-time cap of one IK solve (s).',
+                      min=1e-5, max=0.01),
+        ParameterSpec('ik_max_iterations', 30, 'Iteration cap of one IK solve.', min=1,
+                      max=1000),
+        ParameterSpec('auto_engage', True, 'Engage as soon as joints and stylus are seen.'),
+    )
+
+    def __init__(self, **node_kwargs):
+        super().__init__(self.NODE_NAME, **node_kwargs)
+        p = self.params = declare_parameters(self, self.PARAMETERS)
+        path = resolve_config_path(p.model_file)
+        try:
+            model = FourierModel.load(path)
+            self.controller = TeleopController(
+                model, 1.0 / p.rate_hz, p.max_velocity, p.mapping, p.scale, p.offset,
+                p.haptic_timeout_s, p.ik_time_limit_s, p.ik_max_iterations)
+        except FourierModelError as exc:
+            raise ParameterError('model_file', str(exc)) from None
+        except ValueError as exc:
+            raise ParameterError('max_velocity' if 'max_velocity' in str(exc) else 'mapping',
+                                 str(exc)) from None
+        self.controller.ik.warm_up()          # compile (or load) the numba kernels now
+        self.joint_names = list(model.joint_map.joint_names)
+        self._haptic_position: np.ndarray | None = None
+        self._haptic_direction = np.array([0.0, 0.0, 1.0])
+        self._haptic_time: float | None = None
+        self.model_updates = 0
+        self.rejected_models = 0
+        self.stats = LoopStatistics(1.0 / p.rate_hz)
+        self._command = JointState(name=self.joint_names)
+        self.command_pub = self.create_publisher(JointState, '/ctr/joint_command', COMMAND_QOS)
+        self.create_subscription(JointState, '/ctr/joint_states', self._on_joints,
+                                 qos_profile_sensor_data)
+        self.create_subscription(FourierModelMsg, '/ctr/kinematic_model', self._on_model,
+                                 MODEL_QOS)
+        self.create_subscription(PoseStamped, '/haptic/measured_cp', self._on_haptic,
+                                 qos_profile_sensor_data)
+        self.create_service(SetBool, '~/engage', self._on_engage)
+        self.create_timer(1.0 / p.rate_hz, self._cycle)
+        DiagnosticsTimer(self, self._diagnostics)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # -- inputs -------------------------------------------------------------------------------
+    def _on_haptic(self, msg) -> None:
+        p, q = msg.pose.position, msg.pose.orientation
+        position = np.array([p.x, p.y, p.z])
+        quat = np.array([q.x, q.y, q.z, q.w])
+        if not (np.all(np.isfinite(position)) and np.all(np.isfinite(quat))
+                and np.linalg.norm(quat) > 1e-9):
+            self.controller.counters.invalid_goals += 1
+            self.controller.counters.last_problem = 'non-finite stylus pose dropped'
+            return
+        self._haptic_position = position
+        self._haptic_direction = quaternion_to_matrix(quat)[:, 2]
+        self._haptic_time = self._now()
+
+    def _on_joints(self, msg: JointState) -> None:
+        index = {name: i for i, name in enumerate(msg.name)}
+        if any(n not in index for n in self.joint_names) or len(msg.position) != len(msg.name):
+            self.controller.counters.last_problem = 'joint state does not name every joint'
+            return
+        joints = np.array([msg.position[index[n]] for n in self.joint_names])
+        if np.all(np.isfinite(joints)):
+            self.controller.set_measured_joints(joints)
+
+    def _on_model(self, msg: FourierModelMsg) -> None:
+        fields = {k: getattr(msg, k) for k in (
+            'version', 'order', 'variable_names', 'wavelengths', 'output_names',
+            'coefficients_per_output', 'coefficients', 'source')}
+        try:
+            model = FourierModel.from_message_fields(fields, self.controller.joint_map)
+            if self.model_updates and model.version <= self.controller.model.version:
+                return   # an older or repeated estimate
+            self.controller.set_model(model)
+            self.model_updates += 1
+        except ValueError as exc:   # FourierModelError and IKInputError are ValueErrors
+            self.rejected_models += 1
+            self.controller.counters.last_problem = f'model version {msg.version} rejected: {exc}'
+
+    def _on_engage(self, request, response):
+        if request.data:
+            reason = self.controller.engage(self._haptic_position)
+            response.success = reason is None
+            response.message = 'engaged' if reason is None else f'cannot engage: {reason}'
+        else:
+            self.controller.disengage()
+            response.success, response.message = True, 'disengaged: holding'
+        return response
+
+    # -- the loop -----------------------------------------------------------------------------
+    def _cycle(self) -> None:
+        start = time.perf_counter()
+        c = self.controller
+        if not c.engaged and self.params.auto_engage and self._haptic_position is not None:
+            c.engage(self._haptic_position)
+        if c.command is None:          # nothing measured yet: command nothing
+            self.stats.record(start, time.perf_counter())
+            return
+        cmd = c.step(self._now(), self._haptic_position, self._haptic_direction,
+                     self._haptic_time)
+        msg = self._command
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.position = cmd.positions.tolist()
+        msg.velocity = cmd.velocities.tolist()
+        self.command_pub.publish(msg)
+        self.stats.record(start, time.perf_counter())
+
+    def on_shutdown(self) -> None:
+        """Leave the robot holding where it is: one last zero-velocity set point."""
+        c = self.controller
+        if c.command is not None:
+            self._command.position = c.command.tolist()
+            self._command.velocity = [0.0] * len(self.joint_names)
+            self.command_pub.publish(self._command)
+
+    def _diagnostics(self):
+        c = self.controller.counters
+        values = dict(self.stats.summary())
+        values.update({'engaged': self.controller.engaged, 'holds': c.holds,
+                       'ik_failures': c.ik_failures, 'ik_time_max_s': c.ik_time_max_s,
+                       'ik_iterations_max': c.ik_iterations_max,
+                       'velocity_limited_cycles': c.velocity_limited,
+                       'invalid_goals': c.invalid_goals, 'model_version':
+                       self.controller.model.version, 'model_updates': self.model_updates,
+                       'rejected_models': self.rejected_models, 'last_problem': c.last_problem})
+        if self.controller.command is None:
+            return [make_status('teleop', WARN, 'waiting for /ctr/joint_states', values)]
+        if not self.controller.engaged:
+            return [make_status('teleop', WARN, 'not engaged: holding', values)]
+        if self._haptic_time is None or self._now() - self._haptic_time > \
+                self.params.haptic_timeout_s:
+            return [make_status('teleop', ERROR, 'haptic stream stale: holding', values)]
+        return [make_status('teleop', OK, 'tracking the master', values)]
+
+
+def main(args=None) -> int:
+    """Entry point of the ``teleop`` executable."""
+    return run_node(TeleopNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,121 @@
+"""Teleoperation cycle: tracking through IK, velocity limits, holds on stale or bad input."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ctr_control.teleop import TeleopController
+from ctr_models.fourier import FitSettings, fit_from_tubeset
+from ctr_models.joints import seed002_joint_map
+from ctr_models.tubeset import load_tubeset
+
+TUBESET = Path(__file__).resolve().parents[3] / 'config' / 'tubesets' / 'seed002_three_tube.yaml'
+PERIOD = 1e-3
+VMAX = np.array([1.5, 1.5, 1.5, 0.03, 0.03])
+
+
+@pytest.fixture(scope='module')
+def model(tmp_path_factory):
+    tubeset = load_tubeset(TUBESET)
+    fit = fit_from_tubeset(tubeset, seed002_joint_map(tubeset),
+                           FitSettings(grid=8, order=2, holdout=0), step=2e-3,
+                           cache_dir=tmp_path_factory.mktemp('fit-cache'))
+    assert fit.success, fit.message
+    return fit.model
+
+
+def _controller(model, **kwargs):
+    c = TeleopController(model, PERIOD, VMAX, **kwargs)
+    c.ik.warm_up()
+    return c
+
+
+Q0 = np.array([0.0, 0.6, -0.4, 0.02, 0.03])
+
+
+def test_holds_until_engaged_and_engage_needs_joints(model):
+    c = _controller(model)
+    assert c.engage() == 'no measured joint state yet'
+    cmd = c.step(0.0, [0, 0, 0.2], [0, 0, 1], 0.0)
+    assert cmd.holding and cmd.reason == 'not engaged'
+    c.set_measured_joints(Q0)
+    assert c.engage() is None
+    assert c.command == pytest.approx(Q0)
+
+
+def test_tracks_a_goal_within_velocity_limits(model):
+    c = _controller(model)
+    c.set_measured_joints(Q0)
+    c.engage()
+    target = np.array([0.3, 0.9, -0.1, 0.03, 0.05])
+    goal = model.evaluate(target)
+    previous = c.command
+    t = 0.0
+    for _ in range(3000):                       # 3 s at 1 kHz
+        cmd = c.step(t, goal.position, goal.direction, t)
+        assert not cmd.holding
+        step = cmd.positions - previous
+        assert np.all(np.abs(step) <= VMAX * PERIOD + 1e-15)
+        assert cmd.velocities == pytest.approx(step / PERIOD)
+        previous = cmd.positions
+        t += PERIOD
+    reached = model.evaluate(c.command)
+    assert np.linalg.norm(reached.position - goal.position) < 1e-5      # 0.01 mm
+    assert c.counters.velocity_limited > 0                              # the limit acted
+    assert c.counters.holds == 0
+
+
+def test_stale_stream_holds_position_with_zero_velocity(model):
+    c = _controller(model, haptic_timeout_s=0.05)
+    c.set_measured_joints(Q0)
+    c.engage()
+    goal = model.evaluate(Q0 + [0.1, 0.1, 0.1, 0.005, 0.005])
+    for k in range(20):
+        c.step(k * PERIOD, goal.position, goal.direction, k * PERIOD)
+    before = c.command
+    cmd = c.step(1.0, goal.position, goal.direction, 0.019)             # 981 ms old
+    assert cmd.holding and 'stale' in cmd.reason
+    assert cmd.positions == pytest.approx(before) and not np.any(cmd.velocities)
+    cmd = c.step(1.0, goal.position, goal.direction, None)
+    assert cmd.holding and 'stale' in cmd.reason
+
+
+def test_invalid_goal_holds_and_is_counted(model):
+    c = _controller(model)
+    c.set_measured_joints(Q0)
+    c.engage()
+    before = c.command
+    cmd = c.step(0.0, [0.0, 0.0, 0.2], [0.0, 0.0, 0.0], 0.0)            # no direction
+    assert cmd.holding and 'invalid goal' in cmd.reason
+    assert c.counters.invalid_goals == 1
+    assert cmd.positions == pytest.approx(before)
+
+
+def test_relative_mapping_starts_where_the_robot_is(model):
+    c = _controller(model, mapping='relative', scale=0.5)
+    c.set_measured_joints(Q0)
+    stylus = np.array([0.1, -0.2, 0.3])
+    assert c.engage(stylus) is None
+    tip = model.evaluate(Q0).position
+    assert c.goal_from_haptic(stylus) == pytest.approx(tip)
+    assert c.goal_from_haptic(stylus + [0.01, 0, 0]) == pytest.approx(tip + [0.005, 0, 0])
+
+
+def test_unreachable_goal_goes_to_nearest_within_limits(model):
+    c = _controller(model)
+    c.set_measured_joints(Q0)
+    c.engage()
+    for k in range(200):
+        cmd = c.step(k * PERIOD, [0.0, 0.0, 1.0], [0.0, 0.0, 1.0], k * PERIOD)  # 1 m out
+    assert not cmd.holding and cmd.reason == 'nearest reachable'
+    assert c.counters.ik_failures > 0
+    assert model.joint_map.violated_limits(c.command) == []
+
+
+def test_rejects_bad_configuration(model):
+    with pytest.raises(ValueError, match='max_velocity'):
+        TeleopController(model, PERIOD, [1.0, 1.0])
+    with pytest.raises(ValueError, match='mapping'):
+        TeleopController(model, PERIOD, VMAX, mapping='mirror')
