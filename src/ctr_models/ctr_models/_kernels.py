@@ -33,6 +33,7 @@ STATUS_NOT_FINITE = 4
 
 _FD_RELATIVE_STEP = 1e-7     # forward-difference Jacobian step, relative to 1 + |x|
 _MAX_HALVINGS = 12           # backtracking line search on ||r||
+_MIN_CONTINUATION_STEP = 1.0 / 64.0
 _BREAK_TOL = 1e-12           # m: breakpoints closer than this are merged
 
 
@@ -462,6 +463,52 @@ def _reduced_residual(z, loaded, beta, alpha, torsional, grid, tube1_present, fo
 @njit(cache=True)
 def newton_solve(x0, loaded, beta, alpha, torsional, grid, tube1_present, force, moment,
                  torque_tube, tol, max_iterations, jac0):
+    """Shooting: Newton-Broyden from x0, then continuation from the unstrained state.
+
+    When the iteration from x0 fails (near the snapping configurations of a robot whose
+    tubes can twist through several equilibria, Newton from zero can stall in a local
+    minimum of the residual), the precurvatures and the tip wrench are scaled by mu and mu is
+    raised from 0 (where x = 0 is exact) to 1, each stage warm-started from the previous one,
+    the increment halved after a failure and doubled after a success. This follows the
+    equilibrium branch connected to the straight, untwisted state.
+    Returns (x, residual, iterations, status, evaluations, jacobian); iterations and
+    evaluations count every stage.
+    """
+    x, norm, iterations, status, evaluations, jac = _newton(
+        x0, loaded, beta, alpha, torsional, grid, tube1_present, force, moment, torque_tube,
+        tol, max_iterations, jac0)
+    if status == STATUS_CONVERGED:
+        return x, norm, iterations, status, evaluations, jac
+    s_break, nsteps, ux, uy, kb, ratio, tube_end = grid
+    x_stage = np.zeros(x0.shape[0])
+    jac_stage = np.empty((0, 0))
+    mu = 0.0
+    increment = 0.25
+    while mu < 1.0:
+        target = min(1.0, mu + increment)
+        stage_grid = (s_break, nsteps, ux * target, uy * target, kb, ratio, tube_end)
+        xt, nt, its, st, evals, jt = _newton(
+            x_stage, loaded, beta, alpha, torsional, stage_grid, tube1_present,
+            force * target, moment * target, torque_tube, tol, max_iterations, jac_stage)
+        iterations += its
+        evaluations += evals
+        if st == STATUS_CONVERGED:
+            mu = target
+            x_stage = xt
+            jac_stage = jt
+            increment = min(2.0 * increment, 0.5)
+            if mu >= 1.0:
+                return xt, nt, iterations, STATUS_CONVERGED, evaluations, jt
+        else:
+            increment *= 0.5
+            if increment < _MIN_CONTINUATION_STEP:
+                break
+    return x, norm, iterations, status, evaluations, jac
+
+
+@njit(cache=True)
+def _newton(x0, loaded, beta, alpha, torsional, grid, tube1_present, force, moment,
+            torque_tube, tol, max_iterations, jac0):
     """Shooting by a Newton-Broyden iteration.
 
     The Jacobian of the (reduced) residual starts as ``jac0`` when it has the right shape
@@ -544,6 +591,7 @@ def newton_solve(x0, loaded, beta, alpha, torsional, grid, tube1_present, force,
         for j in range(m):
             z[j] = z_trial[j]
             r[j] = r_trial[j]
+        expand_unknowns(z, loaded, torsional, torque_tube, x)
         norm = trial_norm
         fresh = False
         if not good and norm > tol:
