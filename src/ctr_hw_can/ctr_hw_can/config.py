@@ -183,9 +183,14 @@ class AmplifierDynamics:
 def seed002_joints() -> tuple[JointConfig, ...]:
     """Return the five joints of the seed-002 three-tube robot with plausible lab values.
 
-    Rotations: 4096 counts/rev motor encoder, 19:1 gearhead (12,387 counts/rad). Translations:
-    4096 counts/rev, direct drive on a 2 mm lead screw (2.048e6 counts/m, 0.49 um per count).
-    Tubes 1 and 2 translate together (``outer_translation``).
+    Rotations: 4096 counts/rev motor encoder, 19:1 gearhead (12,387 counts/rad), +-2 pi.
+    Translations: 4096 counts/rev, direct drive on a 2 mm lead screw (2.048e6 counts/m,
+    0.49 um per count). Tubes 1 and 2 translate together (``outer_translation``: the
+    assembly insertion z, 0..0.1 m as in ``ctr_models.joints.SEED002_INSERTION_RANGE``);
+    ``tube3_translation`` is tube 3's carriage, z + l_3 with 0 <= l_3 <= 86.39 mm (Table I),
+    so 0..0.18639 m. The coupled limit l_3 >= 0 is not a box on the joints: the
+    teleoperation node keeps it; the driver enforces the boxes. The encoder, gear and screw
+    figures are assumptions (the seed gives none).
     """
     def rotation(name: str, node_id: int) -> JointConfig:
         return JointConfig(name=name, node_id=node_id, kind='rotation',
@@ -196,12 +201,12 @@ def seed002_joints() -> tuple[JointConfig, ...]:
     def translation(name: str, node_id: int, travel: float) -> JointConfig:
         return JointConfig(name=name, node_id=node_id, kind='translation',
                            encoder_counts_per_rev=4096, gear_ratio=1.0, lead_screw_pitch_m=0.002,
-                           position_min=-travel, position_max=0.0,
+                           position_min=0.0, position_max=travel,
                            velocity_max=0.02, acceleration_max=0.2, position_gain=25.0)
 
     return (rotation('tube1_rotation', 1), rotation('tube2_rotation', 2),
             rotation('tube3_rotation', 3), translation('outer_translation', 4, 0.10),
-            translation('tube3_translation', 5, 0.15))
+            translation('tube3_translation', 5, 0.10 + 0.08639))
 
 
 def seed002_dynamics(joints: Sequence[JointConfig]) -> tuple[AmplifierDynamics, ...]:
@@ -347,3 +352,23 @@ class ParameterTable:
         for key in SCALAR_PARAMETERS:
             values[key] = getattr(config, key)
         return cls(values)
+
+
+# The simulated amplifiers need each joint's node id and scaling only; limits and gains are
+# the driver's business, so the sim node fills them with inert placeholders.
+_SIM_PLACEHOLDERS = {'position_min': -1.0, 'position_max': 1.0, 'velocity_max': 1.0,
+                     'acceleration_max': 1.0, 'position_gains': 1.0}
+
+
+def sim_joints_from_parameters(values: Mapping[str, Any]) -> tuple[JointConfig, ...]:
+    """Build joints (node ids, kinds, scaling, offsets) for the simulated amplifiers."""
+    n = len(list(values.get('joint_names', SEED002_JOINT_NAMES)))
+    filled = dict(values)
+    for key, placeholder in _SIM_PLACEHOLDERS.items():
+        filled.setdefault(key, [placeholder] * n)
+    joints = joints_from_parameters(filled)
+    for i, joint in enumerate(joints):
+        joint.validate(f'joints[{i}]')
+    ids = [j.node_id for j in joints]
+    _require(len(set(ids)) == len(ids), 'node_ids', f'duplicate node ids in {ids}')
+    return joints

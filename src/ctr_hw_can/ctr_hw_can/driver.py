@@ -30,6 +30,7 @@ from ctr_hw_can import cia402 as co
 from ctr_hw_can import codec
 from ctr_hw_can.busload import BusLoadReport, TrafficMeter, check_bus_load
 from ctr_hw_can.config import DriverConfig, JointConfig
+from ctr_hw_can.joint_command import CommandError, order_command
 from ctr_hw_can.position_loop import (
     clip_setpoint,
     loop_delay,
@@ -59,15 +60,6 @@ class Phase(enum.Enum):
     STOPPING = 'stopping'    # shutdown: ramping to zero, then disabling
     STOPPED = 'stopped'      # drives disabled and NMT pre-operational
     FAILED = 'failed'        # start-up failed; reset() retries
-
-
-class CommandError(ValueError):
-    """A rejected joint command; ``field`` names what is wrong."""
-
-    def __init__(self, field: str, reason: str):
-        super().__init__(f'{field}: {reason}')
-        self.field = field
-        self.reason = reason
 
 
 @dataclass(frozen=True)
@@ -260,6 +252,17 @@ class MotorDriver:
             self._setpoints = (tuple(clipped_q), tuple(clipped_v))
             self._command_time = received
             self._command_seq += 1
+
+    def set_named_command(self, names: Sequence[str], positions: Sequence[float],
+                          velocities: Sequence[float] = ()) -> None:
+        """Like :meth:`set_command`, with values matched to the joints by ``names``."""
+        try:
+            ordered_q, ordered_v = order_command(names, positions, velocities, self._names)
+        except CommandError:
+            with self._lock:
+                self.counters.commands_rejected += 1
+            raise
+        self.set_command(ordered_q, ordered_v)
 
     def estop(self) -> tuple[bool, str]:
         """Latch the e-stop: the next cycle quick-stops every drive. Cleared by reset()."""

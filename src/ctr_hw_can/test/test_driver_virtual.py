@@ -106,7 +106,7 @@ def test_bus_load_over_limit_is_refused_by_the_driver():
 # --- position loop -------------------------------------------------------------------------
 
 def test_step_reaches_target_in_expected_time_without_overshoot(rig):
-    step_rot, step_trans = 0.5, -0.01
+    step_rot, step_trans = 0.5, 0.01
     target = [step_rot, 0.0, 0.0, step_trans, 0.0]
     t0 = rig.clock()
     log = []
@@ -149,17 +149,17 @@ def test_joint_states_come_from_counts_at_the_sync_time(rig):
 
 def test_limits_clip_setpoints_and_velocity(rig):
     top = JOINTS[0].position_max
-    target = [top + 3.0, 0.0, 0.0, -1.0, 0.0]            # both beyond limits
+    target = [top + 3.0, 0.0, 0.0, 1.0, 0.0]             # both beyond limits
     peak = [0, 0]
 
     def feed(t):
-        rig.driver.set_command(target, [100.0, 0, 0, -5.0, 0])
+        rig.driver.set_command(target, [100.0, 0, 0, 5.0, 0])
         peak[0] = max(peak[0], abs(rig.bank.amplifier(1).target_velocity))
         peak[1] = max(peak[1], abs(rig.bank.amplifier(4).target_velocity))
     rig.run(7.0, feed)
     q = rig.bank.true_positions()
     assert q[0] == pytest.approx(top, abs=2e-3) and q[0] <= top + 2e-3
-    assert q[3] == pytest.approx(JOINTS[3].position_min, abs=2e-5)
+    assert q[3] == pytest.approx(JOINTS[3].position_max, abs=2e-5)
     assert peak[0] <= round(JOINTS[0].velocity_max * JOINTS[0].counts_per_unit)
     assert peak[1] <= round(JOINTS[3].velocity_max * JOINTS[3].counts_per_unit)
     assert rig.driver.counters.setpoints_clipped > 0
@@ -218,7 +218,7 @@ def test_estop_stops_every_drive_within_one_cycle_and_latches(rig):
     rig.cycle()                                          # one motor cycle
     assert states(rig) == [co.DriveState.QUICK_STOP_ACTIVE] * 5
     assert [a.target_velocity for a in rig.bank.amplifiers] == [0] * 5
-    rig.run(0.3, hold(rig, [2.0, 1.0, 1.0, -0.05, -0.05]))   # set points keep coming
+    rig.run(0.3, hold(rig, [2.0, 1.0, 1.0, 0.05, 0.05]))     # set points keep coming
     assert [a.velocity for a in rig.bank.amplifiers] == [0.0] * 5
     assert states(rig) == [co.DriveState.QUICK_STOP_ACTIVE] * 5
     assert rig.driver.enable() == (False, 'cannot enable: e-stop latched; call reset first')
@@ -252,7 +252,7 @@ def test_dropped_heartbeat_faults_and_names_the_drive(rig):
 
 
 def test_emcy_faults_names_the_drive_and_is_reset(rig):
-    rig.run(0.1, hold(rig, [0.5, 0, 0, -0.01, 0]))
+    rig.run(0.1, hold(rig, [0.5, 0, 0, 0.01, 0]))
     rig.bank.amplifier(4).raise_emcy(0x2310)
     rig.cycle()
     rig.cycle()

@@ -1,0 +1,47 @@
+# CAN motor driver (ctr_hw_can/can_motor_driver): five CiA 402 drives of the seed-002 robot in
+# profile velocity mode, SYNC-driven PDOs, 1 Mbit/s. See docs/ctr_hw_can.md.
+# On these machines (no SocketCAN) the simulated amplifiers run in this process on python-can's
+# virtual bus. On a robot: interface: socketcan, channel: can0, simulate_amplifiers: false.
+can_motor_driver:
+  ros__parameters:
+    interface: virtual             # python-can interface ('socketcan' for can0 / vcan0)
+    channel: ctr_can
+    bitrate: 1000000               # bit/s
+    joint_names: [tube1_rotation, tube2_rotation, tube3_rotation, outer_translation, tube3_translation]
+    node_ids: [1, 2, 3, 4, 5]
+    joint_kinds: [rotation, rotation, rotation, translation, translation]
+    # Scaling: rotation counts/rad = counts_per_rev * gear / (2 pi); translation counts/m =
+    # counts_per_rev * gear / pitch. Assumed lab values (the seed gives none).
+    encoder_counts_per_rev: [4096.0, 4096.0, 4096.0, 4096.0, 4096.0]
+    gear_ratios: [19.0, 19.0, 19.0, 1.0, 1.0]
+    lead_screw_pitches_m: [0.0, 0.0, 0.0, 0.002, 0.002]
+    position_offsets: [0.0, 0.0, 0.0, 0.0, 0.0]       # joint value at encoder count 0
+    # Limits enforced in the driver (rad, m). Translations: insertion z in [0, 0.1] m
+    # (ctr_models.joints), tube 3 carriage z + l_3 with l_3 <= 86.39 mm (Table I).
+    position_min: [-6.283185307179586, -6.283185307179586, -6.283185307179586, 0.0, 0.0]
+    position_max: [6.283185307179586, 6.283185307179586, 6.283185307179586, 0.1, 0.18639]
+    velocity_max: [3.0, 3.0, 3.0, 0.02, 0.02]          # rad/s, m/s
+    acceleration_max: [15.0, 15.0, 15.0, 0.2, 0.2]     # rad/s^2, m/s^2
+    position_gains: [25.0, 25.0, 25.0, 25.0, 25.0]     # 1/s
+    # 5 drives x (6-byte RPDO1 + 8-byte TPDO1) + SYNC = 1077 bits/cycle, 1292 with worst-case
+    # stuffing: 500 Hz is 65.0 % worst case with heartbeats; the limit (70 %) allows 539 Hz.
+    motor_loop_rate_hz: 500.0
+    bus_load_limit: 0.7
+    command_timeout_s: 0.05        # watchdog: teleop publishes at 1 kHz
+    heartbeat_period_s: 0.1
+    heartbeat_timeout_s: 0.35
+    feedback_timeout_s: 0.05
+    startup_timeout_s: 1.0         # per drive
+    enable_timeout_s: 0.5
+    shutdown_timeout_s: 0.5
+    drive_lag_s: 0.004
+    auto_enable: true              # simulation: enable once started (a robot: use ~/enable)
+    fault_on_error_frame: true
+    simulate_amplifiers: true
+    sim_time_constants_s: [0.004, 0.004, 0.004, 0.004, 0.004]
+    sim_acceleration_limits: [30.0, 30.0, 30.0, 0.4, 0.4]
+    sim_quick_stop_decelerations: [75.0, 75.0, 75.0, 1.0, 1.0]
+    sim_initial_positions: [0.0, 0.0, 0.0, 0.0, 0.0]
+    sim_sync_timeout_s: 0.1
+    true_state_rate_hz: 250.0
+    diagnostics_period_s: 1.0

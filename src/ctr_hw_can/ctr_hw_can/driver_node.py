@@ -1,0 +1,271 @@
+"""``can_motor_driver``: the CAN motor driver as a ROS 2 node (thin wrapper over MotorDriver).
+
+Subscribes ``/ctr/joint_command`` (sensor_msgs/JointState: position set points and velocity
+feed-forward, by joint name; best effort, depth 1: only the newest matters). Publishes
+``/ctr/joint_states`` (sensor_msgs/JointState from the motor counts, stamped with the SYNC
+that sampled them, at the motor-loop rate, sensor-data QoS), ``/diagnostics`` (driver state
+and faults, bus load and counters, loop timing, one status per drive) and, with
+``simulate_amplifiers``, ``/sim/true_joint_states`` (the simulated drives' exact positions).
+Services (std_srvs/Trigger): ``~/estop``, ``~/reset``, ``~/enable``, ``~/disable``.
+
+The motor loop runs on its own thread (:class:`ctr_hw_can.runner.MotorLoopRunner`); with
+``simulate_amplifiers`` the simulated drives run on another thread on the same bus.
+On SIGINT/SIGTERM (``run_node`` calls :meth:`CanMotorDriverNode.on_shutdown`) velocities
+ramp to zero and the drives are disabled before the process exits.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import can
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status
+from ctr_common.node_runner import run_node
+from ctr_common.params import ParameterError, declare_parameters
+from ctr_hw_can.busload import BusLoadError
+from ctr_hw_can.config import ConfigError, driver_config_from_parameters, dynamics_from_parameters
+from ctr_hw_can.driver import CommandError, JointSample, MotorDriver, Phase
+from ctr_hw_can.ros_parameters import DRIVER_PARAMETERS
+from ctr_hw_can.runner import MotorLoopRunner
+from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
+
+COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def open_bus(interface: str, channel: str, bitrate: int) -> can.BusABC:
+    """Open a python-can bus; raise ParameterError naming ``interface`` when it cannot."""
+    try:
+        if interface == 'virtual':
+            return can.Bus(interface='virtual', channel=channel)
+        return can.Bus(interface=interface, channel=channel, bitrate=bitrate)
+    except (can.CanError, OSError, ValueError, ImportError) as error:
+        raise ParameterError('interface', f'cannot open python-can interface {interface!r} '
+                             f'channel {channel!r}: {error}') from None
+
+
+def joint_state(names, positions, velocities, stamp) -> JointState:
+    """Build a sensor_msgs/JointState."""
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.name = list(names)
+    msg.position = [float(q) for q in positions]
+    msg.velocity = [float(v) for v in velocities]
+    return msg
+
+
+class CanMotorDriverNode(Node):
+    """ROS 2 wrapper of :class:`ctr_hw_can.driver.MotorDriver` (see the module docstring)."""
+
+    NODE_NAME = 'can_motor_driver'
+    PARAMETERS = DRIVER_PARAMETERS
+
+    def __init__(self, parameter_overrides=None):
+        super().__init__(self.NODE_NAME, parameter_overrides=parameter_overrides or [])
+        p = declare_parameters(self, self.PARAMETERS)
+        values = vars(p)
+        try:
+            self.config = driver_config_from_parameters(values)
+            dynamics = dynamics_from_parameters(values, self.config.joints)
+        except ConfigError as error:
+            raise ParameterError(error.field, error.reason) from None
+        self.bus = open_bus(self.config.interface, self.config.channel, self.config.bitrate)
+        self.sim_bus = None
+        self.bank = None
+        try:
+            self.driver = MotorDriver(self.config, self.bus)
+        except BusLoadError as error:
+            self.bus.shutdown()
+            raise ParameterError(error.field, error.reason) from None
+        if p.simulate_amplifiers:
+            self.sim_bus = open_bus(self.config.interface, self.config.channel,
+                                    self.config.bitrate)
+            self.bank = SimulatedAmplifierBank.for_joints(
+                self.sim_bus, self.config.joints, dynamics, sync_timeout_s=p.sim_sync_timeout_s)
+        self.commands_rejected_text = ''
+        self.states_pub = self.create_publisher(JointState, '/ctr/joint_states',
+                                                qos_profile_sensor_data)
+        self.create_subscription(JointState, '/ctr/joint_command', self._on_command, COMMAND_QOS)
+        for name, handler in (('~/estop', self.driver.estop), ('~/reset', self.driver.reset),
+                              ('~/enable', self.driver.enable),
+                              ('~/disable', self.driver.disable)):
+            self.create_service(Trigger, name, self._trigger(name, handler))
+        if self.bank is not None:
+            self.true_pub = self.create_publisher(JointState, '/sim/true_joint_states',
+                                                  qos_profile_sensor_data)
+            self.create_timer(1.0 / p.true_state_rate_hz, self._publish_true_states)
+        self.create_timer(0.1, self._log_events)
+        DiagnosticsTimer(self, self._diagnostics, p.diagnostics_period_s)
+        self.runner = MotorLoopRunner(self.driver, on_sample=self._publish_sample)
+        if self.bank is not None:
+            self.bank.power_on()
+            self.bank.start()
+        self.driver.start()
+        self.runner.start()
+        self.get_logger().info(f'{self.driver.bus_load.format()}; interface '
+                               f'{self.config.interface} channel {self.config.channel}'
+                               + (' with simulated amplifiers' if self.bank else ''))
+
+    # --- topics -----------------------------------------------------------------------------
+
+    def _on_command(self, msg: JointState) -> None:
+        try:
+            self.driver.set_named_command(msg.name, msg.position, msg.velocity)
+        except CommandError as error:
+            self.commands_rejected_text = str(error)
+            self.get_logger().warning(f'joint command rejected: {error}',
+                                      throttle_duration_sec=1.0)
+
+    def _ros_stamp(self, monotonic_time: float):
+        age = max(0.0, time.monotonic() - monotonic_time)
+        return (self.get_clock().now() - Duration(nanoseconds=int(age * 1e9))).to_msg()
+
+    def _publish_sample(self, sample: JointSample) -> None:
+        """Publish /ctr/joint_states (called on the motor-loop thread)."""
+        self.states_pub.publish(joint_state(sample.names, sample.positions, sample.velocities,
+                                            self._ros_stamp(sample.stamp)))
+
+    def _publish_true_states(self) -> None:
+        self.true_pub.publish(joint_state(self.config.joint_names, self.bank.true_positions(),
+                                          self.bank.true_velocities(),
+                                          self.get_clock().now().to_msg()))
+
+    def _log_events(self) -> None:
+        self._log_driver_events()
+        if self.runner.error is not None:
+            raise RuntimeError(f'motor loop stopped: {self.runner.error!r}')
+
+    # --- services ---------------------------------------------------------------------------
+
+    def _trigger(self, name, handler):
+        def serve(_request, response):
+            response.success, response.message = handler()
+            if response.success:
+                self.get_logger().info(f'{name}: {response.message}')
+            else:
+                self.get_logger().warning(f'{name}: {response.message}')
+            return response
+        return serve
+
+    # --- diagnostics ------------------------------------------------------------------------
+
+    def _diagnostics(self):
+        status = self.driver.status()
+        loop = self.runner.timing.summary()
+        latencies = self.driver.take_latencies()
+        return [self._driver_status(status), self._bus_status(status),
+                self._loop_status(loop, latencies)] + [
+            self._drive_status(status, drive) for drive in status.drives]
+
+    def _driver_status(self, status):
+        if status.faults or status.phase is Phase.FAILED or status.estop_latched:
+            level = ERROR
+        elif status.watchdog_active or status.phase is not Phase.RUNNING:
+            level = WARN
+        else:
+            level = OK
+        if status.phase is Phase.FAILED:
+            message = status.startup_error
+        elif status.faults:
+            message = 'FAULT, motion stopped: ' + '; '.join(f.text() for f in status.faults)
+        elif status.estop_latched:
+            message = 'e-stop latched (call ~/reset)'
+        elif status.watchdog_active and status.all_enabled:
+            message = 'no fresh set point: holding (command watchdog)'
+        else:
+            message = (f'{status.phase.value}, drives '
+                       + ('enabled' if status.all_enabled else 'disabled'))
+        values = {'phase': status.phase.value, 'enabled': status.all_enabled,
+                  'estop_latched': status.estop_latched,
+                  'watchdog_active': status.watchdog_active,
+                  'watchdog_trips': status.counters.watchdog_trips,
+                  'setpoints_clipped': status.counters.setpoints_clipped,
+                  'commands_rejected': status.counters.commands_rejected,
+                  'last_rejected_command': self.commands_rejected_text}
+        return make_status(f'{self.NODE_NAME}: driver', level, message, values)
+
+    def _bus_status(self, status):
+        bus_faults = [f for f in status.faults if f.node_id is None]
+        values = {'interface': self.config.interface, 'channel': self.config.channel,
+                  'bitrate': self.config.bitrate,
+                  'load_nominal': status.bus_load.load,
+                  'load_worst_case': status.bus_load.load_worst,
+                  'load_limit': status.bus_load.limit, 'load_from_frames': status.measured_load,
+                  'frames_sent': status.counters.frames_sent,
+                  'frames_received': status.counters.frames_received,
+                  'send_errors': status.counters.send_errors,
+                  'error_frames': status.counters.error_frames,
+                  'last_frame_error': status.last_frame_error}
+        values.update({f'frames_rejected_{k}': v for k, v in status.frame_errors.items()})
+        message = ('; '.join(f.text() for f in bus_faults) if bus_faults else
+                   f'{100 * status.bus_load.load_worst:.1f} % worst-case load')
+        return make_status(f'{self.NODE_NAME}: bus', ERROR if bus_faults else OK, message,
+                           values)
+
+    def _loop_status(self, loop, latencies):
+        values = {'rate_configured_hz': loop.configured_rate_hz,
+                  'rate_achieved_hz': loop.achieved_rate_hz, 'cycles': loop.cycles,
+                  'overruns': loop.overruns, 'cycle_time_median_s': loop.cycle_median_s,
+                  'cycle_time_p99_s': loop.cycle_p99_s, 'cycle_time_max_s': loop.cycle_max_s,
+                  'period_p99_s': loop.period_p99_s, 'period_max_s': loop.period_max_s}
+        if latencies:
+            ordered = sorted(latencies)
+            values['command_to_frame_median_s'] = ordered[len(ordered) // 2]
+            values['command_to_frame_max_s'] = ordered[-1]
+        slow = (math.isfinite(loop.achieved_rate_hz)
+                and loop.achieved_rate_hz < 0.95 * loop.configured_rate_hz)
+        return make_status(f'{self.NODE_NAME}: motor loop', WARN if slow else OK,
+                           f'{loop.achieved_rate_hz:.1f} of {loop.configured_rate_hz:.0f} Hz, '
+                           f'{loop.overruns} overruns', values)
+
+    def _drive_status(self, status, drive):
+        faults = [f for f in status.faults if f.node_id == drive.node_id]
+        values = {'node_id': drive.node_id, 'nmt_state': drive.nmt_state,
+                  'drive_state': drive.drive_state, 'position': drive.position,
+                  'velocity': drive.velocity, 'velocity_command': drive.command,
+                  'heartbeat_age_s': drive.heartbeat_age_s}
+        message = '; '.join(f'{f.kind}: {f.detail}' for f in faults) or drive.drive_state
+        return make_status(f'{self.NODE_NAME}: drive {drive.name}', ERROR if faults else OK,
+                           message, values, hardware_id=f'canopen node {drive.node_id}')
+
+    # --- shutdown ---------------------------------------------------------------------------
+
+    def on_shutdown(self) -> None:
+        """Ramp to zero, disable the drives, stop the threads, close the bus."""
+        self.driver.request_shutdown()
+        limit = time.monotonic() + self.config.shutdown_timeout_s + \
+            self.config.enable_timeout_s + 0.5
+        while not self.driver.stopped and self.runner.running and time.monotonic() < limit:
+            time.sleep(self.config.period_s)
+        self.runner.stop()
+        self._log_driver_events()
+        if self.bank is not None:
+            self.bank.stop()
+            self.sim_bus.shutdown()
+        self.bus.shutdown()
+
+    def _log_driver_events(self) -> None:
+        # rclpy fixes a call site's severity at its first call: one call per level
+        logger = self.get_logger()
+        for _, level, text in self.driver.drain_events():
+            if level == 'error':
+                logger.error(text)
+            elif level == 'warn':
+                logger.warning(text)
+            else:
+                logger.info(text)
+
+
+def main(args=None) -> int:
+    """Entry point of ``can_motor_driver``."""
+    return run_node(CanMotorDriverNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

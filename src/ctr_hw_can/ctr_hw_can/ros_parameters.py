@@ -1,0 +1,123 @@
+"""ROS parameter lists of the two nodes (ctr_common ParameterSpec; no rclpy at import).
+
+Per-joint values are parallel arrays indexed like ``joint_names``; their defaults are the
+seed-002 robot's (:func:`ctr_hw_can.config.seed002_joints`). Cross-field checks (array
+lengths, duplicate node ids, bus load) happen in
+:func:`ctr_hw_can.config.driver_config_from_parameters` when the node starts.
+"""
+from __future__ import annotations
+
+from ctr_common.params import ParameterSpec
+from ctr_hw_can.config import DriverConfig, ParameterTable, seed002_dynamics, seed002_joints
+
+_JOINTS = seed002_joints()
+_DEFAULTS = ParameterTable.seed002().values
+_DRIVER = DriverConfig(joints=_JOINTS)
+_DYNAMICS = seed002_dynamics(_JOINTS)
+
+
+def _bus_specs() -> tuple[ParameterSpec, ...]:
+    return (
+        ParameterSpec('interface', 'virtual', "python-can interface: 'socketcan' in "
+                      "production (can0/vcan0), 'virtual' for in-process simulation"),
+        ParameterSpec('channel', 'ctr_can', 'python-can channel (e.g. can0, vcan0)'),
+        ParameterSpec('bitrate', 1_000_000, 'CAN bitrate, bit/s (seed 002: 1 Mbit/s)',
+                      min=10_000, max=1_000_000),
+    )
+
+
+def _joint_specs() -> tuple[ParameterSpec, ...]:
+    d = _DEFAULTS
+    return (
+        ParameterSpec('joint_names', d['joint_names'], 'joint names, in drive order',
+                      length=-1),
+        ParameterSpec('node_ids', d['node_ids'], 'CANopen node id of each joint\'s drive',
+                      min=1, max=127, length=-1),
+        ParameterSpec('joint_kinds', d['joint_kinds'], 'rotation (rad) or translation (m)',
+                      choices=('rotation', 'translation'), length=-1),
+        ParameterSpec('encoder_counts_per_rev', [float(v) for v in d['encoder_counts_per_rev']],
+                      'encoder counts per motor revolution (after quadrature)', min=1e-9,
+                      length=-1),
+        ParameterSpec('gear_ratios', d['gear_ratios'], 'motor turns per output turn',
+                      min=1e-9, length=-1),
+        ParameterSpec('lead_screw_pitches_m', d['lead_screw_pitches_m'],
+                      'carriage travel per output turn, m (0 for rotations)', min=0.0,
+                      length=-1),
+        ParameterSpec('position_offsets', d['position_offsets'],
+                      'joint value at encoder count 0 (rad or m)', length=-1),
+    )
+
+
+def _driver_joint_specs() -> tuple[ParameterSpec, ...]:
+    d = _DEFAULTS
+    return (
+        ParameterSpec('position_min', d['position_min'], 'lower joint limit (rad or m)',
+                      length=-1),
+        ParameterSpec('position_max', d['position_max'], 'upper joint limit (rad or m)',
+                      length=-1),
+        ParameterSpec('velocity_max', d['velocity_max'], 'joint velocity limit (rad/s or m/s)',
+                      min=1e-9, length=-1),
+        ParameterSpec('acceleration_max', d['acceleration_max'],
+                      'driver acceleration limit: ramps and braking (rad/s^2 or m/s^2)',
+                      min=1e-9, length=-1),
+        ParameterSpec('position_gains', d['position_gains'],
+                      'position-loop gain kp, 1/s (velocity per unit position error)',
+                      min=1e-9, length=-1),
+    )
+
+
+def _sim_specs() -> tuple[ParameterSpec, ...]:
+    return (
+        ParameterSpec('sim_time_constants_s', [d.time_constant_s for d in _DYNAMICS],
+                      'simulated drives: velocity lag time constant, s', min=1e-6, length=-1),
+        ParameterSpec('sim_acceleration_limits', [d.acceleration_limit for d in _DYNAMICS],
+                      'simulated drives: acceleration limit (rad/s^2 or m/s^2)', min=1e-9,
+                      length=-1),
+        ParameterSpec('sim_quick_stop_decelerations',
+                      [d.quick_stop_deceleration for d in _DYNAMICS],
+                      'simulated drives: quick-stop deceleration (rad/s^2 or m/s^2)',
+                      min=1e-9, length=-1),
+        ParameterSpec('sim_initial_positions', [d.initial_position for d in _DYNAMICS],
+                      'simulated drives: joint positions at power-on (rad or m)', length=-1),
+        ParameterSpec('sim_sync_timeout_s', 0.1, 'simulated drives fault (EMCY 0x8250) when '
+                      'enabled without SYNC for this long; 0 disables', min=0.0, max=10.0),
+        ParameterSpec('true_state_rate_hz', 250.0, 'rate of /sim/true_joint_states, Hz',
+                      min=1.0, max=2000.0),
+    )
+
+
+def _timing_specs() -> tuple[ParameterSpec, ...]:
+    c = _DRIVER
+
+    def seconds(name: str, text: str) -> ParameterSpec:
+        return ParameterSpec(name, float(getattr(c, name)), text, min=1e-6, max=60.0)
+
+    return (
+        ParameterSpec('motor_loop_rate_hz', c.motor_loop_rate_hz,
+                      'motor-loop (SYNC) rate, Hz; refused over the bus-load limit',
+                      min=1.0, max=2000.0),
+        seconds('command_timeout_s', 'watchdog: set point older than this -> ramp to zero'),
+        seconds('heartbeat_period_s', 'heartbeat producer time written to every drive'),
+        seconds('heartbeat_timeout_s', 'a drive silent for this long faults the driver'),
+        seconds('feedback_timeout_s', 'no TPDO1 feedback for this long faults the driver'),
+        seconds('startup_timeout_s', 'per drive: time to reach NMT operational at start-up'),
+        seconds('enable_timeout_s', 'time for all drives to reach operation enabled'),
+        seconds('shutdown_timeout_s', 'ramp-to-zero time allowed before disabling anyway'),
+        ParameterSpec('drive_lag_s', c.drive_lag_s, "drives' velocity-loop lag assumed by the "
+                      'position-loop predictor, s', min=0.0, max=1.0),
+        ParameterSpec('bus_load_limit', c.bus_load_limit, 'refuse configurations whose '
+                      'worst-case bus load exceeds this fraction', min=0.01, max=1.0),
+        ParameterSpec('auto_enable', False, 'enable the drives once start-up succeeds'),
+        ParameterSpec('fault_on_error_frame', True, 'a CAN error frame stops all motion'),
+        ParameterSpec('simulate_amplifiers', False, 'run simulated amplifiers in this process '
+                      'on the same bus (how the stack runs without hardware)'),
+        ParameterSpec('diagnostics_period_s', 1.0, 'period of /diagnostics, s', min=0.1,
+                      max=60.0),
+    )
+
+
+DRIVER_PARAMETERS = (_bus_specs() + _joint_specs() + _driver_joint_specs() + _timing_specs()
+                     + _sim_specs())
+SIM_AMPLIFIER_PARAMETERS = _bus_specs() + _joint_specs() + _sim_specs() + (
+    ParameterSpec('diagnostics_period_s', 1.0, 'period of /diagnostics, s', min=0.1, max=60.0),
+)

@@ -1,0 +1,160 @@
+"""Node-level test: can_motor_driver with in-process simulated amplifiers (rclpy in-process)."""
+import time
+import uuid
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+try:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import Trigger
+
+    import ctr_interfaces  # noqa: F401
+except ImportError as error:                      # no ROS environment (source env.sh)
+    pytest.skip(f'needs rclpy and the built ctr_interfaces: {error}', allow_module_level=True)
+
+from ctr_common.params import ParameterError  # noqa: E402
+from ctr_hw_can import cia402 as co  # noqa: E402
+from ctr_hw_can.driver_node import CanMotorDriverNode  # noqa: E402
+from ctr_hw_can.sim_amplifier_node import SimAmplifierNode  # noqa: E402
+
+NAMES = ['tube1_rotation', 'tube2_rotation', 'tube3_rotation', 'outer_translation',
+         'tube3_translation']
+
+
+@pytest.fixture(scope='module')
+def ros():
+    rclpy.init()
+    yield
+    rclpy.shutdown()
+
+
+def overrides(**values):
+    base = {'simulate_amplifiers': True, 'auto_enable': True,
+            'channel': f'node-test-{uuid.uuid4().hex[:8]}'}
+    base.update(values)
+    return [Parameter(k, value=v) for k, v in base.items()]
+
+
+class Probe:
+    """A test node: publishes joint commands, records joint states, calls the services."""
+
+    def __init__(self):
+        self.node = rclpy.create_node(f'probe_{uuid.uuid4().hex[:8]}')
+        self.states, self.truth = [], []
+        self.pub = self.node.create_publisher(
+            JointState, '/ctr/joint_command', QoSProfile(depth=1,
+                                                         reliability=ReliabilityPolicy.RELIABLE))
+        self.node.create_subscription(JointState, '/ctr/joint_states', self.states.append,
+                                      qos_profile_sensor_data)
+        self.node.create_subscription(JointState, '/sim/true_joint_states', self.truth.append,
+                                      qos_profile_sensor_data)
+
+    def command(self, positions, names=NAMES):
+        msg = JointState()
+        msg.name = list(names)
+        msg.position = [float(q) for q in positions]
+        self.pub.publish(msg)
+
+    def call(self, executor, service):
+        client = self.node.create_client(Trigger, f'/can_motor_driver/{service}')
+        assert client.wait_for_service(timeout_sec=2.0)
+        future = client.call_async(Trigger.Request())
+        executor.spin_until_future_complete(future, timeout_sec=2.0)
+        return future.result()
+
+
+def spin_for(executor, seconds, every=None):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        if every is not None:
+            every()
+        executor.spin_once(timeout_sec=0.005)
+
+
+def test_joint_command_in_joint_states_out_and_estop(ros):
+    driver = CanMotorDriverNode(overrides())
+    probe = Probe()
+    executor = SingleThreadedExecutor()
+    executor.add_node(driver)
+    executor.add_node(probe.node)
+    try:
+        end = time.monotonic() + 5.0
+        while not driver.driver.all_enabled and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        assert driver.driver.all_enabled
+        # names in another order than the drives: mapped by name
+        order = [4, 3, 2, 1, 0]
+        target = [0.3, -0.2, 0.1, 0.01, 0.02]
+        spin_for(executor, 1.5, lambda: probe.command([target[i] for i in order],
+                                                      [NAMES[i] for i in order]))
+        last = probe.states[-1]
+        assert list(last.name) == NAMES
+        assert list(last.position) == pytest.approx(target, abs=2e-3)
+        stamp = last.header.stamp.sec + 1e-9 * last.header.stamp.nanosec
+        now = driver.get_clock().now().nanoseconds * 1e-9
+        assert 0.0 <= now - stamp < 0.5
+        assert len(probe.states) > 100                 # published at the motor-loop rate
+        assert list(probe.truth[-1].position) == pytest.approx(target, abs=2e-3)
+
+        probe.command([0.0] * 4, NAMES[:4])            # lacks a joint: rejected, no crash
+        spin_for(executor, 0.05)
+        assert driver.driver.counters.commands_rejected >= 1
+
+        response = probe.call(executor, 'estop')
+        assert response.success and 'latched' in response.message
+        spin_for(executor, 0.05)
+        assert [a.state for a in driver.bank.amplifiers] == [co.DriveState.QUICK_STOP_ACTIVE] * 5
+        held = list(driver.bank.true_positions())
+        spin_for(executor, 0.3, lambda: probe.command([0.0] * 5))
+        assert driver.bank.true_positions() == pytest.approx(held, abs=1e-3)
+        response = probe.call(executor, 'enable')
+        assert not response.success and 'e-stop' in response.message
+        assert probe.call(executor, 'reset').success
+        assert probe.call(executor, 'enable').success
+        spin_for(executor, 1.0, lambda: probe.command([0.0] * 5))
+        assert driver.bank.true_positions() == pytest.approx([0.0] * 5, abs=2e-3)
+        assert probe.call(executor, 'disable').success
+    finally:
+        driver.on_shutdown()
+        executor.shutdown()
+        states = [a.state for a in driver.bank.amplifiers]
+        driver.destroy_node()
+        probe.node.destroy_node()
+    assert all(s is not co.DriveState.OPERATION_ENABLED for s in states)
+
+
+def test_bad_parameters_are_refused_with_the_field(ros):
+    with pytest.raises(ParameterError) as info:
+        CanMotorDriverNode(overrides(motor_loop_rate_hz=1000.0))
+    assert info.value.field == 'motor_loop_rate_hz' and '539 Hz' in str(info.value)
+    with pytest.raises(ParameterError) as info:
+        CanMotorDriverNode(overrides(node_ids=[1, 2, 3, 4, 4]))
+    assert info.value.field == 'node_ids'
+    with pytest.raises(ParameterError) as info:
+        CanMotorDriverNode(overrides(interface='socketcan', channel='vcan_does_not_exist'))
+    assert info.value.field == 'interface'
+
+
+def test_sim_amplifier_node_publishes_true_states(ros):
+    node = SimAmplifierNode([Parameter('interface', value='virtual'),
+                             Parameter('channel', value=f'sim-{uuid.uuid4().hex[:8]}'),
+                             Parameter('sim_initial_positions',
+                                       value=[0.1, 0.2, 0.3, 0.01, 0.02])])
+    probe = Probe()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    executor.add_node(probe.node)
+    try:
+        spin_for(executor, 0.3)
+        assert list(probe.truth[-1].position) == pytest.approx([0.1, 0.2, 0.3, 0.01, 0.02])
+    finally:
+        node.on_shutdown()
+        executor.shutdown()
+        node.destroy_node()
+        probe.node.destroy_node()
