@@ -99,20 +99,25 @@ def tensor_basis_and_gradient(v, order, omegas, h, dh, phi, dphi):  # pragma: no
             h[i, 2 * k] = s
             dh[i, 2 * k - 1] = -w * s
             dh[i, 2 * k] = w * c
-    size = phi.shape[0]
-    for p in range(size):
-        rest = p
-        value = 1.0
+    # Kronecker products built in place, one variable at a time (first variable slowest):
+    # new[a * width + b] = old[a] * h_i[b], walking a and b downwards so that no old value
+    # is overwritten before it is read.  Row j of dphi uses dh_j at stage j.
+    phi[0] = 1.0
+    for j in range(m):
+        dphi[j, 0] = 1.0
+    size = 1
+    for i in range(m):
+        for a in range(size - 1, -1, -1):
+            value = phi[a]
+            for b in range(width - 1, -1, -1):
+                phi[a * width + b] = value * h[i, b]
         for j in range(m):
-            dphi[j, p] = 1.0
-        # digits of p, last variable fastest (Kronecker order, first variable slowest)
-        for i in range(m - 1, -1, -1):
-            digit = rest % width
-            rest //= width
-            value *= h[i, digit]
-            for j in range(m):
-                dphi[j, p] *= dh[i, digit] if j == i else h[i, digit]
-        phi[p] = value
+            factors = dh if j == i else h
+            for a in range(size - 1, -1, -1):
+                value = dphi[j, a]
+                for b in range(width - 1, -1, -1):
+                    dphi[j, a * width + b] = value * factors[i, b]
+        size *= width
 
 
 @numba.njit(cache=True)
@@ -317,14 +322,24 @@ class FourierModel:
         ``y_local = Rz(theta)^T (p - z e3)`` (and ``Rz(theta)^T d``) so that each local
         coordinate equals c_j^T phi(v) (eq 3) and one M serves all of them (eqs 5-7).
         """
-        u = self.joint_map.joints_to_coordinates(joints)
+        try:
+            u = self.joint_map.joints_to_coordinates(joints)
+        except ValueError as error:
+            raise FourierModelError('joints', str(error)) from None
         ct, st = math.cos(u[0]), math.sin(u[0])
-        p = np.asarray(position, dtype=float) - np.array([0.0, 0.0, u[1]])
-        out = [ct * p[0] + st * p[1], -st * p[0] + ct * p[1], p[2]]
+        p = self._vector3(position, 'position')
+        out = [ct * p[0] + st * p[1], -st * p[0] + ct * p[1], p[2] - u[1]]
         if direction is not None:
-            d = np.asarray(direction, dtype=float)
+            d = self._vector3(direction, 'direction')
             out += [ct * d[0] + st * d[1], -st * d[0] + ct * d[1], d[2]]
         return u[2:].copy(), np.array(out)
+
+    @staticmethod
+    def _vector3(values, field: str) -> np.ndarray:
+        a = np.asarray(values, dtype=float)
+        if a.shape != (3,) or not np.all(np.isfinite(a)):
+            raise FourierModelError(field, f'expected 3 finite values, got {values!r}')
+        return a
 
     # -- persistence -------------------------------------------------------------------------
     def to_dict(self) -> dict:

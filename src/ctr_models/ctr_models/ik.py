@@ -30,7 +30,7 @@ import time
 import numba
 import numpy as np
 
-from ctr_models.fourier import FourierModel, ModelWorkspace, model_outputs
+from ctr_models.fourier import FourierModel, model_outputs
 
 RUNNING, CONVERGED, STALLED, DEGENERATE, TIMED_OUT = 0, 1, 2, 3, -1
 
@@ -44,6 +44,16 @@ class IKInputError(ValueError):
         self.reason = reason
 
 
+_STATUS_TEXT = {
+    CONVERGED: 'converged',
+    STALLED: 'goal not reached (unreachable within the joint limits or a local minimum); '
+             'nearest configuration found',
+    RUNNING: 'iteration limit reached',
+    DEGENERATE: 'the model direction vanishes at the start configuration',
+    TIMED_OUT: 'time limit reached',
+}
+
+
 @dataclass(frozen=True)
 class IKResult:
     """Outcome of one IK solve (in the manner of scipy's OptimizeResult).
@@ -54,13 +64,20 @@ class IKResult:
 
     success: bool
     status: int
-    message: str
     joints: np.ndarray
     position_residual: float       # m, |p(joints) - p_goal|
     direction_residual: float      # rad, angle between d(joints) and d_goal
     iterations: int
     evaluations: int
     elapsed_s: float
+
+    @property
+    def message(self) -> str:
+        """Human-readable outcome (built on demand: the 1 kHz loop rarely needs it)."""
+        return (f'{_STATUS_TEXT[self.status]}: position residual '
+                f'{self.position_residual * 1e3:.3g} mm, direction residual '
+                f'{math.degrees(self.direction_residual):.3g} deg after {self.iterations} '
+                f'iterations')
 
 
 @numba.njit(cache=True)
@@ -124,8 +141,78 @@ def _solve_free(mat, rhs, free, delta):  # pragma: no cover - jit
     return True
 
 
+def work_layout(m, width, size):
+    """Offsets of the IK work arrays in one flat buffer (plain Python, also compiled).
+
+    m model variables, k = 2 + m coordinates, ``width`` = 2q + 1, ``size`` = P.  Order:
+    h, dh (m, width); phi (P); dphi (m, P); local (6); dlocal (6, m); position,
+    direction (3); jac_p, jac_d (3, k); trial_u (k); trial position, direction (3);
+    trial jac_p, jac_d (3, k); r, trial_r (6); jtj (k, k); grad (k); mat (k, k);
+    rhs, delta (k).  Returns the 23 boundaries (the last is the buffer length).
+    """
+    k = 2 + m
+    sizes = (m * width, m * width, size, m * size, 6, 6 * m, 3, 3, 3 * k, 3 * k, k, 3, 3,
+             3 * k, 3 * k, 6, 6, k * k, k, k * k, k, k)
+    bounds = [0]
+    for n in sizes:
+        bounds.append(bounds[-1] + n)
+    return bounds
+
+
+_work_layout_jit = numba.njit(cache=True)(work_layout)
+
+
 @numba.njit(cache=True)
-def lm_solve(coefficients, order, omegas, u, lower, upper, step_limit, goal_p, goal_d,
+def lm_solve(coefficients, order, omegas, u, limits, goal, settings, max_iterations, state,
+             work, free):  # pragma: no cover - jit
+    """Entry point with a packed workspace (few arguments: numba's dispatch costs ~0.3 us each).
+
+    limits (3, k) = lower, upper, step limit; goal (6,) = position, unit direction;
+    settings = (direction weight, position tolerance, direction tolerance); ``work``
+    is laid out by :func:`work_layout`.  Runs :func:`lm_iterate` and stores the
+    residuals at ``u`` in state[2:4] (m, rad).
+    """
+    m = omegas.shape[0]
+    k = 2 + m
+    width = 2 * order + 1
+    size = coefficients.shape[1]
+    b = _work_layout_jit(m, width, size)
+    h = work[b[0]:b[1]].reshape((m, width))
+    dh = work[b[1]:b[2]].reshape((m, width))
+    phi = work[b[2]:b[3]]
+    dphi = work[b[3]:b[4]].reshape((m, size))
+    local = work[b[4]:b[5]]
+    dlocal = work[b[5]:b[6]].reshape((6, m))
+    position = work[b[6]:b[7]]
+    direction = work[b[7]:b[8]]
+    jac_p = work[b[8]:b[9]].reshape((3, k))
+    jac_d = work[b[9]:b[10]].reshape((3, k))
+    trial_u = work[b[10]:b[11]]
+    trial_position = work[b[11]:b[12]]
+    trial_direction = work[b[12]:b[13]]
+    trial_jac_p = work[b[13]:b[14]].reshape((3, k))
+    trial_jac_d = work[b[14]:b[15]].reshape((3, k))
+    r = work[b[15]:b[16]]
+    trial_r = work[b[16]:b[17]]
+    jtj = work[b[17]:b[18]].reshape((k, k))
+    grad = work[b[18]:b[19]]
+    mat = work[b[19]:b[20]].reshape((k, k))
+    rhs = work[b[20]:b[21]]
+    delta = work[b[21]:b[22]]
+    goal_p = goal[:3]
+    goal_d = goal[3:]
+    result = lm_iterate(coefficients, order, omegas, u, limits[0], limits[1], limits[2],
+                        goal_p, goal_d, settings[0], max_iterations, settings[1], settings[2],
+                        state, h, dh, phi, dphi, local, dlocal, position, direction, jac_p,
+                        jac_d, trial_u, trial_position, trial_direction, trial_jac_p,
+                        trial_jac_d, r, trial_r, jtj, grad, mat, rhs, delta, free)
+    state[2] = _position_error(position, goal_p)
+    state[3] = _direction_angle(direction, goal_d)
+    return result
+
+
+@numba.njit(cache=True)
+def lm_iterate(coefficients, order, omegas, u, lower, upper, step_limit, goal_p, goal_d,
              weight, max_iterations, tol_position, tol_direction, state,
              h, dh, phi, dphi, local, dlocal, position, direction, jac_p, jac_d,
              trial_u, trial_position, trial_direction, trial_jac_p, trial_jac_d,
@@ -133,7 +220,7 @@ def lm_solve(coefficients, order, omegas, u, lower, upper, step_limit, goal_p, g
     """Run up to ``max_iterations`` LM iterations from ``u`` (updated in place).
 
     ``step_limit`` caps each coordinate's step (the step is scaled as a whole);
-    ``state`` = [mu, nu] carries the damping between calls.  Returns
+    ``state`` = [mu, nu, ...] carries the damping between calls.  Returns
     (status, iterations, evaluations).
     """
     k = u.shape[0]
@@ -289,21 +376,20 @@ class IKSolver:
         return limit
 
     def _allocate(self, model: FourierModel) -> None:
-        k = self._joint_map.n_joints
-        self._w = ModelWorkspace(model.order, self._joint_map.n_variables)
-        self._trial = ModelWorkspace(model.order, self._joint_map.n_variables)
+        jm = self._joint_map
+        k, m = jm.n_joints, jm.n_variables
+        bounds = work_layout(m, 2 * model.order + 1, model.n_coefficients)
+        self._work = np.zeros(bounds[-1])
+        self._position = self._work[bounds[6]:bounds[7]]     # views of the accepted point
+        self._direction = self._work[bounds[7]:bounds[8]]
         self._u = np.empty(k)
-        self._trial_u = np.empty(k)
-        self._goal_p = np.empty(3)
-        self._goal_d = np.empty(3)
-        self._state = np.empty(2)
-        self._r = np.empty(6)
-        self._trial_r = np.empty(6)
-        self._jtj = np.empty((k, k))
-        self._grad = np.empty(k)
-        self._mat = np.empty((k, k))
-        self._rhs = np.empty(k)
-        self._delta = np.empty(k)
+        self._limits = np.ascontiguousarray(np.stack([self._lower, self._upper,
+                                                      self._step_limit]))
+        self._goal = np.empty(6)
+        self._goal_p = self._goal[:3]
+        self._goal_d = self._goal[3:]
+        self._settings = np.empty(3)
+        self._state = np.zeros(4)   # mu, nu, position residual, direction residual
         self._free = np.empty(k, dtype=np.bool_)
 
     @property
@@ -359,16 +445,24 @@ class IKSolver:
         return np.clip(u, lower, upper)
 
     def _check_goal(self, goal_position, goal_direction) -> None:
-        p = np.asarray(goal_position, dtype=float)
-        d = np.asarray(goal_direction, dtype=float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
+        try:
+            px, py, pz = (float(x) for x in goal_position)
+        except (TypeError, ValueError):
+            raise IKInputError('goal_position',
+                               f'expected 3 finite values, got {goal_position!r}') from None
+        if not (math.isfinite(px) and math.isfinite(py) and math.isfinite(pz)):
             raise IKInputError('goal_position', f'expected 3 finite values, got {goal_position!r}')
-        norm = float(np.linalg.norm(d)) if d.shape == (3,) else math.nan
-        if not (np.isfinite(norm) and norm > 1e-12):
+        try:
+            dx, dy, dz = (float(x) for x in goal_direction)
+        except (TypeError, ValueError):
+            dx = dy = dz = math.nan
+        norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if not (math.isfinite(norm) and norm > 1e-12):
             raise IKInputError('goal_direction',
                                f'expected a non-zero finite 3-vector, got {goal_direction!r}')
-        self._goal_p[:] = p
-        self._goal_d[:] = d / norm
+        goal_p, goal_d = self._goal_p, self._goal_d
+        goal_p[0], goal_p[1], goal_p[2] = px, py, pz
+        goal_d[0], goal_d[1], goal_d[2] = dx / norm, dy / norm, dz / norm
 
     def solve(self, goal_position: Sequence[float], goal_direction: Sequence[float],
               initial_joints: Sequence[float] | None = None) -> IKResult:
@@ -391,7 +485,10 @@ class IKSolver:
             return self._cold_start(start)
         np.clip(u0, self._lower, self._upper, out=self._u)
         status, iterations, evaluations = self._iterate(start)
-        self._last_u = self._u.copy()
+        if self._last_u is None:
+            self._last_u = self._u.copy()
+        else:
+            self._last_u[:] = self._u
         return self._result(status, iterations, evaluations, time.perf_counter() - start)
 
     def _cold_start(self, start: float) -> IKResult:
@@ -408,7 +505,7 @@ class IKSolver:
             if status == CONVERGED:
                 break
         self._u[:] = self._wrapped_rotations(best[0])
-        self._run_kernel(0)   # re-evaluate the model at the chosen coordinates
+        self._run_kernel(0)   # re-evaluate the model (and residuals) at the chosen coordinates
         self._last_u = self._u.copy()
         return self._result(best[1], total_iterations, total_evaluations,
                             time.perf_counter() - start)
@@ -427,15 +524,18 @@ class IKSolver:
         return out
 
     def _weighted_cost(self) -> float:
-        w = self._w
-        position = np.sum((w.position - self._goal_p) ** 2)
+        position = np.sum((self._position - self._goal_p) ** 2)
         return float(position + self.direction_weight ** 2
-                     * np.sum((w.direction - self._goal_d) ** 2))
+                     * np.sum((self._direction - self._goal_d) ** 2))
 
     def _iterate(self, start: float) -> tuple[int, int, int]:
         """Iterate from self._u in batches until done, the iteration cap or the time cap."""
         self._state[0] = self.initial_mu
         self._state[1] = 2.0
+        settings = self._settings
+        settings[0] = self.direction_weight
+        settings[1] = self.position_tolerance
+        settings[2] = self.direction_tolerance
         iterations = evaluations = 0
         status = RUNNING
         while status == RUNNING and iterations < self.max_iterations:
@@ -448,35 +548,14 @@ class IKSolver:
         return status, iterations, evaluations
 
     def _run_kernel(self, iterations: int) -> tuple[int, int, int]:
-        w, t = self._w, self._trial
-        return lm_solve(
-            self._coefficients, self._model.order, self._model.omegas, self._u,
-            self._lower, self._upper, self._step_limit, self._goal_p, self._goal_d,
-            self.direction_weight,
-            iterations, self.position_tolerance, self.direction_tolerance, self._state,
-            w.h, w.dh, w.phi, w.dphi, w.local, w.dlocal, w.position, w.direction,
-            w.jac_position, w.jac_direction, self._trial_u, t.position, t.direction,
-            t.jac_position, t.jac_direction, self._r, self._trial_r, self._jtj,
-            self._grad, self._mat, self._rhs, self._delta, self._free)
+        return lm_solve(self._coefficients, self._model.order, self._model.omegas, self._u,
+                        self._limits, self._goal, self._settings, iterations, self._state,
+                        self._work, self._free)
 
     def _result(self, status: int, iterations: int, evaluations: int,
                 elapsed: float) -> IKResult:
-        w = self._w
-        # w.position/direction hold the last accepted evaluation, i.e. the values at self._u
-        position_error = float(np.linalg.norm(w.position - self._goal_p))
-        cross = np.linalg.norm(np.cross(w.direction, self._goal_d))
-        angle = float(math.atan2(cross, float(w.direction @ self._goal_d)))
-        success = status == CONVERGED
-        summary = (f'position residual {position_error * 1e3:.3g} mm, direction residual '
-                   f'{math.degrees(angle):.3g} deg after {iterations} iterations')
-        messages = {
-            CONVERGED: 'converged: ' + summary,
-            STALLED: 'goal not reached (unreachable within the joint limits or a local '
-                     'minimum); nearest configuration found: ' + summary,
-            RUNNING: 'iteration limit reached: ' + summary,
-            DEGENERATE: 'the model direction vanishes at the start configuration',
-            TIMED_OUT: f'time limit {self.time_limit_s * 1e3:.3g} ms reached: ' + summary,
-        }
-        joints = self._joint_map.coordinates_to_joints(self._u)
-        return IKResult(success, status, messages[status], joints, position_error, angle,
-                        iterations, evaluations, elapsed)
+        # state[2:4] hold the residuals at self._u (the last accepted evaluation)
+        jm = self._joint_map
+        joints = jm.joints_from_coordinates_matrix @ (self._u - jm.coordinates_from_joints_offset)
+        return IKResult(status == CONVERGED, status, joints, float(self._state[2]),
+                        float(self._state[3]), iterations, evaluations, elapsed)

@@ -30,8 +30,8 @@ because phi is, so the seed's sigma = 0.1 carries over to SI units unchanged.
 
 Guards for a running robot:
 
-* symmetry: eq 6 is evaluated on the upper triangle and mirrored, so M stays exactly
-  symmetric;
+* symmetry: eq 6 subtracts (M phi)_i (M phi)_j, the same product for (i, j) and
+  (j, i), so M (symmetric from M_0 = sigma I on) stays exactly symmetric;
 * wind-up: with kappa < 1 and poorly exciting motion, M grows like kappa^-k along
   unexcited directions; when trace(M) exceeds ``trace_limit`` M is scaled back to that
   trace.  The default, 100 sigma P when kappa < 1, sits well above the steady state
@@ -55,7 +55,12 @@ import math
 import numba
 import numpy as np
 
-from ctr_models.fourier import OUTPUT_NAMES, FourierModel, tensor_basis_and_gradient
+from ctr_models.fourier import (
+    OUTPUT_NAMES,
+    FourierModel,
+    FourierModelError,
+    tensor_basis_and_gradient,
+)
 
 ACCEPTED, REJECTED, CLAMPED, NUMERICAL_RESET = 0, 1, 2, 3
 DEFAULT_TRACE_FACTOR = 100.0   # default trace_limit = factor * sigma * P when kappa < 1
@@ -103,14 +108,14 @@ def rls_update(m, coefficients, phi, y, kappa, gate, trace_limit, sigma, gain,
                 m[i, j] = sigma if i == j else 0.0
         return NUMERICAL_RESET
     denominator = kappa + quad
+    scale = 1.0 / (kappa * denominator)
     inv_kappa = 1.0 / kappa
     trace = 0.0
-    for i in range(size):                       # eq 6 on the upper triangle, mirrored
-        gi = gain[i] / denominator
-        for j in range(i, size):
-            value = (m[i, j] - gi * gain[j]) * inv_kappa
-            m[i, j] = value
-            m[j, i] = value
+    for i in range(size):                       # eq 6, row by row
+        gi = gain[i]
+        for j in range(size):
+            # (gain_i gain_j) is the same product for (i, j) and (j, i): M stays symmetric
+            m[i, j] = m[i, j] * inv_kappa - (gi * gain[j]) * scale
         trace += m[i, i]
     for i in range(size):                       # M_{k+1} phi = M_k phi / (kappa + phi^T M_k phi)
         gain[i] /= denominator
@@ -296,10 +301,10 @@ class FourierModelEstimator:
             raise RLSInputError('tip_direction', 'required: a direction output is adapted')
         try:
             v, local = self._offline.to_local_measurement(joints, tip_position, tip_direction)
-        except (ValueError, IndexError) as error:
-            raise RLSInputError('joints', str(error)) from None
-        if not np.all(np.isfinite(local)):
-            raise RLSInputError('tip_position', 'contains a non-finite value')
+        except FourierModelError as error:
+            field = {'position': 'tip_position', 'direction': 'tip_direction'}.get(
+                error.field, error.field)
+            raise RLSInputError(field, error.reason) from None
         model = self._offline
         tensor_basis_and_gradient(v, model.order, model.omegas, self._h, self._dh,
                                   self.rls._phi, self._dphi)

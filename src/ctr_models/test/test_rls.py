@@ -185,3 +185,11 @@ def test_estimator_rejects_bad_settings():
     with pytest.raises(RLSInputError) as info:
         estimator.update([0.0] * 5, [0.0, 0.0, 0.1])
     assert info.value.field == 'tip_direction'
+    position_only = FourierModelEstimator(model)
+    for joints, tip, field in [([0.0] * 4, [0.0, 0.0, 0.1], 'joints'),
+                               ([0.0] * 5, [0.0, 0.1], 'tip_position'),
+                               ([0.0] * 5, [0.0, np.nan, 0.1], 'tip_position')]:
+        with pytest.raises(RLSInputError) as info:
+            position_only.update(joints, tip)
+        assert info.value.field == field
+    assert position_only.rls.stats.updates == 0 and position_only.version == model.version
