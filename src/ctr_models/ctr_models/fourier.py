@@ -562,9 +562,11 @@ def random_variables(joint_map: JointMap, count: int, seed: int) -> np.ndarray:
 
 
 def _dataset_key(source_id: str, joint_map: JointMap, kind: str, spec: Mapping) -> str:
+    """Hash of everything a dataset depends on: mechanics identity, joint map, sampling."""
     lower, upper = joint_map.variable_bounds()
     content = {'format': DATASET_FORMAT, 'source': source_id, 'kind': kind, 'spec': dict(spec),
                'lengths': [x.hex() for x in joint_map.tube_lengths],
+               'reference_beta': [float(x).hex() for x in joint_map.reference_beta],
                'groups': [list(g) for g in joint_map.translation_groups],
                'bounds': [[float(a).hex(), float(b).hex()]
                           for a, b in zip(lower, upper, strict=True)]}
@@ -706,9 +708,24 @@ def fit_fourier_model(mechanics, joint_map: JointMap, settings: FitSettings, sou
                      t1 - t0, t2 - t1, settings)
 
 
-def mechanics_source_id(tubeset, step: float) -> str:
-    """Cache identity of a mechanics model: tube-set content hash and step."""
-    return f'mechanics:{tubeset.content_hash()}:step={float(step).hex()}'
+def _source_files_hash(*modules) -> str:
+    digest = hashlib.sha256()
+    for module in modules:
+        digest.update(Path(module.__file__).read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def mechanics_source_id(mechanics) -> str:
+    """Cache identity of a :class:`ctr_models.mechanics.MechanicsModel`.
+
+    Tube-set content hash, step, tolerance, iteration cap and a hash of the mechanics
+    source code, so that a changed model or solver never reuses a stale dataset.
+    """
+    from ctr_models import _kernels
+    from ctr_models import mechanics as mechanics_module
+    return (f'mechanics:{mechanics.tubeset.content_hash()}:step={mechanics.step.hex()}'
+            f':tol={mechanics.tol.hex()}:max_iterations={mechanics.max_iterations}'
+            f':code={_source_files_hash(mechanics_module, _kernels)}')
 
 
 def fit_from_tubeset(tubeset, joint_map: JointMap, settings: FitSettings, step: float = 1e-3,
@@ -716,7 +733,7 @@ def fit_from_tubeset(tubeset, joint_map: JointMap, settings: FitSettings, step: 
     """Fit against :class:`ctr_models.mechanics.MechanicsModel` of ``tubeset``."""
     from ctr_models.mechanics import MechanicsModel  # heavy; only needed for fitting
     mechanics = MechanicsModel(tubeset, step=step)
-    return fit_fourier_model(mechanics, joint_map, settings, mechanics_source_id(tubeset, step),
+    return fit_fourier_model(mechanics, joint_map, settings, mechanics_source_id(mechanics),
                              cache_dir, progress,
                              metadata={'tubeset': tubeset.name, 'step': step,
                                        'tubeset_hash': tubeset.content_hash()})

@@ -286,6 +286,11 @@ def test_dataset_cache_is_reused(tmp_path):
     calls = mech.calls
     fit_fourier_model(mech, jm, settings, 'other-tubes', cache_dir=tmp_path)
     assert mech.calls > calls
+    calls = mech.calls   # same lengths, another reference configuration: another dataset
+    shifted = JointMap(SEED_LENGTHS, SEED_GROUPS, {'z': (-0.05, 0.05)},
+                       reference_beta=[-0.01, -0.01, -0.09639])
+    fit_fourier_model(mech, shifted, settings, 'cache-test', cache_dir=tmp_path)
+    assert mech.calls > calls
 
 
 def test_arc_model_fidelity_improves_with_order():
