@@ -69,6 +69,20 @@ class Probe:
         return future.result()
 
 
+def spin_until(executor, predicate, timeout_s, every=None):
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end and not predicate():
+        if every is not None:
+            every()
+        executor.spin_once(timeout_sec=0.005)
+    return predicate()
+
+
+def near(positions, target):
+    tolerance = [1e-3, 1e-3, 1e-3, 1e-5, 1e-5]        # rad, m
+    return all(abs(q - t) < e for q, t, e in zip(positions, target, tolerance))
+
+
 def spin_for(executor, seconds, every=None):
     end = time.monotonic() + seconds
     while time.monotonic() < end:
@@ -91,16 +105,18 @@ def test_joint_command_in_joint_states_out_and_estop(ros):
         # names in another order than the drives: mapped by name
         order = [4, 3, 2, 1, 0]
         target = [0.3, -0.2, 0.1, 0.01, 0.02]
-        spin_for(executor, 1.5, lambda: probe.command([target[i] for i in order],
-                                                      [NAMES[i] for i in order]))
+        assert spin_until(executor, lambda: probe.states and near(probe.states[-1].position,
+                                                                  target), 5.0,
+                          lambda: probe.command([target[i] for i in order],
+                                                [NAMES[i] for i in order]))
         last = probe.states[-1]
         assert list(last.name) == NAMES
-        assert list(last.position) == pytest.approx(target, abs=2e-3)
         stamp = last.header.stamp.sec + 1e-9 * last.header.stamp.nanosec
         now = driver.get_clock().now().nanoseconds * 1e-9
         assert 0.0 <= now - stamp < 0.5
         assert len(probe.states) > 100                 # published at the motor-loop rate
-        assert list(probe.truth[-1].position) == pytest.approx(target, abs=2e-3)
+        assert spin_until(executor, lambda: near(probe.truth[-1].position, target), 1.0,
+                          lambda: probe.command(target))
 
         probe.command([0.0] * 4, NAMES[:4])            # lacks a joint: rejected, no crash
         spin_for(executor, 0.05)
@@ -117,8 +133,8 @@ def test_joint_command_in_joint_states_out_and_estop(ros):
         assert not response.success and 'e-stop' in response.message
         assert probe.call(executor, 'reset').success
         assert probe.call(executor, 'enable').success
-        spin_for(executor, 1.0, lambda: probe.command([0.0] * 5))
-        assert driver.bank.true_positions() == pytest.approx([0.0] * 5, abs=2e-3)
+        assert spin_until(executor, lambda: near(driver.bank.true_positions(), [0.0] * 5), 5.0,
+                          lambda: probe.command([0.0] * 5))
         assert probe.call(executor, 'disable').success
     finally:
         driver.on_shutdown()

@@ -1,0 +1,116 @@
+"""The threaded set-up of the node (motor-loop runner + amplifier thread), on the virtual bus
+and on vcan0 where it exists. Functional checks only: speed is the benchmark's business."""
+import os
+import socket
+import time
+
+import can
+import pytest
+
+from ctr_hw_can import cia402 as co
+from ctr_hw_can.config import DriverConfig, seed002_dynamics, seed002_joints
+from ctr_hw_can.driver import MotorDriver, Phase
+from ctr_hw_can.runner import LoopTiming, MotorLoopRunner
+from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
+from ctr_hw_can.virtual_rig import unique_channel
+
+JOINTS = seed002_joints()
+
+
+def vcan0_missing_reason():
+    if not hasattr(socket, 'AF_CAN'):
+        return 'this Python has no socket.AF_CAN'
+    try:
+        socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW).close()
+    except OSError as error:
+        return f'no SocketCAN in this kernel ({error})'
+    if not os.path.exists('/sys/class/net/vcan0'):
+        return 'no vcan0 interface (ip link add dev vcan0 type vcan; ip link set up vcan0)'
+    return ''
+
+
+def wait_for(predicate, timeout_s):
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.005)
+    return predicate()
+
+
+def exercise(driver_bus, sim_bus, config):
+    """Bring up, follow a set point, e-stop, shut down, with both sides on threads."""
+    bank = SimulatedAmplifierBank.for_joints(sim_bus, config.joints,
+                                             seed002_dynamics(config.joints))
+    driver = MotorDriver(config, driver_bus)
+    samples = []
+    runner = MotorLoopRunner(driver, on_sample=samples.append)
+    bank.power_on()
+    bank.start()
+    driver.start()
+    runner.start()
+    try:
+        assert wait_for(lambda: driver.phase is Phase.RUNNING, 5.0), driver.startup_error
+        assert driver.enable()[0]
+        assert wait_for(lambda: driver.all_enabled, 2.0)
+        target = [0.2, -0.1, 0.1, 0.005, 0.01]
+        tolerance = [1e-3, 1e-3, 1e-3, 1e-5, 1e-5]        # rad, m
+
+        def arrived(positions):
+            return all(abs(q - t) < e for q, t, e in zip(positions, target, tolerance))
+        assert wait_for(lambda: (driver.set_command(target) or True)
+                        and arrived(bank.true_positions()), 5.0)
+        assert wait_for(lambda: (driver.set_command(target) or True)
+                        and arrived(samples[-1].positions), 0.5)
+        assert driver.estop()[0]
+        assert wait_for(lambda: all(a.state is co.DriveState.QUICK_STOP_ACTIVE
+                                    for a in bank.amplifiers), 1.0)
+        driver.request_shutdown()
+        assert wait_for(lambda: driver.stopped, 3.0)
+        assert wait_for(lambda: all(a.nmt is co.NmtState.PRE_OPERATIONAL
+                                    for a in bank.amplifiers), 1.0)
+        assert all(a.state is co.DriveState.READY_TO_SWITCH_ON for a in bank.amplifiers)
+        assert driver.faults == [] and runner.error is None
+        summary = runner.timing.summary()
+        assert summary.cycles > 10 and summary.configured_rate_hz == config.motor_loop_rate_hz
+    finally:
+        runner.stop()
+        bank.stop()
+
+
+def test_threaded_driver_and_amplifiers_on_virtual_bus():
+    config = DriverConfig(joints=JOINTS, channel=unique_channel())
+    a = can.Bus(interface='virtual', channel=config.channel)
+    b = can.Bus(interface='virtual', channel=config.channel)
+    try:
+        exercise(a, b, config)
+    finally:
+        a.shutdown()
+        b.shutdown()
+
+
+@pytest.mark.vcan
+@pytest.mark.skipif(bool(vcan0_missing_reason()), reason=vcan0_missing_reason() or 'vcan0')
+def test_threaded_driver_and_amplifiers_on_vcan0():
+    config = DriverConfig(joints=JOINTS, interface='socketcan', channel='vcan0')
+    a = can.Bus(interface='socketcan', channel='vcan0')
+    b = can.Bus(interface='socketcan', channel='vcan0')
+    try:
+        exercise(a, b, config)
+    finally:
+        a.shutdown()
+        b.shutdown()
+
+
+def test_loop_timing_counts_overruns_and_missed_slots():
+    timing = LoopTiming(0.002)
+    for k in range(11):                       # 10 periods of exactly 2 ms, 0.5 ms work
+        timing.record(k * 0.002, k * 0.002 + 0.0005)
+    timing.record(0.0225, 0.0250)             # 2.5 ms of work: an overrun
+    timing.add_missed(2)
+    s = timing.summary()
+    assert s.cycles == 12 and s.overruns == 3
+    assert s.period_median_s == pytest.approx(0.002)
+    assert s.period_max_s == pytest.approx(0.0025)
+    assert s.cycle_max_s == pytest.approx(0.0025)
+    assert s.achieved_rate_hz == pytest.approx(11 / 0.0225)
