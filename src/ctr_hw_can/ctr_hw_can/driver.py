@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import collections
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import enum
 import math
 import threading
@@ -175,8 +175,7 @@ class DriverStatus:
     frame_errors: dict[str, int]
     last_frame_error: str
     bus_load: BusLoadReport
-    measured_load: float
-    latencies_s: tuple[float, ...] = field(default=())
+    measured_load: float        # from the frames sent and received since the previous status()
 
 
 class MotorDriver:
@@ -348,6 +347,22 @@ class MotorDriver:
             self._stop_deadline = self.clock() + self.config.shutdown_timeout_s
             self._event('info', 'shutting down: velocities to zero, then disabling drives')
 
+    def stop_now(self) -> None:
+        """Send quick stop to every drive, a SYNC, then NMT pre-operational, at once.
+
+        For when the motor loop is not running (it crashed, or shutdown timed out): the last
+        resort before the process exits. Normal stops go through :meth:`request_shutdown`.
+        """
+        with self._lock:
+            now = self.clock()
+            for drive in self.drives:
+                self._send(codec.encode_command(drive.joint.node_id, co.Controlword.QUICK_STOP,
+                                                0), now)
+            self._send(codec.encode_sync(), now)
+            self._send(codec.encode_nmt(co.NmtCommand.ENTER_PRE_OPERATIONAL, 0), now)
+            self.phase = Phase.STOPPED
+            self._event('error', 'stopped at once: quick stop and NMT pre-operational sent')
+
     @property
     def all_enabled(self) -> bool:
         """True when every drive reports operation enabled."""
@@ -382,7 +397,8 @@ class MotorDriver:
                 nmt_state=d.nmt_state.name.lower() if d.nmt_state is not None else 'unknown',
                 drive_state=d.state.value, position=d.position, velocity=d.velocity,
                 command=d.command,
-                heartbeat_age_s=(now - d.last_heartbeat) if d.last_heartbeat else math.inf)
+                heartbeat_age_s=(now - d.last_heartbeat) if d.last_heartbeat is not None
+                else math.inf)
                 for d in self.drives)
             return DriverStatus(
                 phase=self.phase, enabled_requested=self.enabled_requested,

@@ -244,6 +244,8 @@ class CanMotorDriverNode(Node):
         while not self.driver.stopped and self.runner.running and time.monotonic() < limit:
             time.sleep(self.config.period_s)
         self.runner.stop()
+        if not self.driver.stopped:             # loop dead or drives not answering
+            self.driver.stop_now()
         self._log_driver_events()
         if self.bank is not None:
             self.bank.stop()

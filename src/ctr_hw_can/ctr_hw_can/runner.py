@@ -55,26 +55,30 @@ class LoopTiming:
         self.overruns = 0
         self._first_start: float | None = None
         self._last_start: float | None = None
+        self._lock = threading.Lock()       # recorded on the loop thread, read by others
 
     def record(self, start_s: float, end_s: float) -> None:
         """Record one cycle that ran from ``start_s`` to ``end_s``."""
-        if self._last_start is not None:
-            self.periods.append(start_s - self._last_start)
-        else:
-            self._first_start = start_s
-        self._last_start = start_s
-        self.cycle_times.append(end_s - start_s)
-        self.cycles += 1
-        if end_s - start_s > self.period_s:
-            self.overruns += 1
+        with self._lock:
+            if self._last_start is not None:
+                self.periods.append(start_s - self._last_start)
+            else:
+                self._first_start = start_s
+            self._last_start = start_s
+            self.cycle_times.append(end_s - start_s)
+            self.cycles += 1
+            if end_s - start_s > self.period_s:
+                self.overruns += 1
 
     def add_missed(self, slots: int) -> None:
         """Count ``slots`` skipped deadlines as overruns."""
-        self.overruns += slots
+        with self._lock:
+            self.overruns += slots
 
     def summary(self) -> LoopSummary:
         """Return the statistics so far."""
-        periods, cycles = list(self.periods), list(self.cycle_times)
+        with self._lock:
+            periods, cycles = list(self.periods), list(self.cycle_times)
         elapsed = (self._last_start - self._first_start) if self.cycles > 1 else 0.0
         return LoopSummary(
             configured_rate_hz=1.0 / self.period_s,

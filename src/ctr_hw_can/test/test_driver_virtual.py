@@ -412,3 +412,12 @@ def test_status_reports_drives_counters_and_load(rig):
     measured = rig.driver.status().measured_load
     assert measured == pytest.approx((1077 * 100 + 10 * 55) / 0.2 / 1e6, rel=0.02)
     assert codec.FRAME_ERROR_REASONS == tuple(status.frame_errors)
+
+
+def test_stop_now_quick_stops_without_the_loop(rig):
+    move_at_constant_speed(rig, 0, 1.0, 0.3)
+    rig.driver.stop_now()                     # e.g. the loop thread died
+    rig.bank.poll()
+    assert states(rig) == [co.DriveState.QUICK_STOP_ACTIVE] * 5
+    assert all(a.nmt is co.NmtState.PRE_OPERATIONAL for a in rig.bank.amplifiers)
+    assert rig.driver.stopped
