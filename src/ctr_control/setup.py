@@ -26,6 +26,7 @@ setup(
             'teleop = ctr_control.teleop_node:main',
             'adaptive_estimator = ctr_control.adaptive_estimator_node:main',
             'ctr-bringup = ctr_control.bringup:main',
+            'ctr-experiment = ctr_control.experiments:main',
         ],
     },
 )
