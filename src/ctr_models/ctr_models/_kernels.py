@@ -144,8 +144,11 @@ def _integrate_torsion(y, s_break, nsteps, ux, uy, kb, ratio, work):
     n = size // 3
     k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
     for k in range(nsteps.shape[0]):
-        h = (s_break[k + 1] - s_break[k]) / nsteps[k]
         uxk, uyk, kbk, rk = ux[k], uy[k], kb[k], ratio[k]
+        if not _coupled(uxk, uyk, kbk):
+            _rotate_uncoupled(y, s_break[k + 1] - s_break[k], n)
+            continue
+        h = (s_break[k + 1] - s_break[k]) / nsteps[k]
         for _ in range(nsteps[k]):
             _torsion_rhs(y, uxk, uyk, kbk, rk, n, k1)
             for j in range(size):
@@ -159,6 +162,32 @@ def _integrate_torsion(y, s_break, nsteps, ux, uy, kb, ratio, work):
             _torsion_rhs(tmp, uxk, uyk, kbk, rk, n, k4)
             for j in range(size):
                 y[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+@njit(cache=True)
+def _coupled(ux, uy, kb):
+    """Return whether two or more tubes present on the interval have nonzero precurvature.
+
+    Otherwise eq (6) gives u_iz' = 0 for every tube (with one curved tube j the shared
+    curvature U is parallel to its rotated precurvature, so U x w_j = 0, and w_i = 0 for the
+    others), and the torsion state has a closed form over the interval.
+    """
+    curved = 0
+    for i in range(kb.shape[0]):
+        if kb[i] > 0.0 and (ux[i] != 0.0 or uy[i] != 0.0):
+            curved += 1
+    return curved >= 2
+
+
+@njit(cache=True)
+def _rotate_uncoupled(y, length, n):
+    """Advance over an uncoupled interval in closed form: u_iz constant, psi_i += L u_iz."""
+    for i in range(n):
+        angle = length * y[i]
+        c, s = math.cos(angle), math.sin(angle)
+        ci, si = y[n + i], y[2 * n + i]
+        y[n + i] = c * ci - s * si
+        y[2 * n + i] = s * ci + c * si
 
 
 @njit(cache=True)
@@ -713,23 +742,45 @@ def torque_carrying_tube(tube_end, tip):
 
 @njit(cache=True, parallel=True)
 def solve_batch_unloaded(betas, alphas, sec_ends, sec_counts, sec_curv, bending, torsional,
-                         step, tol, max_iterations, tip_positions, tip_rotations, success,
-                         residuals, iterations, shooting):
-    """Solve M unloaded configurations in parallel, each from a cold start (x = 0)."""
+                         step, tol, max_iterations, chain, tip_positions, tip_rotations,
+                         success, residuals, iterations, shooting):
+    """Solve M unloaded configurations in parallel.
+
+    chain <= 1: every row from a cold start (x = 0), independent of the other rows.
+    chain > 1: rows are cut into fixed chunks of ``chain`` consecutive rows, chunks run in
+    parallel, and inside a chunk each row is warm-started (unknowns and Jacobian) from the
+    previous converged row, falling back to a cold start if that fails. The result does not
+    depend on the number of threads.
+    """
     count = betas.shape[0]
     n = betas.shape[1]
+    size = max(chain, 1)
+    chunks = (count + size - 1) // size
     zero = np.zeros(3)
-    no_jacobian = np.empty((0, 0))
-    for k in prange(count):
-        x0 = np.zeros(n)
-        x, res, its, status, _, y, _ = solve_one(
-            betas[k], alphas[k], x0, sec_ends, sec_counts, sec_curv, bending, torsional, step,
-            tol, max_iterations, zero, zero, False, no_jacobian)
-        for j in range(3):
-            tip_positions[k, j] = y[j]
-            for c in range(3):
-                tip_rotations[k, j, c] = y[3 + 3 * j + c]
-        success[k] = status == STATUS_CONVERGED
-        residuals[k] = res
-        iterations[k] = its
-        shooting[k, :] = x
+    for c in prange(chunks):
+        x_prev = np.zeros(n)
+        jac_prev = np.empty((0, 0))
+        have_prev = False
+        for k in range(c * size, min(count, (c + 1) * size)):
+            x, res, its, status, _, y, jac = solve_one(
+                betas[k], alphas[k], x_prev if have_prev else np.zeros(n), sec_ends,
+                sec_counts, sec_curv, bending, torsional, step, tol, max_iterations, zero,
+                zero, False, jac_prev if have_prev else np.empty((0, 0)))
+            if status != STATUS_CONVERGED and have_prev:
+                x, res, its2, status, _, y, jac = solve_one(
+                    betas[k], alphas[k], np.zeros(n), sec_ends, sec_counts, sec_curv,
+                    bending, torsional, step, tol, max_iterations, zero, zero, False,
+                    np.empty((0, 0)))
+                its += its2
+            have_prev = status == STATUS_CONVERGED and size > 1
+            if have_prev:
+                x_prev = x
+                jac_prev = jac
+            for j in range(3):
+                tip_positions[k, j] = y[j]
+                for col in range(3):
+                    tip_rotations[k, j, col] = y[3 + 3 * j + col]
+            success[k] = status == STATUS_CONVERGED
+            residuals[k] = res
+            iterations[k] = its
+            shooting[k, :] = x

@@ -95,7 +95,7 @@ class MechanicsResult:
 
 @dataclass
 class BatchResult:
-    """Tip poses of a batch of unloaded solves (cold start each)."""
+    """Tip poses of a batch of unloaded solves."""
 
     tip_positions: np.ndarray      # (M, 3)
     tip_rotations: np.ndarray      # (M, 3, 3)
@@ -164,8 +164,16 @@ class MechanicsModel:
         result.jacobian_tag = jacobian_tag
         return result
 
-    def solve_batch(self, betas, alphas) -> BatchResult:
-        """Solve M unloaded configurations (rows of betas, alphas) in parallel, cold start each."""
+    def solve_batch(self, betas, alphas, warm_chain: int = 0) -> BatchResult:
+        """Solve M unloaded configurations (rows of betas, alphas) in parallel (numba threads).
+
+        warm_chain = 0 (default): every row from a cold start, so a row's result does not
+        depend on the others. warm_chain = c > 1: a warm-started sweep; fixed chunks of c
+        consecutive rows run in parallel and each row starts from the previous converged row
+        of its chunk (about 3x fewer residual evaluations on a fine grid ordered so that
+        neighbours are close; where several equilibria exist the sweep follows the branch of
+        the previous row, as a moving robot does, so results can differ from cold starts).
+        """
         betas = _matrix('betas', betas, self.n_tubes)
         alphas = _matrix('alphas', alphas, self.n_tubes)
         if betas.shape != alphas.shape:
@@ -178,11 +186,15 @@ class MechanicsModel:
                           success=np.empty(count, dtype=np.bool_),
                           residuals=np.empty(count), iterations=np.empty(count, dtype=np.int64),
                           shooting_variables=np.empty((count, self.n_tubes)))
+        if isinstance(warm_chain, bool) or not isinstance(warm_chain, (int, np.integer)) \
+                or warm_chain < 0:
+            raise MechanicsError(f'warm_chain: must be an integer >= 0, got {warm_chain!r}')
         sec_ends, sec_counts, sec_curv, bending = self._tables
         _kernels.solve_batch_unloaded(
             betas, alphas, sec_ends, sec_counts, sec_curv, bending, self._torsional, self.step,
-            self.tol, self.max_iterations, out.tip_positions, out.tip_rotations, out.success,
-            out.residuals, out.iterations, out.shooting_variables)
+            self.tol, self.max_iterations, int(warm_chain), out.tip_positions,
+            out.tip_rotations, out.success, out.residuals, out.iterations,
+            out.shooting_variables)
         return out
 
     # ------------------------------------------------------------------------------------------

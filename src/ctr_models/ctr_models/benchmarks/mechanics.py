@@ -160,12 +160,20 @@ def _fast(fast, cold, betas, alphas) -> None:
 
 
 def _batch(model, space, points: int) -> None:
-    betas, alphas = space.grid(points)
-    t0 = time.perf_counter()
-    batch = model.solve_batch(betas, alphas)
-    wall = time.perf_counter() - t0
+    betas, alphas = space.grid(points)     # L_3 varies fastest: neighbours are close
     count = betas.shape[0]
-    print(f'{"mechanics solve_batch, " + str(count) + " solves":<44s} wall {wall:8.2f} s  '
-          f'({1e3 * wall / count:.3f} ms per solve, {numba.get_num_threads()} threads)')
-    print(f'  batch: {int((~batch.success).sum())} of {count} did not converge; median '
-          f'{np.median(batch.iterations):.0f} Newton iterations')
+    results = {}
+    for label, chain in (('cold', 0), (f'warm sweep {points}', points)):
+        t0 = time.perf_counter()
+        batch = model.solve_batch(betas, alphas, warm_chain=chain)
+        wall = time.perf_counter() - t0
+        results[label] = batch
+        print(f'{f"solve_batch {count} solves, {label}":<44s} wall {wall:8.2f} s  '
+              f'({1e3 * wall / count:.3f} ms per solve, {numba.get_num_threads()} threads)')
+        print(f'  {label}: {int((~batch.success).sum())} of {count} did not converge; median '
+              f'{np.median(batch.iterations):.0f} Newton iterations')
+    cold, warm = results.values()
+    both = cold.success & warm.success
+    gap = np.linalg.norm(cold.tip_positions[both] - warm.tip_positions[both], axis=1)
+    print(f'  cold vs sweep tip: {int((gap > 1e-6).sum())} of {int(both.sum())} differ by more '
+          f'than 1 um (other equilibrium branch), max {1e3 * gap.max():.2f} mm')
