@@ -1,14 +1,41 @@
 # Nodes that `ctr-bringup` starts (each with --ros-args -r __node:=NAME --params-file FILE),
 # and what `ctr-bringup --smoke` checks. Paths are relative to this file.
+#
+# The simulated loop of seed 002: haptic master -> teleop (1 kHz IK) -> CAN driver (500 Hz
+# motor loop, simulated CiA 402 amplifiers on python-can's virtual bus, in-process) -> true
+# joints -> simulated robot (mechanics model of the "true" tubes) -> EM tracker and F/T sensor
+# -> ingest -> adaptive estimator (240 Hz RLS) -> model back to teleop.
 nodes:
   - name: haptic_sim
     executable: haptic_sim
     params_file: haptic_sim.yaml
+  - name: can_motor_driver
+    executable: can_motor_driver
+    params_file: can_motor_driver.yaml
+  - name: sim_robot
+    executable: sim_robot
+    params_file: sim_robot.yaml
+  - name: sensor_ingest
+    executable: sensor_ingest
+    params_file: sensor_ingest.yaml
+  - name: adaptive_estimator
+    executable: adaptive_estimator
+    params_file: adaptive_estimator.yaml
+  - name: teleop
+    executable: teleop
+    params_file: teleop.yaml
 smoke:
   topics:
-    - name: /haptic/measured_cp
-      type: geometry_msgs/msg/PoseStamped
-      count: 100
+    - {name: /haptic/measured_cp, type: geometry_msgs/msg/PoseStamped, count: 100}
+    - {name: /ctr/joint_command, type: sensor_msgs/msg/JointState, count: 100}
+    - {name: /ctr/joint_states, type: sensor_msgs/msg/JointState, count: 50}
+    - {name: /em_tracker/raw, type: geometry_msgs/msg/PoseStamped, count: 24}
+    - {name: /ctr/tip_measured, type: geometry_msgs/msg/PoseStamped, count: 24}
+    - {name: /ctr/base_wrench, type: geometry_msgs/msg/WrenchStamped, count: 10}
+    - {name: /ctr/kinematic_model, type: ctr_interfaces/msg/FourierModel, count: 5}
   services:
-    - name: /haptic_sim/restart
-      type: std_srvs/srv/Trigger
+    - {name: /haptic_sim/restart, type: std_srvs/srv/Trigger}
+    - {name: /sensor_ingest/tare, type: std_srvs/srv/Trigger}
+  # The robot's true tip must follow the master's square within 5 mm for 3 s.
+  tracking: {actual: /sim/tip_pose, goal: /haptic/measured_cp, within_m: 0.005, hold_s: 3.0}
+  diagnostics_ok: [can_motor_driver, teleop, sim_robot, adaptive_estimator]

@@ -5,7 +5,7 @@ teleop:
     rate_hz: 1000.0
     # Joint order: tube1_rotation, tube2_rotation, tube3_rotation, outer_translation,
     # tube3_translation (rad/s, m/s).
-    max_velocity: [1.5, 1.5, 1.5, 0.03, 0.03]
+    max_velocity: [1.5, 1.5, 1.5, 0.02, 0.02]    # within the driver's velocity_max
     mapping: absolute           # the simulated master traces the square in robot coordinates
     scale: 1.0
     offset: [0.0, 0.0, 0.0]

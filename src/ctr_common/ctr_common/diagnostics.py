@@ -28,7 +28,11 @@ def make_status(name: str, level: int, message: str,
 
 
 class DiagnosticsTimer:
-    """Publish the statuses returned by ``callback()`` on /diagnostics every ``period_s``."""
+    """Publish the statuses returned by ``callback()`` on /diagnostics every ``period_s``.
+
+    The first publication comes as soon as the node spins (a one-shot 10 ms timer): a
+    supervisor can take a node's first diagnostics as the sign that it finished starting.
+    """
 
     def __init__(self, node, callback: Callable[[], list[DiagnosticStatus]],
                  period_s: float = 1.0, topic: str = '/diagnostics'):
@@ -36,6 +40,12 @@ class DiagnosticsTimer:
         self._callback = callback
         self._publisher = node.create_publisher(DiagnosticArray, topic, 10)
         self._timer = node.create_timer(period_s, self.publish)
+        self._first = node.create_timer(0.01, self._publish_first)
+
+    def _publish_first(self) -> None:
+        self._first.cancel()
+        self._node.destroy_timer(self._first)
+        self.publish()
 
     def publish(self) -> None:
         """Publish one DiagnosticArray now."""
