@@ -1,0 +1,427 @@
+"""Fast solver of the CPPR kinetostatic model (seed 001, eq. 33) and its result object.
+
+:class:`CpprSolver` builds the symbolic model of a case once (casadi, exact derivatives of a
+fixed-step RK4 integration), then each :meth:`CpprSolver.solve` runs the equality-constrained
+SQP of :mod:`cppr_solver.sqp` warm-started from the previous solution (along a sweep) or from
+the paper's initial guess x = 0. Results are :class:`CpprResult` objects in the manner of scipy's
+OptimizeResult; a solve that does not converge, or whose constraint residual exceeds the stated
+tolerance, has ``success`` False and says why in ``message``.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+import math
+import time
+
+import numpy as np
+
+from cppr_solver.case import CaseError, CaseSpec
+from cppr_solver.initial_guess import ConstantCurvatureGuess
+from cppr_solver.limits import slot_closure_curvature, strain_limit_curvature
+from cppr_solver.model import CpprModel, LoadStructure, legendre_to_monomial, relative_tip_angle
+from cppr_solver.so3 import log_so3, rot_x, rot_z
+from cppr_solver.sqp import SQPOptions, minimize_equality_sqp
+
+__all__ = ['CpprResult', 'CpprSolver', 'SolveRequestError', 'TubeResult', 'WarmStart']
+
+
+class SolveRequestError(CaseError):
+    """Invalid solve request (actuation, loads, options); the message names the field."""
+
+
+@dataclass
+class WarmStart:
+    """What a later solve reuses: coefficients, multipliers and the BFGS Hessian."""
+
+    coefficients: np.ndarray
+    multipliers: np.ndarray
+    hessian: np.ndarray | None = None
+    structure: LoadStructure | None = None
+    q: np.ndarray | None = None
+
+
+@dataclass
+class TubeResult:
+    """Per-tube part of a solution, at the integration nodes of its segment."""
+
+    name: str
+    segment: int
+    s: np.ndarray                 # s_i at the nodes (m), s_i(0) first, s_i(L) last
+    theta: np.ndarray             # rotation about the centerline, rad
+    phi: np.ndarray               # tilt about the tube's x axis, rad
+    curvature: np.ndarray         # (K, 3) u_i = (u_ix, u_iy, u_iz), 1/m
+    bending_curvature: np.ndarray  # |(u_ix, u_iy)|, 1/m
+    strain_limit_curvature: np.ndarray          # eq. (39), 1/m
+    slot_closure_curvature: np.ndarray | None   # eq. (38), 1/m (None: no slot data)
+
+    @property
+    def s_tip(self) -> float:
+        """s_i(L): must equal L (eq. 29)."""
+        return float(self.s[-1])
+
+    @property
+    def max_bending_curvature(self) -> float:
+        """Largest |(u_ix, u_iy)| along the tube (1/m)."""
+        return float(np.max(self.bending_curvature))
+
+    @property
+    def exceeds_strain_limit(self) -> bool:
+        """Whether the bending curvature exceeds eq. (39) anywhere."""
+        return bool(np.any(self.bending_curvature > self.strain_limit_curvature))
+
+    @property
+    def exceeds_slot_closure(self) -> bool:
+        """Whether the bending curvature exceeds eq. (38) anywhere (slots would touch)."""
+        if self.slot_closure_curvature is None:
+            return False
+        return bool(np.any(self.bending_curvature > self.slot_closure_curvature))
+
+    def summary(self) -> dict:
+        """JSON-ready summary."""
+        slot = (None if self.slot_closure_curvature is None
+                else float(np.min(self.slot_closure_curvature)))
+        return {'name': self.name, 'segment': self.segment, 's_base': float(self.s[0]),
+                's_tip': self.s_tip, 'max_bending_curvature': self.max_bending_curvature,
+                'slot_closure_curvature': slot,
+                'strain_limit_curvature': float(np.min(self.strain_limit_curvature)),
+                'exceeds_slot_closure': self.exceeds_slot_closure,
+                'exceeds_strain_limit': self.exceeds_strain_limit,
+                'tip_twist': float(self.theta[-1] - self.theta[0]),
+                'tip_tilt': float(self.phi[-1])}
+
+
+@dataclass
+class CpprResult:
+    """Solution of eq. (33) for one actuation and load, like scipy's OptimizeResult."""
+
+    success: bool
+    status: int
+    message: str
+    iterations: int
+    function_evaluations: int
+    gradient_evaluations: int
+    hessian_evaluations: int
+    solve_time_s: float
+    energy: float                  # total potential energy E of eq. (22), J
+    elastic_energy: float          # J
+    constraint_residual: float     # max(|eq. 28| rad, |eq. 29| / L)
+    constraint_tolerance: float
+    length_residual_m: float       # max |s_i(L) - L|
+    orientation_residual_rad: float
+    optimality: float              # KKT residual (scaled units)
+    coefficients: np.ndarray       # z: Legendre coefficients (see model.py)
+    multipliers: np.ndarray
+    s: np.ndarray                  # (K,) s_1 along the robot, segments concatenated, m
+    positions: np.ndarray          # (K, 3) centerline, m
+    rotations: np.ndarray          # (K, 3, 3) centerline frames (z along the tangent)
+    tip_position: np.ndarray       # (3,) end of the rigid tip section, m
+    tip_rotation: np.ndarray       # (3, 3) tip frame (tube 1 material frame)
+    tubes: list[TubeResult]
+    q: np.ndarray
+    tip_force: np.ndarray
+    force_at: float
+    distributed_force: np.ndarray
+    warm_start: WarmStart | None = None
+
+    @property
+    def nit(self) -> int:
+        """scipy-style alias of ``iterations``."""
+        return self.iterations
+
+    @property
+    def fun(self) -> float:
+        """scipy-style alias of ``energy``."""
+        return self.energy
+
+    @property
+    def x(self) -> np.ndarray:
+        """scipy-style alias of ``coefficients``."""
+        return self.coefficients
+
+    @property
+    def curvature_limit_exceeded(self) -> bool:
+        """Whether any tube exceeds its slot-closure or strain-limit curvature."""
+        return any(t.exceeds_slot_closure or t.exceeds_strain_limit for t in self.tubes)
+
+    @property
+    def tip_bend_angle(self) -> float:
+        """Angle between the base and tip tangents (rad)."""
+        return float(math.acos(max(-1.0, min(1.0, self.tip_rotation[2, 2]))))
+
+    def to_dict(self, centerline: bool = True) -> dict:
+        """JSON-ready dict (keys of the CLI's --json output)."""
+        out = {'success': self.success, 'status': self.status, 'message': self.message,
+               'iterations': self.iterations, 'solve_time_s': self.solve_time_s,
+               'energy': self.energy, 'elastic_energy': self.elastic_energy,
+               'constraint_residual': self.constraint_residual,
+               'constraint_tolerance': self.constraint_tolerance,
+               'tip_position': self.tip_position.tolist(),
+               'tip_rotation': self.tip_rotation.tolist(),
+               'tip_bend_angle_deg': math.degrees(self.tip_bend_angle),
+               'q': self.q.tolist(), 'tip_force': self.tip_force.tolist(),
+               'force_at': self.force_at, 'distributed_force': self.distributed_force.tolist(),
+               'curvature_limit_exceeded': self.curvature_limit_exceeded,
+               'tubes': [t.summary() for t in self.tubes]}
+        if centerline:
+            out['centerline'] = {'s': self.s.tolist(), 'positions': self.positions.tolist(),
+                                 'rotations': self.rotations.tolist()}
+        return out
+
+
+def _vector3(field_name: str, value) -> np.ndarray:
+    if value is None:
+        return np.zeros(3)
+    v = np.asarray(value, dtype=float).ravel()
+    if v.size != 3:
+        raise SolveRequestError(f'{field_name}: expected 3 components (N), got {v.size}')
+    if not np.all(np.isfinite(v)):
+        raise SolveRequestError(f'{field_name}: components must be finite, got {v.tolist()}')
+    return v
+
+
+class CpprSolver:
+    """Solve the CPPR kinetostatic model of one case, fast, with warm starts."""
+
+    def __init__(self, case: CaseSpec, hessian: str = 'auto', max_iterations: int = 40,
+                 tol_optimality: float = 1e-7, tol_feasibility: float = 1e-11,
+                 constraint_tolerance: float = 1e-8):
+        if hessian not in ('auto', 'bfgs', 'exact'):
+            raise ValueError(f"hessian: must be 'auto', 'bfgs' or 'exact', got {hessian!r}")
+        if constraint_tolerance <= 0:
+            raise ValueError(f'constraint_tolerance: must be > 0, got {constraint_tolerance!r}')
+        self.case = case
+        self.model = CpprModel(case)
+        self.guess = ConstantCurvatureGuess(self.model)
+        self.hessian = hessian
+        self.options = SQPOptions(tol_optimality=tol_optimality,
+                                  tol_feasibility=tol_feasibility,
+                                  max_iterations=max_iterations)
+        self.constraint_tolerance = constraint_tolerance
+        self._last: WarmStart | None = None
+        self._reference_hessian: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ requests
+    def load_structure(self, force_at: float | None, has_force: bool,
+                       has_distributed: bool) -> tuple[LoadStructure, float]:
+        """Map a force location (s_1 along the robot, None/negative: tip) to the structure."""
+        if not has_force:
+            return LoadStructure(distributed=has_distributed), 0.0
+        total = self.case.robot_length
+        if force_at is None or force_at < 0:
+            force_at = total
+        if not math.isfinite(force_at) or force_at > total * (1 + 1e-12):
+            raise SolveRequestError(f'force_at: must be in [0, {total:.6g}] m (s_1 along the '
+                                    f'robot, tip sections included), got {force_at!r}')
+        start = 0.0
+        for j, seg in enumerate(self.case.segments):
+            end = start + seg.full_length()
+            if force_at <= end * (1 + 1e-12) or j == len(self.case.segments) - 1:
+                local = min(max(force_at - start, 0.0), seg.full_length())
+                if local < seg.length:
+                    step = min(int(local / (seg.length / self.model.steps)), self.model.steps - 1)
+                else:
+                    step = self.model.steps
+                return LoadStructure(True, j, step, has_distributed), local
+            start = end
+        raise AssertionError('unreachable')
+
+    def reference_hessian(self) -> np.ndarray:
+        """Exact Hessian at the straight, unloaded configuration (BFGS start for cold solves)."""
+        if self._reference_hessian is None:
+            nlp = self.model.nlp(LoadStructure())
+            params = self.model.pack_parameters(np.zeros(self.model.n_actuations))
+            self._reference_hessian = nlp.hess(np.zeros(self.model.n_vars),
+                                               np.zeros(self.model.n_constraints), params)
+        return self._reference_hessian
+
+    def reset_warm_start(self):
+        """Forget the last solution: the next solve starts from x = 0 (as in the paper)."""
+        self._last = None
+
+    def solve(self, q, tip_force=None, force_at: float | None = None, distributed=None,
+              warm_start: WarmStart | str | None = 'auto') -> CpprResult:
+        """Solve eq. (33) for actuation ``q`` (m, one per tube, proximal segment first).
+
+        ``tip_force`` (N, base frame) acts at s_1 = ``force_at`` along the robot (None or
+        negative: the tip); ``distributed`` is a force per unit s_1 (N/m) on the whole robot.
+        ``warm_start``: 'auto' (the last converged solve of this solver), None (x = 0) or a
+        :class:`WarmStart`. Raises SolveRequestError (a ValueError) on invalid input only.
+        """
+        t0 = time.perf_counter()
+        q = self._check_q(q)
+        force = _vector3('tip_force', tip_force)
+        dist = _vector3('distributed', distributed)
+        if force_at is not None and not math.isfinite(force_at):
+            raise SolveRequestError(f'force_at: must be finite, got {force_at!r}')
+        structure, local_s = self.load_structure(force_at, bool(np.any(force != 0)),
+                                                 bool(np.any(dist != 0)))
+        start = self._last if warm_start == 'auto' else warm_start
+        if isinstance(start, str) or not (start is None or isinstance(start, WarmStart)):
+            raise SolveRequestError(f"warm_start: must be 'auto', None or a WarmStart, "
+                                    f'got {start!r}')
+        loads = (structure, q, force, dist, local_s)
+        counts = {'nit': 0, 'nfev': 0, 'ngev': 0, 'nhev': 0}
+        notes = []
+        sqp = None
+        if start is not None:
+            sqp = self._attempt(loads, self._predict(start, q), start, None, counts)
+            if not sqp.success:
+                notes.append(f'warm start failed ({sqp.message}); restarted cold')
+        if sqp is None or not sqp.success:
+            sqp = self._cold(loads, None, counts)
+        if not sqp.success and self.hessian != 'exact':
+            notes.append(f'BFGS failed ({sqp.message}); retried with exact Hessians')
+            sqp = self._cold(loads, 'exact', counts)
+        for key, value in counts.items():
+            setattr(sqp, key, value)
+        if notes and sqp.success:
+            sqp.message = f"{sqp.message} ({'; '.join(notes)})"
+        result = self._make_result(sqp, q, force, force_at, dist, t0)
+        if result.success:
+            self._last = result.warm_start
+        return result
+
+    def _predict(self, start: WarmStart, q) -> np.ndarray:
+        """Previous coefficients shifted by the change of the constant-curvature guess."""
+        if start.q is None or np.shape(start.q) != np.shape(q):
+            return np.array(start.coefficients, dtype=float)
+        return start.coefficients + self.guess(q) - self.guess(start.q)
+
+    def _cold(self, loads, hessian, counts):
+        """From the constant-curvature shape; under load, through the unloaded solution."""
+        structure, q = loads[0], loads[1]
+        z0 = self.guess(q)
+        unloaded = LoadStructure()
+        first = (unloaded, q, np.zeros(3), np.zeros(3), 0.0)
+        sqp = self._attempt(first, z0, None, hessian, counts, self.reference_hessian())
+        if structure == unloaded or not sqp.success:
+            return sqp
+        warm = WarmStart(sqp.x, sqp.multipliers, None, unloaded, q)
+        return self._attempt(loads, sqp.x, warm, hessian, counts)
+
+    def _attempt(self, loads, z0, start, hessian, counts, hessian0=None):
+        structure, q, force, dist, local_s = loads
+        nlp = self.model.nlp(structure)
+        params = self.model.pack_parameters(q, force, dist, local_s)
+        lam0 = None if start is None else start.multipliers
+        if hessian0 is None and start is not None and start.structure == structure:
+            # A BFGS matrix learnt under other load terms is a poor model of this Hessian:
+            # then the exact one is computed at the start point instead.
+            hessian0 = start.hessian
+        mode = hessian or self.hessian
+        if mode == 'auto':
+            mode = 'bfgs' if structure == LoadStructure() else 'exact'
+
+        def fg(z):
+            return nlp.fg(z, params)
+
+        def grad(z):
+            return nlp.grad(z, params)
+
+        def hess(z, lam):
+            return nlp.hess(z, lam, params)
+
+        options = dataclasses.replace(self.options, hessian=mode)
+        sqp = minimize_equality_sqp(fg, grad, z0, hess=hess, lam0=lam0, hessian0=hessian0,
+                                    options=options)
+        for key in counts:
+            counts[key] += getattr(sqp, key)
+        sqp.structure = structure
+        sqp.q = q
+        return sqp
+
+    def paper_coefficients(self, result: CpprResult) -> list[dict]:
+        """Return the solution as the monomial coefficients of eqs. (14)-(15) (SI).
+
+        ``a``, ``b``: u_x, u_y = sum_k a_k s_1^k (1/m^(k+1)); ``c[i]``: u_ix of tube i.
+        """
+        model, out = self.model, []
+        for j, seg in enumerate(self.case.segments):
+            zj = result.coefficients[model.var_slices[j]].reshape(-1, model.n_basis)
+            monomial = [legendre_to_monomial(row, seg.length).tolist() for row in zj]
+            out.append({'a': monomial[0], 'b': monomial[1], 'c': monomial[2:]})
+        return out
+
+    def _check_q(self, q) -> np.ndarray:
+        try:
+            return self.case.check_actuation(q)
+        except CaseError as exc:
+            raise SolveRequestError(str(exc)) from None
+
+    # ------------------------------------------------------------------ results
+    def _make_result(self, sqp, q, force, force_at, dist, t0) -> CpprResult:
+        model, case = self.model, self.case
+        shape = model.shape(sqp.x, model.pack_parameters(q))
+        s_all, p_all, r_all, tubes = [], [], [], []
+        length_res, orient_res = 0.0, 0.0
+        offset = 0.0
+        physical = True
+        for j, seg in enumerate(case.segments):
+            nodes = np.linspace(0.0, seg.length, model.steps + 1)
+            s_all.append(offset + nodes)
+            p_all.append(shape[f'P{j}'].T)
+            rb = shape[f'R{j}'].T.reshape(-1, 3, 3).transpose(0, 2, 1)  # column-major
+            theta1 = shape[f'TH{j}'][0]
+            r_all.append(np.einsum('kab,kbc->kac', rb, _rz_stack(theta1 - seg.tubes[0].alpha)))
+            offset += seg.full_length()
+            tip_frames = []
+            for i, tube in enumerate(seg.tubes):
+                s_i = shape[f'SI{j}'][i]
+                u_i = shape[f'U{j}'][3 * i:3 * i + 3].T
+                bend = np.hypot(u_i[:, 0], u_i[:, 1])
+                x_i = np.asarray(tube.offset(s_i)) * np.ones_like(s_i)
+                slot = None
+                if tube.slots is not None:
+                    slot = slot_closure_curvature(tube.slots.kerf, tube.slots.pitch,
+                                                  tube.slots.overlap_angle, tube.outer_radius,
+                                                  x_i)
+                tubes.append(TubeResult(
+                    name=tube.name, segment=j, s=s_i, theta=shape[f'TH{j}'][i],
+                    phi=shape[f'PH{j}'][i], curvature=u_i, bending_curvature=bend,
+                    strain_limit_curvature=strain_limit_curvature(seg.strain_limit,
+                                                                  tube.outer_radius, x_i),
+                    slot_closure_curvature=slot))
+                theta, phi = shape[f'TH{j}'][i][-1], shape[f'PH{j}'][i][-1]
+                tip_frames.append(rb[-1] @ rot_z(theta) @ rot_x(phi))          # R_i(L)
+                if i > 0:
+                    length_res = max(length_res, abs(s_i[-1] - seg.length))     # eq. (29)
+            for i in range(1, seg.n_tubes):                                    # eq. (28)
+                rel = rot_z(relative_tip_angle(seg, i)).T @ tip_frames[0].T @ tip_frames[i]
+                orient_res = max(orient_res, float(np.max(np.abs(log_so3(rel)))))
+            physical = physical and bool(np.all(shape[f'SIG{j}'] > 0))
+        residual = max(orient_res, max(length_res / seg.length for seg in case.segments))
+        success, status, message = sqp.success, sqp.status, sqp.message
+        finite = bool(np.isfinite(residual) and np.all(np.isfinite(shape['p_tip'])))
+        if success and not (finite and residual <= self.constraint_tolerance):
+            success, status = False, 4
+            message = (f'constraint residual {residual:.3g} exceeds the tolerance '
+                       f'{self.constraint_tolerance:.3g}')
+        if success and not physical:
+            success, status = False, 5
+            message = 'solution folds a tube over its stiffness center (1 + x_i v2 <= 0)'
+        energy = float(sqp.fun) * model.energy_scale
+        return CpprResult(
+            success=success, status=status, message=message, iterations=sqp.nit,
+            function_evaluations=sqp.nfev, gradient_evaluations=sqp.ngev,
+            hessian_evaluations=sqp.nhev, solve_time_s=time.perf_counter() - t0,
+            energy=energy, elastic_energy=float(shape['E_elastic'][0, 0]),
+            constraint_residual=float(residual), constraint_tolerance=self.constraint_tolerance,
+            length_residual_m=float(length_res), orientation_residual_rad=float(orient_res),
+            optimality=sqp.optimality, coefficients=sqp.x.copy(),
+            multipliers=sqp.multipliers.copy(), s=np.concatenate(s_all),
+            positions=np.concatenate(p_all), rotations=np.concatenate(r_all),
+            tip_position=shape['p_tip'].ravel(),
+            tip_rotation=shape['R_tip'].reshape(3, 3).T, tubes=tubes, q=q, tip_force=force,
+            force_at=float('nan') if force_at is None else float(force_at),
+            distributed_force=dist,
+            warm_start=WarmStart(sqp.x.copy(), sqp.multipliers.copy(), sqp.hessian.copy(),
+                                 sqp.structure, q.copy()))
+
+
+def _rz_stack(angles) -> np.ndarray:
+    angles = np.asarray(angles, dtype=float)
+    c, s = np.cos(angles), np.sin(angles)
+    out = np.zeros((angles.size, 3, 3))
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1], out[:, 2, 2] = c, -s, s, c, 1.0
+    return out
