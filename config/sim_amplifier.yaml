@@ -18,6 +18,7 @@ sim_amplifier:
     sim_acceleration_limits: [30.0, 30.0, 30.0, 0.4, 0.4]
     sim_quick_stop_decelerations: [75.0, 75.0, 75.0, 1.0, 1.0]
     sim_initial_positions: [0.0, 0.0, 0.0, 0.0, 0.0]
-    sim_sync_timeout_s: 0.1
+    sim_sync_timeout_s: 0.25       # drives fault when enabled without SYNC this long (shared
+                                   # machines stall processes for 100+ ms under load)
     true_state_rate_hz: 250.0
     diagnostics_period_s: 1.0

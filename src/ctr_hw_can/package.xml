@@ -3,7 +3,7 @@
 <package format="3">
   <name>ctr_hw_can</name>
   <version>0.1.0</version>
-  <description>CAN-bus motor driver (python-can, CANopen CiA 402) and simulated amplifiers for the CTR stack.</description>
+  <description>CAN-bus motor driver (python-can, CANopen CiA 402 profile velocity) and simulated amplifiers for the CTR stack.</description>
   <maintainer email="maintainers@ctr-control.org">CTR control maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -14,7 +14,6 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-can</exec_depend>
-  <exec_depend>python3-canopen</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -261,6 +261,7 @@ EMCY_TEXT = {
     0x8120: 'CAN in error passive mode',
     0x8130: 'life guard error or heartbeat error',
     0x8140: 'recovered from bus off',
+    0x8250: 'RPDO timeout',
     0x8611: 'following error',
     0xFF00: 'manufacturer-specific error',
 }

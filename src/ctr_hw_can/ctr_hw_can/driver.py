@@ -104,6 +104,7 @@ class DriveChannel:
     velocity: float = 0.0                   # joint units / s, from successive samples
     sample_time: float | None = None
     last_feedback: float | None = None      # when the last TPDO1 arrived
+    unanswered_syncs: int = 0               # SYNCs sent since the last TPDO1
     command: float = 0.0                    # last velocity command, joint units / s
     controlword: int = 0
     target_velocity: int = 0                # counts / s
@@ -219,6 +220,9 @@ class MotorDriver:
         self.latest_sample: JointSample | None = None
         self._names = config.joint_names
         self._delay = loop_delay(config.period_s, config.drive_lag_s)
+        # Feedback loss counts SYNCs without an answer, not wall time: a stall of this
+        # process (no SYNC sent) is not a drive failure.
+        self._max_unanswered = max(2, math.ceil(config.feedback_timeout_s / config.period_s))
 
     # --- public API (thread-safe) -------------------------------------------------------------
 
@@ -481,6 +485,7 @@ class MotorDriver:
         drive.statusword = frame.statusword
         drive.state = co.decode_statusword(frame.statusword)
         drive.last_feedback = now
+        drive.unanswered_syncs = 0
         if math.isnan(drive.hold_position):
             drive.hold_position = position
 
@@ -528,10 +533,9 @@ class MotorDriver:
                 age = 'never' if drive.last_heartbeat is None else f'{now - heard:.3f} s ago'
                 self._fault(drive, 'heartbeat_lost', f'no heartbeat within '
                             f'{cfg.heartbeat_timeout_s:g} s (last {age})', now)
-            fed = drive.last_feedback if drive.last_feedback is not None else -math.inf
-            if now - max(fed, drive.started_at) > cfg.feedback_timeout_s:
-                self._fault(drive, 'feedback_lost', f'no TPDO1 feedback within '
-                            f'{cfg.feedback_timeout_s:g} s', now)
+            if drive.unanswered_syncs > self._max_unanswered:
+                self._fault(drive, 'feedback_lost', f'no TPDO1 feedback for '
+                            f'{drive.unanswered_syncs} SYNCs ({cfg.feedback_timeout_s:g} s)', now)
             if (drive.state is co.DriveState.FAULT and now > drive.fault_grace_until
                     and not drive.fault_reset_pending and not self._has_fault(drive)):
                 recently_reset = now - drive.fault_grace_until < cfg.enable_timeout_s
@@ -553,8 +557,7 @@ class MotorDriver:
                 drive.last_heartbeat is None
                 or now - drive.last_heartbeat > cfg.heartbeat_timeout_s):
             return f'{drive.label}: heartbeat still missing'
-        if fault.kind == 'feedback_lost' and (
-                drive.last_feedback is None or now - drive.last_feedback > cfg.feedback_timeout_s):
+        if fault.kind == 'feedback_lost' and drive.unanswered_syncs > 2:
             return f'{drive.label}: feedback still missing'
         if fault.kind in ('bus_off', 'send_failed') and self._last_send_ok <= fault.time:
             return f'bus: no successful transmission since the {fault.kind.replace("_", " ")}'
@@ -606,6 +609,7 @@ class MotorDriver:
         elif bringup.step == 'NMT start' and self._answered_start(drive, bringup.step_start):
             drive.started = True
             drive.started_at = now
+            drive.unanswered_syncs = 0
             self._event('info', f'{drive.label}: operational')
             bringup.queue.pop(0)
             self._next_bringup_drive(now)
@@ -664,6 +668,8 @@ class MotorDriver:
             sent_new_command = True
         self._send(codec.encode_sync(), now)
         self._last_sync = self.clock()
+        for drive in self.drives:
+            drive.unanswered_syncs += drive.started
         if sent_new_command and self._command_seq != self._sent_seq and self._targets_follow:
             self.latencies.append(self._last_sync - self._command_time)
             self._sent_seq = self._command_seq

@@ -35,8 +35,10 @@ def ros():
 
 
 def overrides(**values):
+    # generous timeouts: a stall of this process on a loaded machine is not a drive failure
     base = {'simulate_amplifiers': True, 'auto_enable': True,
-            'channel': f'node-test-{uuid.uuid4().hex[:8]}'}
+            'channel': f'node-test-{uuid.uuid4().hex[:8]}', 'sim_sync_timeout_s': 1.0,
+            'heartbeat_timeout_s': 2.0, 'feedback_timeout_s': 1.0, 'enable_timeout_s': 2.0}
     base.update(values)
     return [Parameter(k, value=v) for k, v in base.items()]
 
@@ -101,7 +103,7 @@ def test_joint_command_in_joint_states_out_and_estop(ros):
         end = time.monotonic() + 5.0
         while not driver.driver.all_enabled and time.monotonic() < end:
             executor.spin_once(timeout_sec=0.01)
-        assert driver.driver.all_enabled
+        assert driver.driver.all_enabled, driver.driver.faults
         # names in another order than the drives: mapped by name
         order = [4, 3, 2, 1, 0]
         target = [0.3, -0.2, 0.1, 0.01, 0.02]

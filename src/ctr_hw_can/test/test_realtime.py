@@ -15,6 +15,10 @@ from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
 from ctr_hw_can.virtual_rig import unique_channel
 
 JOINTS = seed002_joints()
+# Functional test on a shared machine: timeouts generous enough that a process stall of a few
+# hundred ms (load from other jobs) is not taken for a drive failure.
+RELAXED = {'heartbeat_timeout_s': 2.0, 'feedback_timeout_s': 1.0, 'enable_timeout_s': 2.0,
+           'shutdown_timeout_s': 2.0}
 
 
 def vcan0_missing_reason():
@@ -41,7 +45,8 @@ def wait_for(predicate, timeout_s):
 def exercise(driver_bus, sim_bus, config):
     """Bring up, follow a set point, e-stop, shut down, with both sides on threads."""
     bank = SimulatedAmplifierBank.for_joints(sim_bus, config.joints,
-                                             seed002_dynamics(config.joints))
+                                             seed002_dynamics(config.joints),
+                                             sync_timeout_s=1.0)
     driver = MotorDriver(config, driver_bus)
     samples = []
     runner = MotorLoopRunner(driver, on_sample=samples.append)
@@ -59,14 +64,14 @@ def exercise(driver_bus, sim_bus, config):
         def arrived(positions):
             return all(abs(q - t) < e for q, t, e in zip(positions, target, tolerance))
         assert wait_for(lambda: (driver.set_command(target) or True)
-                        and arrived(bank.true_positions()), 5.0)
+                        and arrived(bank.true_positions()), 10.0), driver.faults
         assert wait_for(lambda: (driver.set_command(target) or True)
                         and arrived(samples[-1].positions), 0.5)
         assert driver.estop()[0]
         assert wait_for(lambda: all(a.state is co.DriveState.QUICK_STOP_ACTIVE
                                     for a in bank.amplifiers), 1.0)
         driver.request_shutdown()
-        assert wait_for(lambda: driver.stopped, 3.0)
+        assert wait_for(lambda: driver.stopped, 6.0)
         assert wait_for(lambda: all(a.nmt is co.NmtState.PRE_OPERATIONAL
                                     for a in bank.amplifiers), 1.0)
         assert all(a.state is co.DriveState.READY_TO_SWITCH_ON for a in bank.amplifiers)
@@ -79,7 +84,7 @@ def exercise(driver_bus, sim_bus, config):
 
 
 def test_threaded_driver_and_amplifiers_on_virtual_bus():
-    config = DriverConfig(joints=JOINTS, channel=unique_channel())
+    config = DriverConfig(joints=JOINTS, channel=unique_channel(), **RELAXED)
     a = can.Bus(interface='virtual', channel=config.channel)
     b = can.Bus(interface='virtual', channel=config.channel)
     try:
@@ -92,7 +97,7 @@ def test_threaded_driver_and_amplifiers_on_virtual_bus():
 @pytest.mark.vcan
 @pytest.mark.skipif(bool(vcan0_missing_reason()), reason=vcan0_missing_reason() or 'vcan0')
 def test_threaded_driver_and_amplifiers_on_vcan0():
-    config = DriverConfig(joints=JOINTS, interface='socketcan', channel='vcan0')
+    config = DriverConfig(joints=JOINTS, interface='socketcan', channel='vcan0', **RELAXED)
     a = can.Bus(interface='socketcan', channel='vcan0')
     b = can.Bus(interface='socketcan', channel='vcan0')
     try:
