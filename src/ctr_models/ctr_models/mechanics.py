@@ -178,8 +178,7 @@ class MechanicsModel:
         alphas = _matrix('alphas', alphas, self.n_tubes)
         if betas.shape != alphas.shape:
             raise MechanicsError(f'alphas: shape {alphas.shape} differs from betas {betas.shape}')
-        for row in range(betas.shape[0]):
-            self._check_configuration(betas[row], alphas[row], where=f'[{row}]')
+        self._check_batch(betas, alphas)
         count = betas.shape[0]
         out = BatchResult(tip_positions=np.empty((count, 3)),
                           tip_rotations=np.empty((count, 3, 3)),
@@ -211,6 +210,24 @@ class MechanicsModel:
             raise MechanicsError(f'beta{where}: no tube reaches past the entry point s = 0 '
                                  f'(distal ends {ends.tolist()})')
         return beta, alpha
+
+    def _check_batch(self, betas: np.ndarray, alphas: np.ndarray) -> None:
+        """Vectorized _check_configuration: the first offending row is reported."""
+        for name, values in (('betas', betas), ('alphas', alphas)):
+            bad = np.argwhere(~np.isfinite(values))
+            if bad.size:
+                row, col = bad[0]
+                raise MechanicsError(f'{name}[{row}, {col}]: must be finite, got '
+                                     f'{float(values[row, col])!r}')
+        bad = np.argwhere(betas > 0.0)
+        if bad.size:
+            row, col = bad[0]
+            raise MechanicsError(f'betas[{row}, {col}]: must be <= 0, got '
+                                 f'{float(betas[row, col])!r}')
+        reaching = np.any(betas + self.tubeset.lengths() > 0.0, axis=1)
+        if not reaching.all():
+            row = int(np.flatnonzero(~reaching)[0])
+            raise MechanicsError(f'betas[{row}]: no tube reaches past the entry point s = 0')
 
     def _initial_guess(self, warm_start, loaded: bool) -> np.ndarray:
         size = self.n_tubes + (2 if loaded else 0)

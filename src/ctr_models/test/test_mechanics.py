@@ -338,6 +338,31 @@ def test_invalid_configuration_names_the_field(seed002, beta, alpha, field):
         seed002.solve(beta, alpha)
 
 
+def test_invalid_batch_names_row_and_column(seed002):
+    betas = np.tile(SEED002_BETA, (4, 1))
+    alphas = np.zeros((4, 3))
+    betas[2, 1] = 0.01
+    with pytest.raises(MechanicsError, match=re.escape('betas[2, 1]: must be <= 0')):
+        seed002.solve_batch(betas, alphas)
+    with pytest.raises(MechanicsError, match='^alphas: expected shape'):
+        seed002.solve_batch(betas, alphas[:, :2])
+    with pytest.raises(MechanicsError, match='^warm_chain'):
+        seed002.solve_batch(np.tile(SEED002_BETA, (4, 1)), alphas, warm_chain=-1)
+
+
+def test_warm_chained_batch_matches_cold_batch_where_the_solution_is_unique(seed002):
+    # Tube 3 far out: its curved part is outside tubes 1-2, no bistability there.
+    ext = np.linspace(0.06, 0.086, 6)
+    betas = np.tile(SEED002_BETA, (6, 1))
+    betas[:, 2] = ext - 0.28639
+    alphas = np.tile([0.0, 1.1, -0.4], (6, 1))
+    cold = seed002.solve_batch(betas, alphas)
+    warm = seed002.solve_batch(betas, alphas, warm_chain=6)
+    assert cold.success.all() and warm.success.all()
+    assert np.allclose(warm.tip_positions, cold.tip_positions, atol=1e-11)
+    assert warm.iterations[1:].sum() < cold.iterations[1:].sum()
+
+
 def test_invalid_loads_and_settings_name_the_field(seed002):
     with pytest.raises(MechanicsError, match='^tip_force'):
         seed002.solve(SEED002_BETA, [0, 0, 0], tip_force=[1.0, 2.0])
