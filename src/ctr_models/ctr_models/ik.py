@@ -402,7 +402,8 @@ class IKSolver:
 
         The new model must have the same order, wavelengths and joint map.
         """
-        if (model.order != self._model.order or model.joint_map != self._joint_map
+        same_map = model.joint_map is self._joint_map or model.joint_map == self._joint_map
+        if (model.order != self._model.order or not same_map
                 or not np.array_equal(model.wavelengths, self._model.wavelengths)):
             raise IKInputError('model', 'order, wavelengths and joint map must match the '
                                         'solver\'s model; build a new IKSolver instead')
