@@ -47,6 +47,7 @@ CAN_ERROR_CLASSES = {
 CAN_ERR_BUSOFF = 0x040
 
 LATENCY_SAMPLES = 20_000
+MAX_DT_PERIODS = 10.0     # cycle time used by ramps and prediction is capped at 10 periods
 STILL_FRACTION = 0.01      # a joint below 1 % of its velocity limit counts as stopped
 BUS_DRIVE = 'bus'
 
@@ -219,7 +220,6 @@ class MotorDriver:
         self._targets_follow = False
         self.latest_sample: JointSample | None = None
         self._names = config.joint_names
-        self._delay = loop_delay(config.period_s, config.drive_lag_s)
         # Feedback loss counts SYNCs without an answer, not wall time: a stall of this
         # process (no SYNC sent) is not a drive failure.
         self._max_unanswered = max(2, math.ceil(config.feedback_timeout_s / config.period_s))
@@ -421,7 +421,7 @@ class MotorDriver:
         with self._lock:
             now = self.clock()
             dt = self.config.period_s if self._last_step is None else min(
-                max(now - self._last_step, 0.0), 3.0 * self.config.period_s)
+                max(now - self._last_step, 0.0), MAX_DT_PERIODS * self.config.period_s)
             self._last_step = now
             self.counters.cycles += 1
             if self.phase in (Phase.IDLE, Phase.STOPPED):
@@ -727,8 +727,10 @@ class MotorDriver:
             return [self._hold(d, dt) for d in self.drives]
         self._targets_follow = True
         positions, feedforward = self._setpoints
-        age = self.config.period_s
-        return [velocity_command(d.joint, q, v, d.position, d.command, dt, self._delay, age)
+        # the sample is one cycle old; using the measured cycle time keeps the prediction
+        # right when the loop runs slower than configured (a loaded machine)
+        delay = loop_delay(dt, self.config.drive_lag_s)
+        return [velocity_command(d.joint, q, v, d.position, d.command, dt, delay, dt)
                 for d, q, v in zip(self.drives, positions, feedforward)]
 
     def _hold(self, drive: DriveChannel, dt: float) -> float:
@@ -736,7 +738,7 @@ class MotorDriver:
             drive.hold_position = drive.position
             return ramp_to_zero(drive.joint, drive.command, dt)
         return velocity_command(drive.joint, drive.hold_position, 0.0, drive.position, 0.0, dt,
-                                self._delay)
+                                loop_delay(dt, self.config.drive_lag_s), dt)
 
     def _stop_ramp_done(self, commands: list[float], now: float) -> bool:
         """Tell whether the ramp is over: commands zero and joints still (or the timeout)."""

@@ -1,4 +1,5 @@
 """Node-level test: can_motor_driver with in-process simulated amplifiers (rclpy in-process)."""
+import os
 import time
 import uuid
 
@@ -23,22 +24,26 @@ from ctr_hw_can import cia402 as co  # noqa: E402
 from ctr_hw_can.driver_node import CanMotorDriverNode  # noqa: E402
 from ctr_hw_can.sim_amplifier_node import SimAmplifierNode  # noqa: E402
 
+WAIT_S = 20.0      # upper bounds for functional waits on a loaded machine (return when done)
 NAMES = ['tube1_rotation', 'tube2_rotation', 'tube3_rotation', 'outer_translation',
          'tube3_translation']
 
 
 @pytest.fixture(scope='module')
 def ros():
-    rclpy.init()
+    # A private DDS domain: other processes on this machine publish /ctr/joint_command and
+    # /sim/true_joint_states on the default domain and would drive or confuse these nodes.
+    rclpy.init(domain_id=1 + os.getpid() % 100)
     yield
     rclpy.shutdown()
 
 
 def overrides(**values):
-    # generous timeouts: a stall of this process on a loaded machine is not a drive failure
+    # Functional test: timeouts long enough (and the drives' SYNC-loss fault off) that a
+    # stall of this process on a loaded machine (seen: up to 2.7 s) is not a drive failure.
     base = {'simulate_amplifiers': True, 'auto_enable': True,
-            'channel': f'node-test-{uuid.uuid4().hex[:8]}', 'sim_sync_timeout_s': 1.0,
-            'heartbeat_timeout_s': 2.0, 'feedback_timeout_s': 1.0, 'enable_timeout_s': 2.0}
+            'channel': f'node-test-{uuid.uuid4().hex[:8]}', 'sim_sync_timeout_s': 0.0,
+            'heartbeat_timeout_s': 10.0, 'feedback_timeout_s': 5.0, 'enable_timeout_s': 5.0}
     base.update(values)
     return [Parameter(k, value=v) for k, v in base.items()]
 
@@ -49,6 +54,7 @@ class Probe:
     def __init__(self):
         self.node = rclpy.create_node(f'probe_{uuid.uuid4().hex[:8]}')
         self.states, self.truth = [], []
+        self.last_sent = -1.0
         self.pub = self.node.create_publisher(
             JointState, '/ctr/joint_command', QoSProfile(depth=1,
                                                          reliability=ReliabilityPolicy.RELIABLE))
@@ -57,7 +63,11 @@ class Probe:
         self.node.create_subscription(JointState, '/sim/true_joint_states', self.truth.append,
                                       qos_profile_sensor_data)
 
-    def command(self, positions, names=NAMES):
+    def command(self, positions, names=NAMES, force=False):
+        now = time.monotonic()
+        if not force and now - self.last_sent < 0.005:   # ~200 Hz: leave the GIL to the loop
+            return
+        self.last_sent = now
         msg = JointState()
         msg.name = list(names)
         msg.position = [float(q) for q in positions]
@@ -65,9 +75,9 @@ class Probe:
 
     def call(self, executor, service):
         client = self.node.create_client(Trigger, f'/can_motor_driver/{service}')
-        assert client.wait_for_service(timeout_sec=2.0)
+        assert client.wait_for_service(timeout_sec=WAIT_S)
         future = client.call_async(Trigger.Request())
-        executor.spin_until_future_complete(future, timeout_sec=2.0)
+        executor.spin_until_future_complete(future, timeout_sec=WAIT_S)
         return future.result()
 
 
@@ -100,7 +110,7 @@ def test_joint_command_in_joint_states_out_and_estop(ros):
     executor.add_node(driver)
     executor.add_node(probe.node)
     try:
-        end = time.monotonic() + 5.0
+        end = time.monotonic() + WAIT_S
         while not driver.driver.all_enabled and time.monotonic() < end:
             executor.spin_once(timeout_sec=0.01)
         assert driver.driver.all_enabled, driver.driver.faults
@@ -108,26 +118,27 @@ def test_joint_command_in_joint_states_out_and_estop(ros):
         order = [4, 3, 2, 1, 0]
         target = [0.3, -0.2, 0.1, 0.01, 0.02]
         assert spin_until(executor, lambda: probe.states and near(probe.states[-1].position,
-                                                                  target), 5.0,
+                                                                  target), WAIT_S,
                           lambda: probe.command([target[i] for i in order],
-                                                [NAMES[i] for i in order]))
+                                                [NAMES[i] for i in order])), (
+            driver.driver.faults, driver.driver.counters, probe.states[-1:])
         last = probe.states[-1]
         assert list(last.name) == NAMES
         stamp = last.header.stamp.sec + 1e-9 * last.header.stamp.nanosec
         now = driver.get_clock().now().nanoseconds * 1e-9
         assert 0.0 <= now - stamp < 0.5
         assert len(probe.states) > 100                 # published at the motor-loop rate
-        assert spin_until(executor, lambda: near(probe.truth[-1].position, target), 1.0,
+        assert spin_until(executor, lambda: near(probe.truth[-1].position, target), WAIT_S,
                           lambda: probe.command(target))
 
-        probe.command([0.0] * 4, NAMES[:4])            # lacks a joint: rejected, no crash
-        spin_for(executor, 0.05)
-        assert driver.driver.counters.commands_rejected >= 1
+        probe.command([0.0] * 4, NAMES[:4], force=True)   # lacks a joint: rejected, no crash
+        assert spin_until(executor, lambda: driver.driver.counters.commands_rejected >= 1,
+                          WAIT_S)
 
         response = probe.call(executor, 'estop')
         assert response.success and 'latched' in response.message
-        spin_for(executor, 0.05)
-        assert [a.state for a in driver.bank.amplifiers] == [co.DriveState.QUICK_STOP_ACTIVE] * 5
+        assert spin_until(executor, lambda: [a.state for a in driver.bank.amplifiers]
+                          == [co.DriveState.QUICK_STOP_ACTIVE] * 5, WAIT_S)
         held = list(driver.bank.true_positions())
         spin_for(executor, 0.3, lambda: probe.command([0.0] * 5))
         assert driver.bank.true_positions() == pytest.approx(held, abs=1e-3)
@@ -135,7 +146,7 @@ def test_joint_command_in_joint_states_out_and_estop(ros):
         assert not response.success and 'e-stop' in response.message
         assert probe.call(executor, 'reset').success
         assert probe.call(executor, 'enable').success
-        assert spin_until(executor, lambda: near(driver.bank.true_positions(), [0.0] * 5), 5.0,
+        assert spin_until(executor, lambda: near(driver.bank.true_positions(), [0.0] * 5), WAIT_S,
                           lambda: probe.command([0.0] * 5))
         assert probe.call(executor, 'disable').success
     finally:
@@ -169,7 +180,7 @@ def test_sim_amplifier_node_publishes_true_states(ros):
     executor.add_node(node)
     executor.add_node(probe.node)
     try:
-        spin_for(executor, 0.3)
+        assert spin_until(executor, lambda: probe.truth, WAIT_S)
         assert list(probe.truth[-1].position) == pytest.approx([0.1, 0.2, 0.3, 0.01, 0.02])
     finally:
         node.on_shutdown()

@@ -17,8 +17,8 @@ from ctr_hw_can.virtual_rig import unique_channel
 JOINTS = seed002_joints()
 # Functional test on a shared machine: timeouts generous enough that a process stall of a few
 # hundred ms (load from other jobs) is not taken for a drive failure.
-RELAXED = {'heartbeat_timeout_s': 2.0, 'feedback_timeout_s': 1.0, 'enable_timeout_s': 2.0,
-           'shutdown_timeout_s': 2.0}
+RELAXED = {'heartbeat_timeout_s': 10.0, 'feedback_timeout_s': 5.0, 'enable_timeout_s': 5.0,
+           'shutdown_timeout_s': 5.0}
 
 
 def vcan0_missing_reason():
@@ -46,7 +46,7 @@ def exercise(driver_bus, sim_bus, config):
     """Bring up, follow a set point, e-stop, shut down, with both sides on threads."""
     bank = SimulatedAmplifierBank.for_joints(sim_bus, config.joints,
                                              seed002_dynamics(config.joints),
-                                             sync_timeout_s=1.0)
+                                             sync_timeout_s=0.0)
     driver = MotorDriver(config, driver_bus)
     samples = []
     runner = MotorLoopRunner(driver, on_sample=samples.append)
@@ -71,7 +71,7 @@ def exercise(driver_bus, sim_bus, config):
         assert wait_for(lambda: all(a.state is co.DriveState.QUICK_STOP_ACTIVE
                                     for a in bank.amplifiers), 1.0)
         driver.request_shutdown()
-        assert wait_for(lambda: driver.stopped, 6.0)
+        assert wait_for(lambda: driver.stopped, 12.0)
         assert wait_for(lambda: all(a.nmt is co.NmtState.PRE_OPERATIONAL
                                     for a in bank.amplifiers), 1.0)
         assert all(a.state is co.DriveState.READY_TO_SWITCH_ON for a in bank.amplifiers)
