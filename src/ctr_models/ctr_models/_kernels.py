@@ -492,47 +492,88 @@ def _reduced_residual(z, loaded, beta, alpha, torsional, grid, tube1_present, fo
 @njit(cache=True)
 def newton_solve(x0, loaded, beta, alpha, torsional, grid, tube1_present, force, moment,
                  torque_tube, tol, max_iterations, jac0):
-    """Shooting: Newton-Broyden from x0, then continuation from the unstrained state.
+    """Shooting: Newton-Broyden from x0, then continuation paths if that fails.
 
-    When the iteration from x0 fails (near the snapping configurations of a robot whose
-    tubes can twist through several equilibria, Newton from zero can stall in a local
-    minimum of the residual), the precurvatures and the tip wrench are scaled by mu and mu is
-    raised from 0 (where x = 0 is exact) to 1, each stage warm-started from the previous one,
-    the increment halved after a failure and doubled after a success. This follows the
-    equilibrium branch connected to the straight, untwisted state.
-    Returns (x, residual, iterations, status, evaluations, jacobian); iterations and
-    evaluations count every stage.
+    Near the snapping configurations of a robot whose tubes can twist through several
+    equilibria, Newton from zero can stall in a local minimum of the residual. Then, in turn
+    until one succeeds: (0) the precurvatures and the tip wrench are scaled by t and t is
+    raised from 0 (where x = 0 is exact) to 1, following the branch connected to the
+    unstrained state; (1) the tubes are rotated from alignment with tube 1 to their target
+    angles the short way; (1 + j) the same with tube j rotated the long way round. Each stage
+    is warm-started from the previous one; the increment (0.25) halves after a failure (down
+    to 1/64) and doubles after a success. Returns (x, residual, iterations, status,
+    evaluations, jacobian); iterations and evaluations count every stage.
     """
     x, norm, iterations, status, evaluations, jac = _newton(
         x0, loaded, beta, alpha, torsional, grid, tube1_present, force, moment, torque_tube,
         tol, max_iterations, jac0)
     if status == STATUS_CONVERGED:
         return x, norm, iterations, status, evaluations, jac
+    n = beta.shape[0]
+    relative = np.empty(n)
+    for i in range(n):       # actuator angles relative to tube 1, wrapped into (-pi, pi]
+        relative[i] = math.atan2(math.sin(alpha[i] - alpha[0]), math.cos(alpha[i] - alpha[0]))
+    # Path 0: scale precurvature and load. Path 1: rotate tubes 2..n from alignment with tube
+    # 1 to their targets the short way. Path 1 + j: the same with tube j going the long way
+    # round (near a snap the two ways reach the two equilibria).
+    for path in range(n + 1):
+        if path >= 2:
+            j = path - 1
+            if relative[j] == 0.0:
+                continue
+            relative[j] -= math.copysign(2.0 * math.pi, relative[j])
+        xc, nc, its, st, evals, jc = _continuation(
+            path, x0.shape[0], loaded, beta, alpha, relative, torsional, grid, tube1_present,
+            force, moment, torque_tube, tol, max_iterations)
+        iterations += its
+        evaluations += evals
+        if path >= 2:
+            relative[path - 1] += math.copysign(2.0 * math.pi, -relative[path - 1])
+        if st == STATUS_CONVERGED:
+            return xc, nc, iterations, st, evaluations, jc
+    return x, norm, iterations, status, evaluations, jac
+
+
+@njit(cache=True)
+def _continuation(path, size, loaded, beta, alpha, relative, torsional, grid, tube1_present,
+                  force, moment, torque_tube, tol, max_iterations):
+    """Follow one homotopy t: 0 -> 1 (see newton_solve); returns _newton's tuple at t = 1."""
     s_break, nsteps, ux, uy, kb, ratio, tube_end = grid
-    x_stage = np.zeros(x0.shape[0])
+    x_stage = np.zeros(size)
     jac_stage = np.empty((0, 0))
-    mu = 0.0
+    stage_alpha = alpha.copy()
+    t = 0.0
     increment = 0.25
-    while mu < 1.0:
-        target = min(1.0, mu + increment)
-        stage_grid = (s_break, nsteps, ux * target, uy * target, kb, ratio, tube_end)
+    iterations = 0
+    evaluations = 0
+    while True:
+        target = min(1.0, t + increment)
+        if path == 0:
+            stage_grid = (s_break, nsteps, ux * target, uy * target, kb, ratio, tube_end)
+            stage_force = force * target
+            stage_moment = moment * target
+        else:
+            stage_grid = grid
+            stage_force = force
+            stage_moment = moment
+            for i in range(alpha.shape[0]):
+                stage_alpha[i] = alpha[0] + target * relative[i]
         xt, nt, its, st, evals, jt = _newton(
-            x_stage, loaded, beta, alpha, torsional, stage_grid, tube1_present,
-            force * target, moment * target, torque_tube, tol, max_iterations, jac_stage)
+            x_stage, loaded, beta, stage_alpha, torsional, stage_grid, tube1_present,
+            stage_force, stage_moment, torque_tube, tol, max_iterations, jac_stage)
         iterations += its
         evaluations += evals
         if st == STATUS_CONVERGED:
-            mu = target
+            t = target
             x_stage = xt
             jac_stage = jt
             increment = min(2.0 * increment, 0.5)
-            if mu >= 1.0:
-                return xt, nt, iterations, STATUS_CONVERGED, evaluations, jt
+            if t >= 1.0:
+                return xt, nt, iterations, st, evaluations, jt
         else:
             increment *= 0.5
             if increment < _MIN_CONTINUATION_STEP:
-                break
-    return x, norm, iterations, status, evaluations, jac
+                return xt, nt, iterations, st, evaluations, jt
 
 
 @njit(cache=True)
