@@ -323,6 +323,35 @@ def test_batch_matches_single_solves(seed002):
         assert np.allclose(batch.tip_rotations[k], single.tip_rotation, atol=1e-12)
 
 
+def test_snapping_configuration_converges_through_continuation(seed002):
+    # A point of the 40^3 seed-002 grid (tube 3 nearly retracted, tubes 1-2 nearly
+    # anti-aligned) where Newton from zero and the precurvature continuation both fail; the
+    # rotation-path continuation finds an equilibrium.
+    beta = np.array([-0.100, -0.150, -0.28639 + 0.08639 / 39])
+    alpha = np.array([0.0, -np.pi + 3 * np.pi / 20, -np.pi + 29 * np.pi / 20])
+    result = seed002.solve(beta, alpha)
+    assert result.success, result.message
+    assert result.residual <= seed002.tol
+    assert result.evaluations > 100                   # it did need the fallback paths
+    for i, end in enumerate(result.tube_ends):
+        assert abs(result.torsion[i, result.s <= end + 1e-12][-1]) < 1e-9
+    assert abs(result.base_torques.sum()) < 1e-12
+
+
+def test_bistable_configuration_has_two_equilibria_and_warm_starts_keep_their_branch(seed002):
+    # Past the bifurcation (see docs/ctr_models_mechanics.md) two equilibria coexist; starting
+    # near each one, the solver converges to it (as a moving robot stays on its branch).
+    beta = np.array([-0.100, -0.150, -0.28639])
+    alpha = np.array([0.0, -np.pi + 5 * np.pi / 20, -np.pi + 31 * np.pi / 20])
+    first = seed002.solve(beta, alpha, warm_start=[-1.4, 2.7, -4.6])
+    second = seed002.solve(beta, alpha, warm_start=[-2.2, 0.9, 4.5])
+    for result in (first, second):
+        assert result.success and result.residual <= seed002.tol
+        assert abs(result.base_torques.sum()) < 1e-12
+    assert np.abs(first.shooting_variables - second.shooting_variables).max() > 1.0
+    assert np.linalg.norm(first.tip_position - second.tip_position) > 1e-3
+
+
 # ---------------------------------------------------------------------------------------------
 # Invalid input and failures
 
