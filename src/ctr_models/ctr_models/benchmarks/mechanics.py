@@ -14,6 +14,7 @@ wall time of the whole batch through ``solve_batch`` (numba threads over the cor
 """
 from __future__ import annotations
 
+import os
 import time
 
 import numba
@@ -59,6 +60,13 @@ class ConfigurationSpace:
         return self.configurations(np.column_stack([a2.ravel(), a3.ravel()]), ext.ravel())
 
 
+def _load_average() -> str:
+    try:
+        return ' '.join(f'{value:.2f}' for value in os.getloadavg())
+    except OSError:
+        return 'n/a'
+
+
 def _timed(func, items) -> tuple[object, list[float]]:
     samples = []
     results = []
@@ -81,7 +89,7 @@ def run(args) -> int:
     repeats = args.repeats or (50 if quick else 300)
     grid_points = 10 if quick else 40
     print(f'machine: {machine_description()}; numba {numba.__version__}, '
-          f'{numba.get_num_threads()} threads')
+          f'{numba.get_num_threads()} threads; load average {_load_average()}')
     print(f'tube set: {tubeset.name} ({tubeset.n_tubes} tubes), file {args.tubes}')
     model = MechanicsModel(tubeset)
     fast = FastModel(tubeset)
@@ -109,6 +117,7 @@ def run(args) -> int:
     _loaded(model, betas[:max(repeats // 2, 1)], alphas[:max(repeats // 2, 1)])
     _fast(fast, cold, betas, alphas)
     _batch(model, space, grid_points)
+    print(f'load average at the end: {_load_average()}')
     return 0
 
 
