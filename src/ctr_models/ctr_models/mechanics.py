@@ -24,11 +24,16 @@ Conventions
       between tube and actuator reads; the actuator applies the opposite torque). Unloaded,
       these sum to zero. This is the ``Torque`` of seed 000 eq (14): u_iz(0) = torque / GJ_i.
 
-Boundary-value problem, solved by shooting (Newton with a forward-difference Jacobian and a
-backtracking line search, all inside a numba kernel)
+Boundary-value problem, solved by shooting (Newton with a forward-difference Jacobian,
+Broyden updates and a backtracking line search, all inside a numba kernel; when it fails from
+the initial guess, continuation in the precurvature/load scale and then along rotation paths
+from aligned tubes, see ``_kernels.newton_solve``; warm starts reuse unknowns and Jacobian)
     * Unloaded: unknowns u_iz(0) (n values); conditions u_iz = 0 at every tube's distal end.
       The bending curvature is algebraic (eq 5), so only the torsion states are integrated
-      during the iteration; p and R are integrated once at the solution.
+      during the iteration; p and R are integrated once at the solution. The torque balance
+      (sum_i GJ_i u_iz is constant along s and 0 at the tip) eliminates one unknown.
+    * Several equilibria can exist (snapping); a cold start returns the one reached from
+      zero torsion (or by continuation), a warm start stays on the previous branch.
     * Under a tip wrench: unknowns u_iz(0) and the bending moment at s = 0 (two components,
       scaled by the summed EI to curvature units); conditions u_iz(end_i) = 0 for every tube
       except the innermost tube ending at the tip, where GJ u_z = the tip moment's component
