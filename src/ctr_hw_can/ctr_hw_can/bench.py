@@ -10,6 +10,10 @@ Two measurements, both with the simulated amplifiers on python-can's virtual bus
 
 Command-to-frame latency is the time from ``set_command`` (set point received) to the SYNC
 that makes the RPDO1 frames computed from it take effect (sent right after them).
+
+Supervision timeouts are relaxed (and the simulated drives' SYNC-loss fault is off) so that a
+stall of the process on a shared machine does not end the measurement with a fault; stalls
+show in the period maximum and the overrun count.
 """
 from __future__ import annotations
 
@@ -54,7 +58,9 @@ def _bench_config(rate_hz: float, n_drives: int) -> DriverConfig:
     if len(joints) != n_drives:
         raise ValueError(f'drives: the seed-002 robot has {len(seed002_joints())} drives, '
                          f'asked for {n_drives}')
-    return DriverConfig(joints=joints, motor_loop_rate_hz=rate_hz, channel=unique_channel())
+    return DriverConfig(joints=joints, motor_loop_rate_hz=rate_hz, channel=unique_channel(),
+                        heartbeat_timeout_s=10.0, feedback_timeout_s=5.0,
+                        enable_timeout_s=5.0, shutdown_timeout_s=5.0)
 
 
 def _dynamics(config: DriverConfig) -> list[AmplifierDynamics]:
@@ -91,7 +97,8 @@ def run_realtime(rate_hz: float = 500.0, duration_s: float = 5.0, n_drives: int 
     config = _bench_config(rate_hz, n_drives)
     driver_bus = can.Bus(interface='virtual', channel=config.channel)
     sim_bus = can.Bus(interface='virtual', channel=config.channel)
-    bank = SimulatedAmplifierBank.for_joints(sim_bus, config.joints, _dynamics(config))
+    bank = SimulatedAmplifierBank.for_joints(sim_bus, config.joints, _dynamics(config),
+                                             sync_timeout_s=0.0)
     driver = MotorDriver(config, driver_bus)
     runner = MotorLoopRunner(driver)
     stop_feeding = threading.Event()
@@ -158,7 +165,7 @@ def run_realtime(rate_hz: float = 500.0, duration_s: float = 5.0, n_drives: int 
 def run_stepped(rate_hz: float = 500.0, cycles: int = 5000, n_drives: int = 5) -> TimingSummary:
     """Time ``MotorDriver.step`` alone, in simulated time, while following a trajectory."""
     config = _bench_config(rate_hz, n_drives)
-    with VirtualRig(config, _dynamics(config)) as rig:
+    with VirtualRig(config, _dynamics(config), sync_timeout_s=0.0) as rig:
         rig.bring_up()
         clock, driver, samples = rig.clock, rig.driver, []
         perf = time.perf_counter
