@@ -103,6 +103,16 @@ def load_bringup(path: Path) -> tuple[list[NodeEntry], list[Expectation], dict |
     return nodes, checks, tracking, diagnostics_ok
 
 
+def _die_with_parent() -> None:
+    """In the child: get SIGINT (a clean stop) if the supervisor dies (Linux prctl)."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL('libc.so.6', use_errno=True)
+        libc.prctl(1, signal.SIGINT)   # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
 def _command(entry: NodeEntry) -> list[str]:
     exe = shutil.which(entry.executable)
     if exe is None:
@@ -131,7 +141,8 @@ class Supervisor:
         named at once.
         """
         for entry in self.nodes:
-            process = subprocess.Popen(_command(entry), env=os.environ.copy())
+            process = subprocess.Popen(_command(entry), env=os.environ.copy(),
+                                       preexec_fn=_die_with_parent)
             self.processes[entry.name] = process
             print(f'[bringup] started {entry.name} (pid {process.pid})', flush=True)
             if probe is not None:
