@@ -1,0 +1,258 @@
+"""A straightforward solver built like the paper's (sec. II-I): the reference for the fast one.
+
+The paper minimizes eq. (33) with MATLAB fmincon (finite-difference gradients) over ode45. Here:
+scipy ``minimize(method='SLSQP')`` with finite-difference gradients over ``solve_ivp`` (RK45,
+adaptive) of the paper's full state vector y = {p, R, p_1, R_1, ..., p_n, R_n, s_2..s_n}
+(eqs. 30-31), with u_iy, u_iz from eq. (13), ds/ds_i from eq. (12) and ds_i/ds_1 from eq. (18):
+nothing of the reduced formulation of :mod:`cppr_solver.model` is used, so agreement between
+the two checks the reduction, the discretization and the fast solver at once.
+
+Constraints: eq. (29), and eq. (28) in its corrected body-frame form
+[log(Rz(beta_i)^T R_1(L)^T R_i(L))]^vee = 0 (the printed eq. 27 multiplies Rz(beta_i) on the
+left, in the global frame, which does not describe tips glued together once the robot bends).
+For beta_i = 0 or pi the three components of eq. (28) have a rank-2 Jacobian (docs, "Tip
+constraints"); SLSQP's least-squares subproblem tolerates this. The curvature polynomials use
+the same shifted-Legendre basis as the fast solver (the same polynomial space as eqs. 14-15).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import minimize
+
+from cppr_solver.case import CaseSpec
+from cppr_solver.model import legendre_basis, relative_tip_angle, tilt_constraint_kinds
+from cppr_solver.so3 import hat, log_so3, rot_z
+
+__all__ = ['BaselineResult', 'BaselineSolver']
+
+_E3 = np.array([0.0, 0.0, 1.0])
+_E2 = np.array([0.0, 1.0, 0.0])
+
+
+@dataclass
+class BaselineResult:
+    """Outcome of a baseline solve (OptimizeResult-like)."""
+
+    success: bool
+    message: str
+    iterations: int
+    function_evaluations: int
+    solve_time_s: float
+    energy: float
+    constraint_residual: float
+    coefficients: np.ndarray
+    tip_position: np.ndarray
+    tip_rotation: np.ndarray
+
+
+def _property_functions(tube):
+    """Float-valued x_i, dx_i/ds_i, EI_x, EI_y, GJ of s_i (constants short-circuited)."""
+    def scalar(profile, derivative=False):
+        if profile.is_constant:
+            value = 0.0 if derivative else float(profile.coefficients[0][0])
+            return lambda s: value
+        if derivative:
+            return lambda s: float(profile.derivative(s))
+        return lambda s: float(profile(s))
+    return (scalar(tube.offset), scalar(tube.offset, True), scalar(tube.ei_x),
+            scalar(tube.ei_y), scalar(tube.gj))
+
+
+class BaselineSolver:
+    """Paper-style solver of one-segment cases (SLSQP + FD gradients + RK45)."""
+
+    def __init__(self, case: CaseSpec, rtol: float = 1e-9, atol: float = 1e-12,
+                 ftol: float = 1e-10, max_iterations: int = 100, fd_step: float = 1e-7,
+                 constraints: str = 'minimal'):
+        if len(case.segments) != 1:
+            raise ValueError(f'case: the baseline handles one segment, '
+                             f'got {len(case.segments)}')
+        if constraints not in ('minimal', 'eq28'):
+            raise ValueError(f"constraints: must be 'minimal' or 'eq28', got {constraints!r}")
+        self.constraints = constraints
+        self.case = case
+        self.seg = case.segments[0]
+        self.n = self.seg.n_tubes
+        self.order = case.polynomial_order
+        self.n_basis = self.order + 1
+        self.rtol, self.atol, self.ftol = rtol, atol, ftol
+        self.max_iterations, self.fd_step = max_iterations, fd_step
+        self.energy_scale = sum(float(t.ei_y(self.seg.length)) for t in self.seg.tubes) \
+            / self.seg.length
+        self._properties = [_property_functions(tube) for tube in self.seg.tubes]
+
+    # ------------------------------------------------------------------ the ODE (30)-(31)
+    def _unpack(self, y):
+        n = self.n
+        p, rot = y[0:3], y[3:12].reshape(3, 3)
+        tubes = [(y[12 + 12 * i:15 + 12 * i], y[15 + 12 * i:24 + 12 * i].reshape(3, 3))
+                 for i in range(n)]
+        s_rest = y[12 + 12 * n:11 + 13 * n]
+        return p, rot, tubes, s_rest
+
+    def _rhs(self, s1, y, z, with_pose_integral):
+        seg, n, nb = self.seg, self.n, self.n_basis
+        length = seg.length
+        basis = np.array(legendre_basis(self.order, s1 / length))
+        coeffs = z.reshape(n + 2, nb) @ basis / length
+        u = np.array([coeffs[0], coeffs[1], 0.0])
+        u_hat = hat(u)
+        p, rot, tubes, s_rest = self._unpack(y)
+        t = rot @ _E3
+        ds_dsi, d_tubes, energy_rate = [], [], 0.0
+        for i in range(n):
+            s_i = s1 if i == 0 else s_rest[i - 1]
+            r_i = tubes[i][1]
+            x_i, dx_i, eix, eiy, gj = (prop(s_i) for prop in self._properties[i])
+            r_vec = np.array([x_i, 0.0, 0.0])
+            dr = np.array([dx_i, 0.0, 0.0])
+            lever = 1.0 - _E3 @ u_hat @ rot.T @ r_i @ r_vec
+            along = t @ r_i @ (_E3 - dr)
+            ds_i = along / lever                                              # eq. (12)
+            u_iy = (1.0 - (r_i.T @ t)[2] * along / lever) / x_i               # eq. (13)
+            u_iz = (r_i.T @ t)[1] * along / (x_i * lever)                     # eq. (13)
+            u_i = np.array([coeffs[2 + i], u_iy, u_iz])
+            ds_dsi.append(ds_i)
+            d_tubes.append((r_i, dr, u_i, np.array([eix, eiy, gj])))
+        ds_ds1 = ds_dsi[0]
+        out = [rot @ _E3 * ds_ds1, (rot @ u_hat * ds_ds1).ravel()]             # eq. (30)
+        s_rates = []
+        for i, (r_i, dr, u_i, stiffness) in enumerate(d_tubes):
+            rate = ds_ds1 / ds_dsi[i]                                         # eq. (18)
+            out += [r_i @ (_E3 - dr) * rate, (r_i @ hat(u_i) * rate).ravel()]  # eq. (31)
+            if i > 0:
+                s_rates.append(rate)
+            energy_rate += 0.5 * float(u_i @ (stiffness * u_i)) * rate        # eqs. (16), (19)
+        out += [np.array(s_rates), np.array([energy_rate])]
+        if with_pose_integral:
+            out.append(self._load_point(p, tubes[0][0]))                     # eq. (20)
+        return np.concatenate(out)
+
+    def _load_point(self, p, p_1):
+        return p if self.case.load_point == 'centerline' else p_1
+
+    def _initial_state(self, q, with_pose_integral):
+        seg = self.seg
+        y = [np.array([0.0, 0.0, -q[0]]), np.eye(3).ravel()]                  # eq. (26)
+        for i, tube in enumerate(seg.tubes):
+            s0 = q[i] - q[0]                                                  # eq. (23)
+            rz = rot_z(tube.alpha)
+            r0 = np.array([float(tube.offset(s0)), 0.0, 0.0])
+            y += [-rz @ r0 - np.array([0.0, 0.0, q[0]]), rz.ravel()]           # eq. (24)
+        y += [np.array(q[1:]) - q[0], np.zeros(1)]
+        if with_pose_integral:
+            y.append(np.zeros(3))
+        return np.concatenate(y)
+
+    def integrate(self, z, q, force_at_local=None, with_pose_integral=False):
+        """Integrate eqs. (18), (30), (31) over [0, L]; return (y(L), y(s_F) or None)."""
+        y0 = self._initial_state(q, with_pose_integral)
+        fun = lambda s, y: self._rhs(s, y, z, with_pose_integral)  # noqa: E731
+        length = self.seg.length
+        kw = dict(method='RK45', rtol=self.rtol, atol=self.atol)
+        if force_at_local is not None and 0.0 < force_at_local < length:
+            first = solve_ivp(fun, (0.0, force_at_local), y0, **kw)
+            y_force = first.y[:, -1]
+            second = solve_ivp(fun, (force_at_local, length), y_force, **kw)
+            return second.y[:, -1], y_force
+        sol = solve_ivp(fun, (0.0, length), y0, **kw)
+        return sol.y[:, -1], (y0 if force_at_local == 0.0 else None)
+
+    # ------------------------------------------------------------------ energy, constraints
+    def _evaluate(self, z, q, force, force_at, dist):
+        seg = self.seg
+        with_integral = bool(np.any(dist != 0))
+        inside = force_at is not None and force_at <= seg.length
+        y_end, y_force = self.integrate(z, q, force_at if inside else None, with_integral)
+        p, rot, tubes, s_rest = self._unpack(y_end)
+        n = self.n
+        energy = y_end[11 + 13 * n]                                           # eq. (22)
+        tangent = rot @ _E3
+        if with_integral:
+            integral = y_end[12 + 13 * n:15 + 13 * n]
+            energy -= dist @ (integral + seg.tip_length * p
+                              + 0.5 * seg.tip_length ** 2 * tangent)         # eq. (20)
+        if np.any(force != 0):                                                # eq. (21)
+            if inside:
+                pf, _, tubes_f, _ = self._unpack(y_force)
+                where = self._load_point(pf, tubes_f[0][0])
+            else:
+                where = p + (force_at - seg.length) * tangent
+            energy -= force @ where
+        cons = []
+        for i in range(1, n):
+            cons.append((s_rest[i - 1] - seg.length) / seg.length)           # eq. (29)
+            if self.constraints == 'eq28':
+                rel = rot_z(relative_tip_angle(seg, i)).T @ tubes[0][1].T @ tubes[i][1]
+                cons.extend(log_so3(rel))                                     # eq. (28)
+        if self.constraints == 'minimal':
+            cons.extend(self._minimal_orientation(rot, tubes))
+        return energy, np.array(cons), y_end
+
+    def _minimal_orientation(self, rot, tubes):
+        """Eq. (28) in the regular minimal form (model.tilt_constraint_kinds).
+
+        R^T R_i = Rz(theta_i) Rx(phi_i) (eq. 9 holds along the integration), so theta_i and
+        phi_i are read from the integrated frames; R_1^T R_i = Rz(beta_i) iff theta_i -
+        theta_1 = beta_i and the tilts satisfy the listed conditions.
+        """
+        seg = self.seg
+        angles = []
+        for _, rot_i in tubes:
+            q = rot.T @ rot_i
+            angles.append((math.atan2(q[1, 0], q[0, 0]), math.atan2(q[2, 1], q[2, 2])))
+        out = []
+        for i in range(1, self.n):
+            diff = angles[i][0] - angles[0][0] - relative_tip_angle(seg, i)
+            out.append(math.atan2(math.sin(diff), math.cos(diff)))
+        for kind, i in tilt_constraint_kinds(seg):
+            if kind == 'same':
+                out.append(angles[i][1] - angles[0][1])
+            elif kind == 'opposite':
+                out.append(angles[i][1] + angles[0][1])
+            else:
+                out.append(angles[i][1])
+        return out
+
+    def solve(self, q, tip_force=None, force_at=None, distributed=None, x0=None):
+        """Solve eq. (33) from x0 (default 0, as the paper); force_at is s_1 (None: tip)."""
+        t0 = time.perf_counter()
+        q = self.case.check_actuation(q)
+        force = np.zeros(3) if tip_force is None else np.asarray(tip_force, float)
+        dist = np.zeros(3) if distributed is None else np.asarray(distributed, float)
+        if force_at is None or force_at < 0:
+            force_at = self.seg.full_length()
+        cache: dict[bytes, tuple] = {}
+
+        def evaluate(z):
+            # SLSQP differences the objective and the constraints separately at the same
+            # points: keep one finite-difference sweep of integrations.
+            key = z.tobytes()
+            if key not in cache:
+                if len(cache) > 4 * z.size:
+                    cache.clear()
+                cache[key] = self._evaluate(z, q, force, force_at, dist)
+            return cache[key]
+
+        objective = lambda z: evaluate(z)[0] / self.energy_scale  # noqa: E731
+        constraint = {'type': 'eq', 'fun': lambda z: evaluate(z)[1]}
+        z0 = np.zeros((self.n + 2) * self.n_basis) if x0 is None else np.asarray(x0, float)
+        res = minimize(objective, z0, method='SLSQP', constraints=[constraint],
+                       options={'ftol': self.ftol, 'maxiter': self.max_iterations,
+                                'eps': self.fd_step})
+        energy, cons, y_end = self._evaluate(res.x, q, force, force_at, dist)
+        p, rot, tubes, _ = self._unpack(y_end)
+        tip = p + self.seg.tip_length * rot @ _E3
+        theta1 = math.atan2((rot.T @ tubes[0][1])[1, 0], (rot.T @ tubes[0][1])[0, 0])
+        residual = float(np.max(np.abs(cons), initial=0.0))
+        return BaselineResult(
+            success=bool(res.success) and residual <= 1e-7, message=str(res.message),
+            iterations=int(res.nit), function_evaluations=int(res.nfev),
+            solve_time_s=time.perf_counter() - t0, energy=float(energy),
+            constraint_residual=residual, coefficients=res.x, tip_position=tip,
+            tip_rotation=rot @ rot_z(theta1 - self.seg.tubes[0].alpha))
