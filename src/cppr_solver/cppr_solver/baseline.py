@@ -172,7 +172,7 @@ class BaselineSolver:
         p, rot, tubes, s_rest = self._unpack(y_end)
         n = self.n
         energy = y_end[11 + 13 * n]                                           # eq. (22)
-        tangent = rot @ _E3
+        tangent = tubes[0][1] @ _E3     # the rigid tip section follows R_1(L) (model.py)
         if with_integral:
             integral = y_end[12 + 13 * n:15 + 13 * n]
             energy -= dist @ (integral + seg.tip_length * p
@@ -247,12 +247,11 @@ class BaselineSolver:
                                 'eps': self.fd_step})
         energy, cons, y_end = self._evaluate(res.x, q, force, force_at, dist)
         p, rot, tubes, _ = self._unpack(y_end)
-        tip = p + self.seg.tip_length * rot @ _E3
-        theta1 = math.atan2((rot.T @ tubes[0][1])[1, 0], (rot.T @ tubes[0][1])[0, 0])
+        tip = p + self.seg.tip_length * tubes[0][1] @ _E3
         residual = float(np.max(np.abs(cons), initial=0.0))
         return BaselineResult(
             success=bool(res.success) and residual <= 1e-7, message=str(res.message),
             iterations=int(res.nit), function_evaluations=int(res.nfev),
             solve_time_s=time.perf_counter() - t0, energy=float(energy),
             constraint_residual=residual, coefficients=res.x, tip_position=tip,
-            tip_rotation=rot @ rot_z(theta1 - self.seg.tubes[0].alpha))
+            tip_rotation=tubes[0][1] @ rot_z(-self.seg.tubes[0].alpha))

@@ -346,9 +346,8 @@ class CpprModel:
             constraints += self._tip_constraints(j, y_end)
             if not pose:
                 continue
-            rot_l = _quat_matrix(*[y_end[3 * n + k] for k in range(4)])
-            p_l = y_end[3 * n + 4:3 * n + 7]
-            tangent = rot_l[:, 2]
+            tip = self._tip_frames(j, y_end)
+            p_l, tangent = tip['p'], tip['axis']
             tip_local = p_l + seg.tip_length * tangent
             if structure.distributed:                                        # eq. (20)
                 integral = y_end[3 * n + 7:3 * n + 10]
@@ -363,8 +362,30 @@ class CpprModel:
                     where = p_l + (s_force - seg.length) * tangent
                 energy -= ca.dot(force, base_p + ca.mtimes(base_r, where))
             base_p = base_p + ca.mtimes(base_r, tip_local)
-            base_r = ca.mtimes(base_r, rot_l)
+            base_r = ca.mtimes(base_r, tip['next_base'])
         return NlpFunctions(z, p, energy / self.energy_scale, ca.vertcat(*constraints))
+
+    def _tip_frames(self, j, y_end):
+        """Frames at s_1 = L of segment j (local coordinates).
+
+        The glued, uncut tip section is a rigid body attached to the tube cross-sections, so
+        it follows the material frame R_1(L) = R Rz(theta_1) Rx(phi_1), not the centerline
+        tangent: with a common tilt phi_1 = phi_2 (allowed by eq. 28 for beta = 0) the
+        tangent could otherwise turn at the very tip at no energy cost, a mechanism that a
+        moment on the tip section (a force beyond L) would drive without bound as N grows.
+        ``body`` = R_1(L) Rz(-alpha_1) (the tip frame), ``axis`` its z axis, ``next_base``
+        the Bishop frame turned minimally (about tube 1's x axis) onto that axis: the base of
+        the next segment, whose transmission is torsionally rigid (sec. II-J).
+        """
+        seg = self.case.segments[j]
+        n = seg.n_tubes
+        rot = _quat_matrix(*[y_end[3 * n + k] for k in range(4)])
+        theta1, phi1 = y_end[0], y_end[n]
+        tilt = ca.mtimes(ca.mtimes(_rz(theta1), _rx(phi1)), _rz(-theta1))
+        body = ca.mtimes(ca.mtimes(rot, ca.mtimes(_rz(theta1), _rx(phi1))),
+                         _rz(-seg.tubes[0].alpha))
+        return {'p': y_end[3 * n + 4:3 * n + 7], 'body': body, 'axis': body[:, 2],
+                'next_base': ca.mtimes(rot, tilt)}
 
     def _tip_constraints(self, j, y_end):
         """Eqs. (28)-(29) in minimal form (see tilt_constraint_kinds), scaled to O(1)."""
@@ -429,12 +450,11 @@ class CpprModel:
             for key, col in cols.items():
                 outputs.append(ca.horzcat(*col))
                 names.append(f'{key}{j}')
-            rot_l = _quat_matrix(*[y_end[3 * n + k] for k in range(4)])
-            tip_local = y_end[3 * n + 4:3 * n + 7] + seg.tip_length * rot_l[:, 2]
-            material = ca.mtimes(rot_l, _rz(y_end[0] - seg.tubes[0].alpha))
-            tip_rot = ca.mtimes(base_r, material)
+            tip = self._tip_frames(j, y_end)
+            tip_local = tip['p'] + seg.tip_length * tip['axis']
+            tip_rot = ca.mtimes(base_r, tip['body'])
             base_p = base_p + ca.mtimes(base_r, tip_local)
-            base_r = ca.mtimes(base_r, rot_l)
+            base_r = ca.mtimes(base_r, tip['next_base'])
         outputs += [base_p, ca.reshape(tip_rot, 9, 1), energy]
         names += ['p_tip', 'R_tip', 'E_elastic']
         layout, start = {}, 0
@@ -467,6 +487,11 @@ def _quat_matrix(w, a, b, c):
         ca.horzcat(2 * (a * b + w * c), w * w - a * a + b * b - c * c, 2 * (b * c - w * a)),
         ca.horzcat(2 * (a * c - w * b), 2 * (b * c + w * a), w * w - a * a - b * b + c * c),
     ) / norm
+
+
+def _rx(angle):
+    c, s = ca.cos(angle), ca.sin(angle)
+    return ca.vertcat(ca.horzcat(1.0, 0.0, 0.0), ca.horzcat(0.0, c, -s), ca.horzcat(0.0, s, c))
 
 
 def _rz(angle):

@@ -147,6 +147,21 @@ def test_out_of_plane_tip_load_at_q0_is_a_plain_cantilever(solver1_no_tip):
     assert res.tip_bend_angle == pytest.approx(force * L ** 2 / (2 * ei), rel=1e-3)
 
 
+@pytest.mark.parametrize('order', [3, 6])
+def test_moment_on_the_rigid_tip_section_is_carried_by_the_tubes(case1, order):
+    """A force at the end of the 3 mm tip section: cantilever with a rigid end piece,
+    delta = F / EI (L^3 / 3 + L^2 a + a^2 L), for every N. (With the tip section along the
+    centerline tangent instead of the tubes' material frame, a common tip tilt would let it
+    turn for free and the deflection would grow with N: 0.8 % at N = 3, 3 % at N = 8.)"""
+    solver = CpprSolver(dataclasses.replace(case1, polynomial_order=order))
+    force, a = 0.005, 0.003
+    res = solver.solve([0.0, 0.0], tip_force=[0, force, 0], warm_start=None)
+    ei = 17.83e-4 + 20.70e-4
+    assert res.tip_position[1] == pytest.approx(
+        force / ei * (L ** 3 / 3 + L ** 2 * a + a ** 2 * L), rel=1e-6)
+    assert max(np.max(np.abs(t.phi)) for t in res.tubes) < 1e-7
+
+
 def project(nlp, params, z, steps=20):
     for _ in range(steps):
         _, _, g, jac = nlp.grad(z, params)
@@ -210,12 +225,12 @@ def test_case1_bends_about_90_degrees_at_3mm(solver1):
 
 def test_case1_cantilevered_deflections_under_50g_against_section_iv_b(solver1):
     """Sec. IV-B at q_2 = 0: 3.72 mm in plane, 1.36 mm out of plane (measured). The model
-    gives 3.51 mm (6 % less) and 1.53 mm (13 % more; the rigid 3 mm tip section adds a
+    gives 3.51 mm (6 % less) and 1.52 mm (12 % more; the rigid 3 mm tip section adds a
     lever arm out of plane)."""
     ip = solver1.solve([0.0, 0.0], tip_force=[PAPER_LOAD_N, 0, 0], warm_start=None)
     oop = solver1.solve([0.0, 0.0], tip_force=[0, PAPER_LOAD_N, 0], warm_start=None)
     assert ip.tip_position[0] == pytest.approx(3.508e-3, abs=1e-6)
-    assert oop.tip_position[1] == pytest.approx(1.532e-3, abs=1e-6)
+    assert oop.tip_position[1] == pytest.approx(1.5205e-3, abs=1e-6)
     assert ip.tip_position[0] == pytest.approx(CASE1_DEFLECTION_IN_PLANE, rel=0.07)
     assert oop.tip_position[1] == pytest.approx(CASE1_DEFLECTION_OUT_OF_PLANE, rel=0.15)
 
