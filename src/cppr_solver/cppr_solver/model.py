@@ -165,13 +165,17 @@ class NlpFunctions:
         jac = out[1 + n + m:].reshape(n, m).T   # casadi stores column-major
         return float(out[0]), out[1:1 + n], out[1 + n:1 + n + m], jac
 
-    def hess(self, z, lam, p) -> np.ndarray:
-        """Hessian of the Lagrangian f + lambda^T g with respect to z (symmetrized)."""
+    def build_hessian(self) -> None:
+        """Build the Hessian function now (it is built on first use otherwise)."""
         if self._hess is None:
             z_sym, p_sym, f, g = self._symbols
             lam_sym = ca.SX.sym('lam', self.m)
             hess = ca.hessian(f + ca.dot(lam_sym, g), z_sym)[0]
             self._hess = packed_function('cppr_hess', [z_sym, lam_sym, p_sym], [hess])
+
+    def hess(self, z, lam, p) -> np.ndarray:
+        """Hessian of the Lagrangian f + lambda^T g with respect to z (symmetrized)."""
+        self.build_hessian()
         h = self._hess(z, lam, p).reshape(self.n, self.n)
         return 0.5 * (h + h.T)
 

@@ -102,7 +102,7 @@ class CpprResult:
     function_evaluations: int
     gradient_evaluations: int
     hessian_evaluations: int
-    solve_time_s: float
+    solve_time_s: float            # wall time of the solve, building excluded
     energy: float                  # total potential energy E of eq. (22), J
     elastic_energy: float          # J
     constraint_residual: float     # max(|eq. 28| rad, |eq. 29| / L)
@@ -123,6 +123,7 @@ class CpprResult:
     force_at: float
     distributed_force: np.ndarray
     warm_start: WarmStart | None = None
+    build_time_s: float = 0.0      # symbolic building done by this call (first use only)
 
     @property
     def nit(self) -> int:
@@ -226,6 +227,22 @@ class CpprSolver:
             start = end
         raise AssertionError('unreachable')
 
+    def prepare(self, structure: LoadStructure | None = None) -> float:
+        """Build the symbolic functions a solve with this load structure needs.
+
+        Returns the seconds spent (0 when already built). :meth:`solve` calls it before
+        starting its clock, so ``solve_time_s`` never includes building.
+        """
+        t0 = time.perf_counter()
+        structure = LoadStructure() if structure is None else structure
+        self.reference_hessian()
+        self.model.shape(np.zeros(self.model.n_vars),
+                         self.model.pack_parameters(np.zeros(self.model.n_actuations)))
+        nlp = self.model.nlp(structure)
+        if structure != LoadStructure() and self.hessian in ('auto', 'exact'):
+            nlp.build_hessian()
+        return time.perf_counter() - t0
+
     def reference_hessian(self) -> np.ndarray:
         """Exact Hessian at the straight, unloaded configuration (BFGS start for cold solves)."""
         if self._reference_hessian is None:
@@ -248,7 +265,6 @@ class CpprSolver:
         ``warm_start``: 'auto' (the last converged solve of this solver), None (x = 0) or a
         :class:`WarmStart`. Raises SolveRequestError (a ValueError) on invalid input only.
         """
-        t0 = time.perf_counter()
         q = self._check_q(q)
         force = _vector3('tip_force', tip_force)
         dist = _vector3('distributed', distributed)
@@ -256,6 +272,8 @@ class CpprSolver:
             raise SolveRequestError(f'force_at: must be finite, got {force_at!r}')
         structure, local_s = self.load_structure(force_at, bool(np.any(force != 0)),
                                                  bool(np.any(dist != 0)))
+        build_time = self.prepare(structure)
+        t0 = time.perf_counter()
         start = self._last if warm_start == 'auto' else warm_start
         if isinstance(start, str) or not (start is None or isinstance(start, WarmStart)):
             raise SolveRequestError(f"warm_start: must be 'auto', None or a WarmStart, "
@@ -278,6 +296,7 @@ class CpprSolver:
         if notes and sqp.success:
             sqp.message = f"{sqp.message} ({'; '.join(notes)})"
         result = self._make_result(sqp, q, force, force_at, dist, t0)
+        result.build_time_s = build_time
         if result.success:
             self._last = result.warm_start
         return result
