@@ -4,9 +4,14 @@ adaptive_estimator:
     model_file: models/seed002_fourier_q2.json   # relative: config/
     sigma: 0.1                  # M_0 = sigma I (seed 002)
     forgetting_factor: 1.0      # kappa (seed 002)
-    innovation_gate: 0.01       # m; skip samples predicted worse than 10 mm
+    # m; skip samples predicted worse than 50 mm. The offline q = 2 model is off by up to
+    # ~30 mm in parts of the workspace (docs/ctr_models_fourier.md), which RLS must learn;
+    # tracker outliers are already rejected by sensor_ingest's chi-square gate.
+    innovation_gate: 0.05
     trace_limit: 0.0            # 0: library default
     publish_rate_hz: 240.0
     adapt: true
-    max_joint_age_s: 0.01
+    # A tip sample may be newer than the newest joint state by up to this much: joint states
+    # come at the motor-loop rate (250 Hz) through DDS, tip samples at 240 Hz.
+    max_joint_age_s: 0.05
     frame_id: ctr_base

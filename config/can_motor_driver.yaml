@@ -18,19 +18,24 @@ can_motor_driver:
     position_offsets: [0.0, 0.0, 0.0, 0.0, 0.0]       # joint value at encoder count 0
     # Limits enforced in the driver (rad, m). Translations: insertion z in [0, 0.1] m
     # (ctr_models.joints), tube 3 carriage z + l_3 with l_3 <= 86.39 mm (Table I).
-    position_min: [-6.283185307179586, -6.283185307179586, -6.283185307179586, 0.0, 0.0]
-    position_max: [6.283185307179586, 6.283185307179586, 6.283185307179586, 0.1, 0.18639]
+    # Rotations: the tubes have no cable wrap, and following a path around the robot's axis
+    # (seed 002's square is centred on it) winds the assembly rotation one turn per lap, so the
+    # rotation limits are wide (+-1000 rad); they guard against runaway, not against wrap.
+    position_min: [-1000.0, -1000.0, -1000.0, 0.0, 0.0]
+    position_max: [1000.0, 1000.0, 1000.0, 0.1, 0.18639]
     velocity_max: [3.0, 3.0, 3.0, 0.02, 0.02]          # rad/s, m/s
     acceleration_max: [15.0, 15.0, 15.0, 0.2, 0.2]     # rad/s^2, m/s^2
     position_gains: [25.0, 25.0, 25.0, 25.0, 25.0]     # 1/s
     # 5 drives x (6-byte RPDO1 + 8-byte TPDO1) + SYNC = 1077 bits/cycle, 1292 with worst-case
     # stuffing: 500 Hz is 65.0 % worst case with heartbeats; the limit (70 %) allows 539 Hz.
-    motor_loop_rate_hz: 500.0
+    # 500 Hz fits the bus (65 % worst case) and a quiet machine; the simulated stack shares two
+    # cores with six other processes, so it runs the motor loop at 250 Hz (32.5 % of the bus).
+    motor_loop_rate_hz: 250.0
     bus_load_limit: 0.7
-    command_timeout_s: 0.05        # watchdog: teleop publishes at 1 kHz
+    command_timeout_s: 0.1         # watchdog: teleop publishes at 1 kHz (100 missed set points)
     heartbeat_period_s: 0.1
     heartbeat_timeout_s: 0.35
-    feedback_timeout_s: 0.05
+    feedback_timeout_s: 0.2        # simulation on a shared machine: 50 SYNCs at 250 Hz
     startup_timeout_s: 1.0         # per drive
     enable_timeout_s: 0.5
     shutdown_timeout_s: 0.5

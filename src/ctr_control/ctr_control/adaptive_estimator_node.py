@@ -70,6 +70,7 @@ class AdaptiveEstimatorNode(Node):
                 innovation_gate=p.innovation_gate or None, trace_limit=p.trace_limit or None)
         except FourierModelError as exc:
             raise ParameterError('model_file', str(exc)) from None
+        self._warm_up()
         self.joint_names = list(self.offline.joint_map.joint_names)
         self.history = JointHistory(len(self.joint_names),
                                     max_extrapolation_s=p.max_joint_age_s)
@@ -89,6 +90,13 @@ class AdaptiveEstimatorNode(Node):
         self.create_service(SetBool, '~/enable', self._on_enable)
         DiagnosticsTimer(self, self._diagnostics)
         self._publish(force=True)
+
+    def _warm_up(self) -> None:
+        """Compile (or load from the cache) the RLS kernels before the first sample."""
+        scratch = FourierModelEstimator(self.offline, sigma=self.params.sigma)
+        joints = self.offline.joint_map.coordinates_to_joints(
+            np.zeros(self.offline.joint_map.n_joints))
+        scratch.update(joints, self.offline.evaluate(joints).position)
 
     def _publish(self, force: bool = False) -> None:
         now = time.monotonic()

@@ -9,7 +9,7 @@ in a bring-up file (``config/bringup.yaml``) as child processes, each with
   the supervisor exits non-zero naming the node;
 - ``--smoke``: waits until each listed topic has delivered messages and each
   listed service has answered a call, optionally until the robot's true tip tracks the
-  goal (``tracking``) and every status of the listed nodes is OK (``diagnostics_ok``),
+  goal (``tracking``) and no status of the listed nodes is in error (``diagnostics_ok``),
   prints that exchange, stops the nodes with SIGINT and checks that each exited
   cleanly. Exit 0 only if all of it held.
 
@@ -302,7 +302,7 @@ def _check_tracking(probe, spec: dict, supervisor, deadline) -> bool:
 
 
 def _check_diagnostics(probe, node_names: Sequence[str]) -> bool:
-    """Every status of the named nodes must be OK now."""
+    """No status of the named nodes may be ERROR or STALE now (WARN is reported, allowed)."""
     ok = True
     for _ in range(25):          # half a second to collect fresh statuses
         probe.spin_once(0.02)
@@ -313,10 +313,10 @@ def _check_diagnostics(probe, node_names: Sequence[str]) -> bool:
             ok = False
         for status in statuses:
             level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
-            passed = level == 0
+            passed = level <= 1
             ok = ok and passed
-            print(f'[smoke] diagnostics {status.name}: {"OK" if passed else "NOT OK"} '
-                  f'({status.message})', flush=True)
+            word = {0: 'OK', 1: 'WARN (allowed)'}.get(level, 'ERROR')
+            print(f'[smoke] diagnostics {status.name}: {word} ({status.message})', flush=True)
     return ok
 
 

@@ -76,6 +76,8 @@ class SimRobotNode(Node):
                                     joint_map, tracker, noise, seed=p.seed)
         self.joint_names = joint_map.joint_names
         self._joints: np.ndarray | None = None
+        self._joints_stamp = None         # when the true joints were where they are
+        self._sampled_stamp = None        # the joints' stamp of the last tracker sample
         self._joints_rx: float | None = None
         self.bad_joint_messages = 0
         self.last_problem = ''
@@ -107,17 +109,21 @@ class SimRobotNode(Node):
             self.last_problem = 'joint state with non-finite positions'
             return
         self._joints = joints
+        self._joints_stamp = msg.header.stamp
         self._joints_rx = self._now()
 
     def _em_tick(self) -> None:
-        if self._joints is None:
+        # A tracker sample shows the tip where the robot was when it was taken: stamp it with
+        # the time of the true joints it is computed from (not the time of this tick), and
+        # take no second sample of the same joints.
+        if self._joints is None or self._joints_stamp == self._sampled_stamp:
             return
+        self._sampled_stamp = stamp = self._joints_stamp
         problem = self.robot.update(self._joints)
         if problem is not None:
             self.last_problem = f'mechanics: {problem}'
         if not np.all(np.isfinite(self.robot.tip_position)):
             return
-        stamp = self.get_clock().now().to_msg()
         truth = PoseStamped()
         truth.header.stamp = stamp
         truth.header.frame_id = 'ctr_base'

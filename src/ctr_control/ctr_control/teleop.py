@@ -7,8 +7,9 @@ set point for the motor controller." One :meth:`TeleopController.step`:
 1. maps the newest haptic stylus pose to a tip goal (absolute: ``offset + scale p``;
    relative: the tip where the operator engaged plus ``scale`` times the stylus motion
    since then, the usual clutch of a master-slave system);
-2. solves the inverse kinematics on the current Fourier model, warm-started
-   (``ctr_models.ik``); an unreachable goal yields the nearest reachable configuration;
+2. solves the inverse kinematics on the current Fourier model, warm-started from the last
+   solution (``ctr_models.ik``; the first cycle after engaging in absolute mode starts cold);
+   an unreachable goal yields the nearest reachable configuration;
 3. limits each joint's step to ``max_velocity * period`` so that no set point asks a motor
    for more than its velocity limit, and computes the velocity feed-forward;
 4. holds (same set point, zero velocity) when the stylus stream is stale, the goal is
@@ -104,9 +105,16 @@ class TeleopController:
         if self.mapping == 'relative':
             if haptic_position is None:
                 return 'relative mapping needs a stylus pose to engage'
+            # The goal starts at the current tip: the current joints solve it already.
             self._anchor_tip = self.model.evaluate(self._command).position
             self._anchor_haptic = np.asarray(haptic_position, dtype=float).copy()
-        self._warm_start = self._command.copy()
+            self._warm_start = self._command.copy()
+        else:
+            # An absolute goal may be far from the robot: the first cycle solves it from the
+            # IK's cold-start guesses (the best of several), not from wherever the robot is,
+            # which can lead the warm-started solver onto a poor branch; the velocity limit
+            # then takes the robot there.
+            self._warm_start = None
         self.engaged = True
         return None
 

@@ -266,6 +266,10 @@ class CanMotorDriverNode(Node):
 
 def main(args=None) -> int:
     """Entry point of ``can_motor_driver``."""
+    # The motor loop, the simulated drives and the executor share one interpreter: with
+    # CPython's default 5 ms GIL switch interval a waking motor-loop thread can wait a whole
+    # 5 ms behind a busy executor; 0.5 ms bounds that wait to a fraction of a motor cycle.
+    sys.setswitchinterval(5e-4)
     return run_node(CanMotorDriverNode, args)
 
 
