@@ -9,9 +9,6 @@ nodes:
   - name: haptic_sim
     executable: haptic_sim
     params_file: haptic_sim.yaml
-  - name: can_motor_driver
-    executable: can_motor_driver
-    params_file: can_motor_driver.yaml
   - name: sim_robot
     executable: sim_robot
     params_file: sim_robot.yaml
@@ -24,6 +21,16 @@ nodes:
   - name: teleop
     executable: teleop
     params_file: teleop.yaml
+  # Seed 001: the CPPR kinetostatic model as a service (Case 1 of the paper).
+  - name: cppr_shape_service
+    executable: cppr_shape_service
+    params_file: cppr_shape_service.yaml
+  # The hardware driver starts last, once every controller is up: the heavy start-ups above
+  # (numba kernels, casadi models) would otherwise stall its motor loop, and a stalled motor
+  # loop faults the drives (as it should). Until it runs, teleop and sim_robot wait (WARN).
+  - name: can_motor_driver
+    executable: can_motor_driver
+    params_file: can_motor_driver.yaml
 smoke:
   topics:
     - {name: /haptic/measured_cp, type: geometry_msgs/msg/PoseStamped, count: 100}
@@ -36,8 +43,13 @@ smoke:
   services:
     - {name: /haptic_sim/restart, type: std_srvs/srv/Trigger}
     - {name: /sensor_ingest/tare, type: std_srvs/srv/Trigger}
+    # Case 1 bent by 2 mm of push-pull: a real solve of the seed-001 model.
+    - name: /cppr/solve_shape
+      type: ctr_interfaces/srv/SolveCpprShape
+      request: {actuation: [0.002, -0.002]}
   # No status of these nodes may be in error at the end (a faulted driver fails the smoke).
-  diagnostics_ok: [can_motor_driver, teleop, sim_robot, sensor_ingest, adaptive_estimator]
+  diagnostics_ok: [can_motor_driver, teleop, sim_robot, sensor_ingest, adaptive_estimator,
+                   cppr_shape_service]
   # Optional (not enabled: see docs/architecture.md, "Open problems"): the robot's true tip
   # must follow the master's square within 5 mm for 3 s.
   # tracking: {actual: /sim/tip_pose, goal: /haptic/measured_cp, within_m: 0.005, hold_s: 3.0}

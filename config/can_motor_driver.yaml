@@ -28,13 +28,16 @@ can_motor_driver:
     position_gains: [25.0, 25.0, 25.0, 25.0, 25.0]     # 1/s
     # 5 drives x (6-byte RPDO1 + 8-byte TPDO1) + SYNC = 1077 bits/cycle, 1292 with worst-case
     # stuffing: 500 Hz is 65.0 % worst case with heartbeats; the limit (70 %) allows 539 Hz.
-    # 500 Hz fits the bus (65 % worst case) and a quiet machine; the simulated stack shares two
-    # cores with six other processes, so it runs the motor loop at 250 Hz (32.5 % of the bus).
+    # A robot runs 500 Hz; the simulated stack shares two cores with seven other processes,
+    # so it runs the motor loop at 250 Hz (32.6 % of the bus).
     motor_loop_rate_hz: 250.0
     bus_load_limit: 0.7
     command_timeout_s: 0.1         # watchdog: teleop publishes at 1 kHz (100 missed set points)
     heartbeat_period_s: 0.1
-    heartbeat_timeout_s: 0.35
+    # Simulation values. The simulated drives share the driver's process on a shared 2-core
+    # machine without a real-time kernel, where start-up stalls of up to 0.4 s were measured;
+    # on a robot use heartbeat_timeout_s: 0.35 and feedback_timeout_s: 0.05.
+    heartbeat_timeout_s: 1.0
     feedback_timeout_s: 0.2        # simulation on a shared machine: 50 SYNCs at 250 Hz
     startup_timeout_s: 1.0         # per drive
     enable_timeout_s: 0.5
@@ -47,7 +50,6 @@ can_motor_driver:
     sim_acceleration_limits: [30.0, 30.0, 30.0, 0.4, 0.4]
     sim_quick_stop_decelerations: [75.0, 75.0, 75.0, 1.0, 1.0]
     sim_initial_positions: [0.0, 0.0, 0.0, 0.0, 0.0]
-    sim_sync_timeout_s: 0.25       # drives fault when enabled without SYNC this long (shared
-                                   # machines stall processes for 100+ ms under load)
+    sim_sync_timeout_s: 1.0        # simulated drives fault after this long without SYNC/RPDO
     true_state_rate_hz: 250.0
     diagnostics_period_s: 1.0
