@@ -9,7 +9,8 @@ import sys
 
 import pytest
 
-from conftest import REPO_ROOT
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
 
 BOOTSTRAP = REPO_ROOT / 'tools' / 'bootstrap.sh'
 

@@ -1,12 +1,14 @@
 """The code passes the lint a ROS Python package is expected to pass (ruff: flake8 + pep257)."""
 from __future__ import annotations
 
+from pathlib import Path
 import shutil
 import subprocess
 
 import pytest
 
-from conftest import REPO_ROOT
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
 
 
 def test_ruff_clean():

@@ -1,12 +1,14 @@
 """Nodes refuse bad parameter files with the file and field named, and start with good ones."""
 from __future__ import annotations
 
+from pathlib import Path
 import subprocess
 import sys
 
 import pytest
 
-from conftest import REPO_ROOT
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
 
 pytestmark = pytest.mark.ros
 
