@@ -1,4 +1,5 @@
 """The shipped parameter files validate and give the library's seed-002 configuration."""
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -19,11 +20,18 @@ CONFIG = Path(__file__).resolve().parents[3] / 'config'
 
 
 def test_driver_file_matches_library_defaults():
+    """The shipped file is the seed-002 robot with the simulation settings it documents."""
     values = params.check_parameter_files([CONFIG / 'can_motor_driver.yaml'],
                                           'can_motor_driver', DRIVER_PARAMETERS)
     config = driver_config_from_parameters(values)
-    assert config.joints == seed002_joints()
-    assert config == DriverConfig(joints=seed002_joints(), auto_enable=True)
+    # Rotations: +-1000 rad (no cable wrap; a path around the axis winds the rotation).
+    joints = tuple(replace(j, position_min=-1000.0, position_max=1000.0)
+                   if j.kind == 'rotation' else j for j in seed002_joints())
+    assert config.joints == joints
+    # Simulation on a shared 2-core machine: 250 Hz loop and relaxed timeouts.
+    assert config == DriverConfig(joints=joints, auto_enable=True, motor_loop_rate_hz=250.0,
+                                  command_timeout_s=0.1, heartbeat_timeout_s=1.0,
+                                  feedback_timeout_s=0.2)
     assert dynamics_from_parameters(values, config.joints) == seed002_dynamics(config.joints)
     assert values['simulate_amplifiers'] is True
 
