@@ -27,15 +27,12 @@ from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
 from ctr_control.estimation import JointHistory
+from ctr_control.messages import joint_positions, stamp_seconds
 from ctr_control.qos import MODEL_QOS
 from ctr_interfaces.msg import FourierModel as FourierModelMsg
 from ctr_models.fourier import FourierModel, FourierModelError
 from ctr_models.rls import FourierModelEstimator
 from ctr_models.timing import summarize
-
-
-def _stamp_seconds(stamp) -> float:
-    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 class AdaptiveEstimatorNode(Node):
@@ -112,18 +109,17 @@ class AdaptiveEstimatorNode(Node):
         self._published_version = model.version
 
     def _on_joints(self, msg: JointState) -> None:
-        index = {name: i for i, name in enumerate(msg.name)}
-        if any(n not in index for n in self.joint_names) or len(msg.position) != len(msg.name):
-            self.last_problem = 'joint state does not name every joint'
+        joints = joint_positions(msg, self.joint_names)
+        if isinstance(joints, str):
+            self.last_problem = joints
             return
-        t = _stamp_seconds(msg.header.stamp)
-        if not self.history.add(t, [msg.position[index[n]] for n in self.joint_names]):
-            self.last_problem = 'joint state out of order or not finite: dropped'
+        if not self.history.add(stamp_seconds(msg.header.stamp), joints):
+            self.last_problem = 'joint state out of order: dropped'
 
     def _on_tip(self, msg: PoseStamped) -> None:
         if not self.adapting:
             return
-        joints = self.history.at(_stamp_seconds(msg.header.stamp))
+        joints = self.history.at(stamp_seconds(msg.header.stamp))
         if isinstance(joints, str):
             self.unpaired += 1
             self.last_problem = joints

@@ -31,10 +31,7 @@ from ctr_control.ingest import (
     matrix_to_quaternion,
     quaternion_to_matrix,
 )
-
-
-def _stamp_seconds(stamp) -> float:
-    return stamp.sec + 1e-9 * stamp.nanosec
+from ctr_control.messages import stamp_seconds
 
 
 class SensorIngestNode(Node):
@@ -99,7 +96,7 @@ class SensorIngestNode(Node):
 
     def _on_em(self, msg: PoseStamped) -> None:
         self._last_em_rx = self._now()
-        t = _stamp_seconds(msg.header.stamp) or self._last_em_rx
+        t = stamp_seconds(msg.header.stamp) or self._last_em_rx
         pos = msg.pose.position
         p_base = self.registration.apply([pos.x, pos.y, pos.z])
         reason = self.tip_filter.update(t, p_base)

@@ -23,6 +23,7 @@ from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
 from ctr_control.ingest import RigidTransform, matrix_to_quaternion
+from ctr_control.messages import joint_positions
 from ctr_control.sim_robot import SensorNoise, SimulatedRobot
 from ctr_models.joints import seed002_joint_map
 from ctr_models.mechanics import MechanicsModel
@@ -96,17 +97,10 @@ class SimRobotNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_joints(self, msg: JointState) -> None:
-        index = {name: i for i, name in enumerate(msg.name)}
-        missing = [n for n in self.joint_names if n not in index]
-        if missing or len(msg.position) != len(msg.name):
+        joints = joint_positions(msg, self.joint_names)
+        if isinstance(joints, str):
             self.bad_joint_messages += 1
-            self.last_problem = (f'joint state without {missing}' if missing
-                                 else 'joint state with mismatched name/position lengths')
-            return
-        joints = np.array([msg.position[index[n]] for n in self.joint_names])
-        if not np.all(np.isfinite(joints)):
-            self.bad_joint_messages += 1
-            self.last_problem = 'joint state with non-finite positions'
+            self.last_problem = joints
             return
         self._joints = joints
         self._joints_stamp = msg.header.stamp

@@ -28,14 +28,11 @@ from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
 from ctr_control.ingest import quaternion_to_matrix
+from ctr_control.messages import joint_positions
 from ctr_control.qos import COMMAND_QOS, MODEL_QOS
 from ctr_control.teleop import TeleopController
 from ctr_interfaces.msg import FourierModel as FourierModelMsg
 from ctr_models.fourier import FourierModel, FourierModelError
-
-
-def _stamp_seconds(stamp) -> float:
-    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 class TeleopNode(Node):
@@ -116,13 +113,11 @@ class TeleopNode(Node):
         self._haptic_time = self._now()
 
     def _on_joints(self, msg: JointState) -> None:
-        index = {name: i for i, name in enumerate(msg.name)}
-        if any(n not in index for n in self.joint_names) or len(msg.position) != len(msg.name):
-            self.controller.counters.last_problem = 'joint state does not name every joint'
+        joints = joint_positions(msg, self.joint_names)
+        if isinstance(joints, str):
+            self.controller.counters.last_problem = joints
             return
-        joints = np.array([msg.position[index[n]] for n in self.joint_names])
-        if np.all(np.isfinite(joints)):
-            self.controller.set_measured_joints(joints)
+        self.controller.set_measured_joints(joints)
 
     def _on_model(self, msg: FourierModelMsg) -> None:
         fields = {k: getattr(msg, k) for k in (

@@ -1,0 +1,26 @@
+"""Joint-state parsing shared by the nodes: order by name, refuse what is incomplete."""
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from ctr_control.messages import joint_positions, stamp_seconds
+
+
+def test_positions_in_requested_order_extra_joints_ignored():
+    msg = SimpleNamespace(name=['b', 'x', 'a'], position=[2.0, 9.0, 1.0])
+    assert joint_positions(msg, ['a', 'b']) == pytest.approx([1.0, 2.0])
+
+
+@pytest.mark.parametrize('names, positions, reason', [
+    (['a'], [1.0], "without ['b']"),
+    (['a', 'b'], [1.0], '2 names but 1 positions'),
+    (['a', 'b'], [1.0, np.nan], 'non-finite'),
+])
+def test_incomplete_or_bad_state_refused_with_reason(names, positions, reason):
+    result = joint_positions(SimpleNamespace(name=names, position=positions), ['a', 'b'])
+    assert isinstance(result, str) and reason in result
+
+
+def test_stamp_seconds():
+    assert stamp_seconds(SimpleNamespace(sec=3, nanosec=250_000_000)) == pytest.approx(3.25)
