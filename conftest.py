@@ -4,5 +4,33 @@ Node tests (in-process rclpy and node subprocesses) would otherwise see the traf
 stack, or of another test run, on the same machine and the default domain 0.
 """
 import os
+import time
+
+import pytest
 
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+
+
+@pytest.fixture
+def rclpy_context():
+    """An initialised rclpy context of its own, shut down after the test."""
+    rclpy = pytest.importorskip('rclpy', reason='rclpy not importable: source env.sh')
+    try:
+        import ctr_interfaces.msg  # noqa: F401
+    except ImportError as exc:
+        pytest.skip(f'ctr_interfaces not built ({exc}): run tools/bootstrap.sh, source env.sh')
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    context.try_shutdown()
+
+
+@pytest.fixture
+def spin_until():
+    """Return ``spin(executor, predicate, timeout_s=5.0) -> bool``: spin until it holds."""
+    def spin(executor, predicate, timeout_s=5.0):
+        deadline = time.monotonic() + timeout_s
+        while not predicate() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        return predicate()
+    return spin

@@ -24,18 +24,6 @@ ROS_SKIP_REASON = _ros_available()
 
 
 @pytest.fixture
-def rclpy_context():
-    """An initialised rclpy context, shut down after the test."""
-    if ROS_SKIP_REASON:
-        pytest.skip(ROS_SKIP_REASON)
-    import rclpy
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    yield context
-    context.try_shutdown()
-
-
-@pytest.fixture
 def node_env():
     """Environment for node subprocesses (the current one: env.sh sourced)."""
     if ROS_SKIP_REASON:

@@ -1,21 +1,13 @@
 """ctr_interfaces messages and services round-trip through rclpy (publish/subscribe, call)."""
 from __future__ import annotations
 
-import time
-
 import pytest
 
 pytestmark = pytest.mark.ros
 
 
-def _spin_until(executor, predicate, timeout_s=5.0):
-    deadline = time.monotonic() + timeout_s
-    while not predicate() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.02)
-    return predicate()
-
-
-def test_fourier_model_message_round_trip(rclpy_context):
+def test_fourier_model_message_round_trip(rclpy_context, spin_until):
+    _spin_until = spin_until
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import DurabilityPolicy, QoSProfile
@@ -49,7 +41,8 @@ def test_fourier_model_message_round_trip(rclpy_context):
         node.destroy_node()
 
 
-def test_cppr_shape_service_round_trip(rclpy_context):
+def test_cppr_shape_service_round_trip(rclpy_context, spin_until):
+    _spin_until = spin_until
     from geometry_msgs.msg import Pose
     import rclpy
     from rclpy.executors import SingleThreadedExecutor

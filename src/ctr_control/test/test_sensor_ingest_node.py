@@ -7,26 +7,13 @@ import numpy as np
 import pytest
 
 pytestmark = pytest.mark.ros
-rclpy = pytest.importorskip('rclpy', reason='rclpy not importable: source env.sh')
 
 
-@pytest.fixture
-def ros():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    yield context
-    context.try_shutdown()
-
-
-def _spin(executor, predicate, timeout_s=5.0):
-    deadline = time.monotonic() + timeout_s
-    while not predicate() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.01)
-    return predicate()
-
-
-def test_em_samples_registered_and_bad_ones_dropped(ros):
+def test_em_samples_registered_and_bad_ones_dropped(rclpy_context, spin_until):
+    ros = rclpy_context
+    _spin = spin_until
     from geometry_msgs.msg import PoseStamped, WrenchStamped
+    import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
     from rclpy.qos import qos_profile_sensor_data
