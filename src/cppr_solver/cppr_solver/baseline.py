@@ -1,7 +1,8 @@
 """A straightforward solver built like the paper's (sec. II-I): the reference for the fast one.
 
 The paper minimizes eq. (33) with MATLAB fmincon (finite-difference gradients) over ode45. Here:
-scipy ``minimize(method='SLSQP')`` with finite-difference gradients over ``solve_ivp`` (RK45,
+scipy ``minimize(method='SLSQP')`` with finite-difference gradients (central: forward ones are
+biased enough to move the optimum by hundredths of a millimetre) over ``solve_ivp`` (RK45,
 adaptive) of the paper's full state vector y = {p, R, p_1, R_1, ..., p_n, R_n, s_2..s_n}
 (eqs. 30-31), with u_iy, u_iz from eq. (13), ds/ds_i from eq. (12) and ds_i/ds_1 from eq. (18):
 nothing of the reduced formulation of :mod:`cppr_solver.model` is used, so agreement between
@@ -24,9 +25,10 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
+from cppr_solver._baseline_kernels import full_state_rhs, pack_profiles
 from cppr_solver.case import CaseSpec
 from cppr_solver.model import legendre_basis, relative_tip_angle, tilt_constraint_kinds
-from cppr_solver.so3 import hat, log_so3, rot_z
+from cppr_solver.so3 import log_so3, rot_z
 
 __all__ = ['BaselineResult', 'BaselineSolver']
 
@@ -50,24 +52,23 @@ class BaselineResult:
     tip_rotation: np.ndarray
 
 
-def _property_functions(tube):
-    """Float-valued x_i, dx_i/ds_i, EI_x, EI_y, GJ of s_i (constants short-circuited)."""
-    def scalar(profile, derivative=False):
-        if profile.is_constant:
-            value = 0.0 if derivative else float(profile.coefficients[0][0])
-            return lambda s: value
-        if derivative:
-            return lambda s: float(profile.derivative(s))
-        return lambda s: float(profile(s))
-    return (scalar(tube.offset), scalar(tube.offset, True), scalar(tube.ei_x),
-            scalar(tube.ei_y), scalar(tube.gj))
+def _central_jacobian(fun, z, step):
+    """D fun / d z by central differences (2 n evaluations)."""
+    columns = []
+    for k in range(z.size):
+        dz = np.zeros_like(z)
+        dz[k] = step
+        columns.append((fun(z + dz) - fun(z - dz)) / (2.0 * step))
+    # C order: scipy's SLSQP reads the constraint Jacobian as a C-ordered buffer (an F-ordered
+    # transpose was taken for a different matrix).
+    return np.ascontiguousarray(np.array(columns).T)
 
 
 class BaselineSolver:
     """Paper-style solver of one-segment cases (SLSQP + FD gradients + RK45)."""
 
     def __init__(self, case: CaseSpec, rtol: float = 1e-9, atol: float = 1e-12,
-                 ftol: float = 1e-10, max_iterations: int = 100, fd_step: float = 1e-7,
+                 ftol: float = 1e-10, max_iterations: int = 100, fd_step: float = 1e-6,
                  constraints: str = 'minimal'):
         if len(case.segments) != 1:
             raise ValueError(f'case: the baseline handles one segment, '
@@ -84,7 +85,7 @@ class BaselineSolver:
         self.max_iterations, self.fd_step = max_iterations, fd_step
         self.energy_scale = sum(float(t.ei_y(self.seg.length)) for t in self.seg.tubes) \
             / self.seg.length
-        self._properties = [_property_functions(tube) for tube in self.seg.tubes]
+        self._packed = pack_profiles(self.seg.tubes)
 
     # ------------------------------------------------------------------ the ODE (30)-(31)
     def _unpack(self, y):
@@ -96,42 +97,11 @@ class BaselineSolver:
         return p, rot, tubes, s_rest
 
     def _rhs(self, s1, y, z, with_pose_integral):
-        seg, n, nb = self.seg, self.n, self.n_basis
-        length = seg.length
-        basis = np.array(legendre_basis(self.order, s1 / length))
-        coeffs = z.reshape(n + 2, nb) @ basis / length
-        u = np.array([coeffs[0], coeffs[1], 0.0])
-        u_hat = hat(u)
-        p, rot, tubes, s_rest = self._unpack(y)
-        t = rot @ _E3
-        ds_dsi, d_tubes, energy_rate = [], [], 0.0
-        for i in range(n):
-            s_i = s1 if i == 0 else s_rest[i - 1]
-            r_i = tubes[i][1]
-            x_i, dx_i, eix, eiy, gj = (prop(s_i) for prop in self._properties[i])
-            r_vec = np.array([x_i, 0.0, 0.0])
-            dr = np.array([dx_i, 0.0, 0.0])
-            lever = 1.0 - _E3 @ u_hat @ rot.T @ r_i @ r_vec
-            along = t @ r_i @ (_E3 - dr)
-            ds_i = along / lever                                              # eq. (12)
-            u_iy = (1.0 - (r_i.T @ t)[2] * along / lever) / x_i               # eq. (13)
-            u_iz = (r_i.T @ t)[1] * along / (x_i * lever)                     # eq. (13)
-            u_i = np.array([coeffs[2 + i], u_iy, u_iz])
-            ds_dsi.append(ds_i)
-            d_tubes.append((r_i, dr, u_i, np.array([eix, eiy, gj])))
-        ds_ds1 = ds_dsi[0]
-        out = [rot @ _E3 * ds_ds1, (rot @ u_hat * ds_ds1).ravel()]             # eq. (30)
-        s_rates = []
-        for i, (r_i, dr, u_i, stiffness) in enumerate(d_tubes):
-            rate = ds_ds1 / ds_dsi[i]                                         # eq. (18)
-            out += [r_i @ (_E3 - dr) * rate, (r_i @ hat(u_i) * rate).ravel()]  # eq. (31)
-            if i > 0:
-                s_rates.append(rate)
-            energy_rate += 0.5 * float(u_i @ (stiffness * u_i)) * rate        # eqs. (16), (19)
-        out += [np.array(s_rates), np.array([energy_rate])]
-        if with_pose_integral:
-            out.append(self._load_point(p, tubes[0][0]))                     # eq. (20)
-        return np.concatenate(out)
+        """dy/ds_1 of the full state (compiled: :mod:`cppr_solver._baseline_kernels`)."""
+        basis = np.array(legendre_basis(self.order, s1 / self.seg.length))
+        curv = z.reshape(self.n + 2, self.n_basis) @ basis / self.seg.length   # eqs. 14-15
+        return full_state_rhs(s1, y, curv, self.n, with_pose_integral,
+                              self.case.load_point == 'centerline', *self._packed)
 
     def _load_point(self, p, p_1):
         return p if self.case.load_point == 'centerline' else p_1
@@ -234,17 +204,31 @@ class BaselineSolver:
             # points: keep one finite-difference sweep of integrations.
             key = z.tobytes()
             if key not in cache:
-                if len(cache) > 4 * z.size:
+                if len(cache) > 8 * z.size:
                     cache.clear()
                 cache[key] = self._evaluate(z, q, force, force_at, dist)
             return cache[key]
 
-        objective = lambda z: evaluate(z)[0] / self.energy_scale  # noqa: E731
-        constraint = {'type': 'eq', 'fun': lambda z: evaluate(z)[1]}
+        def values(z):
+            energy, cons, _ = evaluate(z)
+            return np.concatenate([[energy / self.energy_scale], cons])
+
+        def jacobian(z):
+            # Central differences: forward ones carry a bias h/2 f'' that, with Hessian
+            # eigenvalues from 0.05 to ~600 (scaled), moved the optimum by ~0.03 mm at 85 deg.
+            key = z.tobytes()
+            if key not in jac_cache:
+                jac_cache.clear()
+                jac_cache[key] = _central_jacobian(values, z, self.fd_step)
+            return jac_cache[key]
+
+        jac_cache: dict[bytes, np.ndarray] = {}
         z0 = np.zeros((self.n + 2) * self.n_basis) if x0 is None else np.asarray(x0, float)
-        res = minimize(objective, z0, method='SLSQP', constraints=[constraint],
-                       options={'ftol': self.ftol, 'maxiter': self.max_iterations,
-                                'eps': self.fd_step})
+        res = minimize(lambda z: values(z)[0], z0, jac=lambda z: jacobian(z)[0].copy(),
+                       method='SLSQP',
+                       constraints=[{'type': 'eq', 'fun': lambda z: values(z)[1:],
+                                     'jac': lambda z: np.ascontiguousarray(jacobian(z)[1:])}],
+                       options={'ftol': self.ftol, 'maxiter': self.max_iterations})
         energy, cons, y_end = self._evaluate(res.x, q, force, force_at, dist)
         p, rot, tubes, _ = self._unpack(y_end)
         tip = p + self.seg.tip_length * tubes[0][1] @ _E3

@@ -104,13 +104,14 @@ def _time_sweeps(solver: CpprSolver, case: LoadingCase, repeats: int, progress):
 
 def run_benchmark(config_dir: Path, quick: bool = False, baseline: bool = True,
                   baseline_points: int | None = None, repeats: int | None = None,
-                  echo: Callable[[str], None] = print, progress_bar: bool = True) -> dict:
+                  echo: Callable[[str], None] = print, progress_bar: bool = True,
+                  cases: list[LoadingCase] | None = None) -> dict:
     """Run every loading case; print a report through ``echo``; return the numbers."""
     from tqdm import tqdm
 
     repeats = repeats or (2 if quick else 5)
     baseline_points = (1 if quick else 3) if baseline_points is None else baseline_points
-    cases = loading_cases()
+    cases = loading_cases() if cases is None else cases
     total = sum((repeats + 1) * len(c.points) for c in cases)
     bar = tqdm(total=total, desc='fast solver', unit='solve', disable=not progress_bar,
                leave=False)

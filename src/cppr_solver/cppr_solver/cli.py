@@ -47,6 +47,8 @@ def _add_load_options(parser: argparse.ArgumentParser) -> None:
                         help='force per unit length on the robot (N/m), e.g. gravity')
     parser.add_argument('--hessian', choices=('auto', 'bfgs', 'exact'), default='auto',
                         help='Hessian of the SQP (auto: BFGS unloaded, exact under load)')
+    parser.add_argument('--max-iterations', type=int, default=40, metavar='N',
+                        help='SQP iteration limit per attempt (default 40)')
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -103,7 +105,10 @@ def _solver(args):
     from cppr_solver.case import load_case
     from cppr_solver.solver import CpprSolver
 
-    return CpprSolver(load_case(resolve_case_path(args.config)), hessian=args.hessian)
+    if args.max_iterations < 1:
+        raise ValueError(f'--max-iterations: must be >= 1, got {args.max_iterations}')
+    return CpprSolver(load_case(resolve_case_path(args.config)), hessian=args.hessian,
+                      max_iterations=args.max_iterations)
 
 
 def _loads(args) -> dict:
