@@ -26,6 +26,11 @@ from cppr_solver.sqp import SQPOptions, minimize_equality_sqp
 __all__ = ['CpprResult', 'CpprSolver', 'SolveRequestError', 'TubeResult', 'WarmStart']
 
 
+#: A warm start that has not converged after this many iterations is abandoned for a cold
+#: start (which converges in 2-15 iterations on the paper's cases).
+WARM_MAX_ITERATIONS = 15
+
+
 class SolveRequestError(CaseError):
     """Invalid solve request (actuation, loads, options); the message names the field."""
 
@@ -239,7 +244,7 @@ class CpprSolver:
         self.model.shape(np.zeros(self.model.n_vars),
                          self.model.pack_parameters(np.zeros(self.model.n_actuations)))
         nlp = self.model.nlp(structure)
-        if structure != LoadStructure() and self.hessian in ('auto', 'exact'):
+        if self.hessian != 'bfgs':
             nlp.build_hessian()
         return time.perf_counter() - t0
 
@@ -282,12 +287,16 @@ class CpprSolver:
         counts = {'nit': 0, 'nfev': 0, 'ngev': 0, 'nhev': 0}
         notes = []
         sqp = None
-        if start is not None:
-            sqp = self._attempt(loads, self._predict(start, q), start, None, counts)
+        if start is not None and structure != LoadStructure():
+            # Under load the previous shape is the best start. Unloaded, the constant-
+            # curvature shape is better (exact for constant tubes, feasible, twist-free) and
+            # the previous solve only lends its BFGS matrix.
+            sqp = self._attempt(loads, self._predict(start, loads), start, None, counts,
+                                max_iterations=WARM_MAX_ITERATIONS)
             if not sqp.success:
                 notes.append(f'warm start failed ({sqp.message}); restarted cold')
         if sqp is None or not sqp.success:
-            sqp = self._cold(loads, None, counts)
+            sqp = self._cold(loads, None, counts, start)
         if not sqp.success and self.hessian != 'exact':
             notes.append(f'BFGS failed ({sqp.message}); retried with exact Hessians')
             sqp = self._cold(loads, 'exact', counts)
@@ -301,25 +310,40 @@ class CpprSolver:
             self._last = result.warm_start
         return result
 
-    def _predict(self, start: WarmStart, q) -> np.ndarray:
-        """Previous coefficients shifted by the change of the constant-curvature guess."""
-        if start.q is None or np.shape(start.q) != np.shape(q):
-            return np.array(start.coefficients, dtype=float)
-        return start.coefficients + self.guess(q) - self.guess(start.q)
+    def _predict(self, start: WarmStart, loads) -> np.ndarray:
+        """Return the warm start: the previous coefficients, or them shifted.
 
-    def _cold(self, loads, hessian, counts):
+        The shift is the change of the constant-curvature guess; the candidate that violates
+        the constraints at the new q less is used. The shift is exact for planar unloaded
+        sweeps but, on a twisted (loaded, 3D) shape, it changes u_ix against the local v1 and
+        so the tilts, which the tip-twist constraints amplify by 1/x_i.
+        """
+        z_prev = np.array(start.coefficients, dtype=float)
+        q = loads[1]
+        if start.q is None or np.shape(start.q) != np.shape(q):
+            return z_prev
+        z_shift = z_prev + self.guess(q) - self.guess(start.q)
+        nlp = self.model.nlp(loads[0])
+        params = self.model.pack_parameters(q, loads[2], loads[3], loads[4])
+        violation = [float(np.max(np.abs(nlp.fg(z, params)[1]))) for z in (z_prev, z_shift)]
+        return z_shift if violation[1] < violation[0] else z_prev
+
+    def _cold(self, loads, hessian, counts, start=None):
         """From the constant-curvature shape; under load, through the unloaded solution."""
         structure, q = loads[0], loads[1]
         z0 = self.guess(q)
         unloaded = LoadStructure()
         first = (unloaded, q, np.zeros(3), np.zeros(3), 0.0)
-        sqp = self._attempt(first, z0, None, hessian, counts, self.reference_hessian())
+        h0 = self.reference_hessian()
+        if start is not None and start.structure == unloaded and start.hessian is not None:
+            h0 = start.hessian
+        sqp = self._attempt(first, z0, None, hessian, counts, h0)
         if structure == unloaded or not sqp.success:
             return sqp
         warm = WarmStart(sqp.x, sqp.multipliers, None, unloaded, q)
         return self._attempt(loads, sqp.x, warm, hessian, counts)
 
-    def _attempt(self, loads, z0, start, hessian, counts, hessian0=None):
+    def _attempt(self, loads, z0, start, hessian, counts, hessian0=None, max_iterations=None):
         structure, q, force, dist, local_s = loads
         nlp = self.model.nlp(structure)
         params = self.model.pack_parameters(q, force, dist, local_s)
@@ -330,7 +354,11 @@ class CpprSolver:
             hessian0 = start.hessian
         mode = hessian or self.hessian
         if mode == 'auto':
-            mode = 'bfgs' if structure == LoadStructure() else 'exact'
+            # Measured on the paper's cases: BFGS needs 0-4 iterations for unloaded two-tube
+            # segments (planar), but 9-18 for three tubes and under load, where Newton needs
+            # 2-4 and wins despite the Hessian's cost.
+            planar = all(seg.n_tubes == 2 for seg in self.case.segments)
+            mode = 'bfgs' if structure == LoadStructure() and planar else 'exact'
 
         def fg(z):
             return nlp.fg(z, params)
@@ -342,6 +370,9 @@ class CpprSolver:
             return nlp.hess(z, lam, params)
 
         options = dataclasses.replace(self.options, hessian=mode)
+        if max_iterations is not None:
+            options = dataclasses.replace(options, max_iterations=min(
+                max_iterations, options.max_iterations))
         sqp = minimize_equality_sqp(fg, grad, z0, hess=hess, lam0=lam0, hessian0=hessian0,
                                     options=options)
         for key in counts:

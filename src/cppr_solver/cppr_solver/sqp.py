@@ -100,6 +100,11 @@ def _positive_on_null_space(hess: np.ndarray, jac: np.ndarray, floor: float = 1e
     return hess + (floor * scale - lowest + 1e-6 * scale) * np.eye(hess.shape[0])
 
 
+def _least_squares_multipliers(jac, grad_f):
+    """Lambda minimizing |grad f + J^T lambda| (first-order multiplier estimate)."""
+    return np.linalg.lstsq(jac.T, -grad_f, rcond=None)[0]
+
+
 def _solve_kkt(hess, jac, grad_f, cons):
     n, m = hess.shape[0], jac.shape[0]
     kkt = np.zeros((n + m, n + m))
@@ -146,7 +151,7 @@ def minimize_equality_sqp(fg: FG, grad: GRAD, x0, hess: HESS | None = None, lam0
     if lam0 is not None and len(lam0) == len(c):
         lam = np.array(lam0, dtype=float)
     else:
-        lam = np.linalg.lstsq(jac.T, -gf, rcond=None)[0]
+        lam = _least_squares_multipliers(jac, gf)
     mode = options.hessian
     if mode not in ('bfgs', 'exact'):
         raise ValueError(f"options.hessian: must be 'bfgs' or 'exact', got {mode!r}")
@@ -155,7 +160,7 @@ def minimize_equality_sqp(fg: FG, grad: GRAD, x0, hess: HESS | None = None, lam0
     if hessian0 is not None and np.shape(hessian0) == (x.size, x.size):
         b = np.array(hessian0, dtype=float)
     elif hess is not None:
-        b = hess(x, lam)
+        b = hess(x, _least_squares_multipliers(jac, gf))
         counts['nhev'] += 1
     else:
         b = np.eye(x.size)
@@ -172,7 +177,10 @@ def minimize_equality_sqp(fg: FG, grad: GRAD, x0, hess: HESS | None = None, lam0
         refresh = (mode == 'bfgs' and hess is not None and it > 0
                    and it % options.refresh_after == 0)
         if mode == 'exact' or refresh or exact_next:
-            b = hess(x, lam)
+            # The Hessian is taken at the least-squares multipliers of this iterate, not at
+            # the last KKT ones: far from the solution those can be wild (the KKT system
+            # inherits them from a poor Hessian) and feed back into the next Hessian.
+            b = hess(x, _least_squares_multipliers(jac, gf))
             counts['nhev'] += 1
             exact_next = False
         if not np.all(np.isfinite(b)):
