@@ -95,3 +95,20 @@ def test_actuation_checks():
         case.check_actuation([0.0, -6e-3])
     with pytest.raises(CaseError, match=r"q\[1\]: tube 'b' pulled too far"):
         case.check_actuation([0.0, 16e-3])
+
+
+def test_case2_file_is_what_the_documented_derivation_gives():
+    """case2.yaml holds the output of cppr_solver.paper.case2_profiles() (Fig. 16 stand-in)."""
+    from cppr_solver.paper import case2_profiles
+
+    tubes = load_case(CONFIG / 'case2.yaml').segments[0].tubes
+    derived = case2_profiles()
+    s = np.linspace(-0.005, 0.030, 8)
+    for tube, values in zip(tubes, derived):
+        for key, prof in (('offset', tube.offset), ('EI_x', tube.ei_x), ('EI_y', tube.ei_y),
+                          ('GJ', tube.gj)):
+            np.testing.assert_allclose(prof(s), np.polynomial.polynomial.polyval(
+                s, values[key]), rtol=1e-8)
+        assert min(values['r2'].values()) > 0.99
+    # Converging offsets (eq. 40: 80 -> 120 deg): |x| shrinks towards the tip.
+    assert abs(tubes[0].offset(0.03)) < abs(tubes[0].offset(0.0))
