@@ -10,8 +10,11 @@ set point for the motor controller." One :meth:`TeleopController.step`:
 2. solves the inverse kinematics on the current Fourier model, warm-started from the last
    solution (``ctr_models.ik``; the first cycle after engaging in absolute mode starts cold);
    an unreachable goal yields the nearest reachable configuration;
-3. limits each joint's step to ``max_velocity * period`` so that no set point asks a motor
-   for more than its velocity limit, and computes the velocity feed-forward;
+3. limits each joint's step to ``max_velocity * dt`` so that no set point asks a motor
+   for more than its velocity limit, and computes the velocity feed-forward; ``dt`` is the
+   time since the previous cycle (a late cycle may move as far as the time that passed),
+   bounded to [period / 2, ``max_dt_periods`` periods] so that a stall never lets one set
+   point jump;
 4. holds (same set point, zero velocity) when the stylus stream is stale, the goal is
    invalid or the loop is not engaged, and says why.
 """
@@ -58,7 +61,7 @@ class TeleopController:
     def __init__(self, model: FourierModel, period_s: float, max_velocity,
                  mapping: str = 'absolute', scale: float = 1.0, offset=(0.0, 0.0, 0.0),
                  haptic_timeout_s: float = 0.05, ik_time_limit_s: float = 5e-4,
-                 ik_max_iterations: int = 30):
+                 ik_max_iterations: int = 30, max_dt_periods: float = 10.0):
         n = model.joint_map.n_joints
         vmax = np.asarray(max_velocity, dtype=float)
         if vmax.shape != (n,) or not np.all(np.isfinite(vmax)) or np.any(vmax <= 0):
@@ -70,7 +73,8 @@ class TeleopController:
         self.model = model
         self.joint_map = model.joint_map
         self.period_s = float(period_s)
-        self.max_step = vmax * self.period_s
+        self.max_velocity = vmax
+        self.max_dt_s = float(max_dt_periods) * self.period_s
         self.mapping = mapping
         self.scale = float(scale)
         self.offset = np.asarray(offset, dtype=float)
@@ -84,6 +88,7 @@ class TeleopController:
         self._anchor_tip: np.ndarray | None = None
         self._anchor_haptic: np.ndarray | None = None
         self._warm_start: np.ndarray | None = None
+        self._last_step_time: float | None = None
         self._zero = np.zeros(n)
 
     # -- state from outside ---------------------------------------------------------------
@@ -101,6 +106,7 @@ class TeleopController:
         if self._measured is None:
             return 'no measured joint state yet'
         self._command = self._measured.copy()
+        self._last_step_time = None
         self.ik.reset()
         if self.mapping == 'relative':
             if haptic_position is None:
@@ -137,6 +143,7 @@ class TeleopController:
 
     def _hold(self, reason: str) -> TeleopCommand:
         self.counters.holds += 1
+        self._last_step_time = None      # resuming moves at most one period's worth
         self.counters.last_problem = reason
         positions = self._command if self._command is not None else (
             self._measured if self._measured is not None else self._zero)
@@ -168,10 +175,14 @@ class TeleopController:
         if not result.success:
             c.ik_failures += 1
             c.last_problem = result.message
+        dt = self.period_s if self._last_step_time is None else min(
+            max(now_s - self._last_step_time, 0.5 * self.period_s), self.max_dt_s)
+        self._last_step_time = now_s
         step = result.joints - self._command
-        limited = np.clip(step, -self.max_step, self.max_step)
+        max_step = self.max_velocity * dt
+        limited = np.clip(step, -max_step, max_step)
         if np.any(limited != step):
             c.velocity_limited += 1
         self._command = self._command + limited
-        return TeleopCommand(self._command.copy(), limited / self.period_s, False,
+        return TeleopCommand(self._command.copy(), limited / dt, False,
                              'tracking' if result.success else 'nearest reachable', result)

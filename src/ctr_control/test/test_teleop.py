@@ -119,3 +119,19 @@ def test_rejects_bad_configuration(model):
         TeleopController(model, PERIOD, [1.0, 1.0])
     with pytest.raises(ValueError, match='mapping'):
         TeleopController(model, PERIOD, VMAX, mapping='mirror')
+
+
+def test_late_cycles_move_as_far_as_the_time_that_passed_but_never_jump(model):
+    c = _controller(model)
+    c.set_measured_joints(Q0)
+    c.engage()
+    goal = model.evaluate(Q0 + [1.0, 1.0, 1.0, 0.02, 0.02])    # far: every step is limited
+    first = c.step(0.0, goal.position, goal.direction, 0.0)
+    assert np.all(np.abs(first.positions - Q0) <= VMAX * PERIOD + 1e-15)
+    late = c.step(0.003, goal.position, goal.direction, 0.003)   # 3 periods later
+    step = np.abs(late.positions - first.positions)
+    assert np.all(step <= VMAX * 3 * PERIOD + 1e-15)
+    assert np.any(step > VMAX * PERIOD * 2)                     # it used the time that passed
+    assert np.all(np.abs(late.velocities) <= VMAX + 1e-9)
+    stalled = c.step(1.0, goal.position, goal.direction, 1.0)    # a 1 s stall
+    assert np.all(np.abs(stalled.positions - late.positions) <= VMAX * 10 * PERIOD + 1e-15)
