@@ -258,7 +258,7 @@ class CpprSolver:
         return self._reference_hessian
 
     def reset_warm_start(self):
-        """Forget the last solution: the next solve starts from x = 0 (as in the paper)."""
+        """Forget the last solution: the next solve starts cold."""
         self._last = None
 
     def solve(self, q, tip_force=None, force_at: float | None = None, distributed=None,
@@ -267,8 +267,10 @@ class CpprSolver:
 
         ``tip_force`` (N, base frame) acts at s_1 = ``force_at`` along the robot (None or
         negative: the tip); ``distributed`` is a force per unit s_1 (N/m) on the whole robot.
-        ``warm_start``: 'auto' (the last converged solve of this solver), None (x = 0) or a
-        :class:`WarmStart`. Raises SolveRequestError (a ValueError) on invalid input only.
+        ``warm_start``: 'auto' (the last converged solve of this solver, used under load),
+        None (cold: the constant-curvature shape, through the unloaded solution under load)
+        or an explicit :class:`WarmStart` (tried first in any case; e.g. zeros for the
+        paper's x = 0). Raises SolveRequestError (a ValueError) on invalid input only.
         """
         q = self._check_q(q)
         force = _vector3('tip_force', tip_force)
@@ -287,7 +289,8 @@ class CpprSolver:
         counts = {'nit': 0, 'nfev': 0, 'ngev': 0, 'nhev': 0}
         notes = []
         sqp = None
-        if start is not None and structure != LoadStructure():
+        explicit = isinstance(warm_start, WarmStart)
+        if start is not None and (structure != LoadStructure() or explicit):
             # Under load the previous shape is the best start. Unloaded, the constant-
             # curvature shape is better (exact for constant tubes, feasible, twist-free) and
             # the previous solve only lends its BFGS matrix.
@@ -297,7 +300,7 @@ class CpprSolver:
                 notes.append(f'warm start failed ({sqp.message}); restarted cold')
         if sqp is None or not sqp.success:
             sqp = self._cold(loads, None, counts, start)
-        if not sqp.success and self.hessian != 'exact':
+        if not sqp.success and sqp.mode == 'bfgs':
             notes.append(f'BFGS failed ({sqp.message}); retried with exact Hessians')
             sqp = self._cold(loads, 'exact', counts)
         for key, value in counts.items():
@@ -379,6 +382,7 @@ class CpprSolver:
             counts[key] += getattr(sqp, key)
         sqp.structure = structure
         sqp.q = q
+        sqp.mode = mode
         return sqp
 
     def paper_coefficients(self, result: CpprResult) -> list[dict]:
