@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from ctr_models.benchmarks import suite_tubeset
 from ctr_models.fourier import (
     FitSettings,
     ModelWorkspace,
@@ -32,17 +33,14 @@ from ctr_models.joints import JointMap, seed002_joint_map
 from ctr_models.rls import FourierModelEstimator
 from ctr_models.timing import machine_description, summarize, time_calls
 from ctr_models.trajectories import SquareTrajectory
-from ctr_models.tubeset import TubeSetError, load_tubeset
 
 STACK_ORDER = 2
 
 
 def run(args) -> int:
     """Print the figures; return 0, 1 if a fit failed, 2 on a bad tube-set file."""
-    try:
-        tubeset = load_tubeset(args.tubes)
-    except TubeSetError as error:
-        print(f'ctr-models bench: error: {error}')
+    tubeset = suite_tubeset(args)
+    if tubeset is None:
         return 2
     quick = bool(getattr(args, 'quick', False))
     repeats = args.repeats or (2000 if quick else 20000)

@@ -20,10 +20,10 @@ import time
 import numba
 import numpy as np
 
+from ctr_models.benchmarks import suite_tubeset
 from ctr_models.fast_model import FastModel
 from ctr_models.mechanics import MechanicsModel
 from ctr_models.timing import machine_description, summarize
-from ctr_models.tubeset import TubeSetError, load_tubeset
 
 
 class ConfigurationSpace:
@@ -80,10 +80,8 @@ def _timed(func, items) -> tuple[object, list[float]]:
 
 def run(args) -> int:
     """Print the mechanics and fast-model figures; return 0, or 2 on a bad tube-set file."""
-    try:
-        tubeset = load_tubeset(args.tubes)
-    except TubeSetError as error:
-        print(f'ctr-models bench: error: {error}')
+    tubeset = suite_tubeset(args)
+    if tubeset is None:
         return 2
     quick = bool(getattr(args, 'quick', False))
     repeats = args.repeats or (50 if quick else 300)
