@@ -1,0 +1,32 @@
+"""Bring-up files: the shipped one is complete and ordered; bad ones name the field."""
+from pathlib import Path
+
+import pytest
+
+from ctr_control.bringup import BringupError, load_bringup
+
+CONFIG = Path(__file__).resolve().parents[3] / 'config'
+
+
+def test_shipped_bringup_lists_the_loop_with_the_driver_last():
+    nodes, checks, tracking, diagnostics_ok = load_bringup(CONFIG / 'bringup.yaml')
+    names = [n.name for n in nodes]
+    assert names[-1] == 'can_motor_driver'
+    assert {'haptic_sim', 'teleop', 'sim_robot', 'sensor_ingest', 'adaptive_estimator',
+            'cppr_shape_service'} <= set(names)
+    assert all(n.params_file is not None and n.params_file.is_file() for n in nodes)
+    assert set(diagnostics_ok) <= set(names)
+    kinds = {c.kind for c in checks}
+    assert kinds == {'topic', 'service'}
+    assert tracking is None          # documented as not enabled yet
+
+
+@pytest.mark.parametrize('smoke, needle', [
+    ('  tracking: {actual: /a, goal: /b}\n', 'smoke.tracking'),
+    ('  topics:\n    - {name: /x}\n', 'smoke.topics[0]'),
+])
+def test_bad_smoke_section_named(tmp_path, smoke, needle):
+    path = tmp_path / 'b.yaml'
+    path.write_text('nodes:\n  - {name: a, executable: a}\nsmoke:\n' + smoke)
+    with pytest.raises(BringupError, match=needle.replace('[', r'\[').replace(']', r'\]')):
+        load_bringup(path)
