@@ -52,7 +52,12 @@ def test_missing_parameter_file_is_named(tmp_path, node_env):
 
 def test_smoke_run_exchanges_a_message_and_a_service_call(node_env):
     result = _run(['ctr-bringup', '--smoke', '--timeout', '40'], node_env, timeout=120)
-    assert result.returncode == 0, result.stdout + result.stderr
+    # On failure show what failed: the smoke lines that did not pass and the nodes' errors.
+    failed = [line[:300] for line in result.stdout.splitlines()
+              if line.startswith('[smoke]') and not any(
+                  word in line for word in (' OK', 'answered', 'WARN (allowed)'))]
+    errors = [line[:300] for line in result.stderr.splitlines() if 'rror' in line][-20:]
+    assert result.returncode == 0, '\n'.join(failed + ['--- stderr:'] + errors)
     assert '[smoke] PASSED' in result.stdout
     assert 'messages OK' in result.stdout and 'answered' in result.stdout
 
