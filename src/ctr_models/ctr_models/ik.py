@@ -93,8 +93,15 @@ def _residual(position, direction, goal_p, goal_d, weight, r):  # pragma: no cov
 
 @numba.njit(cache=True)
 def _position_error(position, goal_p):  # pragma: no cover - jit
-    return math.sqrt((position[0] - goal_p[0]) ** 2 + (position[1] - goal_p[1]) ** 2
-                     + (position[2] - goal_p[2]) ** 2)
+    # scaled by the largest component: a finite goal far away (1e160 m) gives a finite
+    # distance, not the overflow of its square
+    dx = abs(position[0] - goal_p[0])
+    dy = abs(position[1] - goal_p[1])
+    dz = abs(position[2] - goal_p[2])
+    big = max(dx, dy, dz)
+    if big == 0.0 or not math.isfinite(big):
+        return big
+    return big * math.sqrt((dx / big) ** 2 + (dy / big) ** 2 + (dz / big) ** 2)
 
 
 @numba.njit(cache=True)
@@ -327,8 +334,9 @@ class IKSolver:
     """Damped-Newton (Levenberg-Marquardt) IK on a :class:`FourierModel`, warm-started.
 
     ``direction_weight`` (m/rad) scales direction errors against position errors;
-    ``time_limit_s`` caps the wall time of a solve (checked every
-    ``iterations_per_call`` iterations); tolerances are in m and rad.
+    ``time_limit_s`` caps the wall time of a solve, a cold start's attempts together
+    (checked every ``iterations_per_call`` iterations and between attempts); tolerances
+    are in m and rad.
     """
 
     def __init__(self, model: FourierModel, max_iterations: int = 50,
@@ -493,17 +501,24 @@ class IKSolver:
         return self._result(status, iterations, evaluations, time.perf_counter() - start)
 
     def _cold_start(self, start: float) -> IKResult:
+        """Up to ``cold_start_attempts`` starts, all within one ``time_limit_s`` (per solve)."""
         best, best_cost = None, math.inf
         total_iterations = total_evaluations = 0
         for attempt in range(self.cold_start_attempts):
             self._u[:] = self.default_coordinates(attempt)
-            status, iterations, evaluations = self._iterate(time.perf_counter())
+            status, iterations, evaluations = self._iterate(start)
             total_iterations += iterations
             total_evaluations += evaluations
             cost = self._weighted_cost()
-            if cost < best_cost:
+            # the first attempt is kept even when its cost is not finite (a goal so far away
+            # that the squared distance overflows): the result then reports the residuals
+            if best is None or cost < best_cost:
                 best, best_cost = (self._u.copy(), status), cost
             if status == CONVERGED:
+                break
+            if attempt + 1 < self.cold_start_attempts \
+                    and time.perf_counter() - start > self.time_limit_s:
+                best = (best[0], TIMED_OUT)   # attempts left untried
                 break
         self._u[:] = self._wrapped_rotations(best[0])
         self._run_kernel(0)   # re-evaluate the model (and residuals) at the chosen coordinates
@@ -525,9 +540,10 @@ class IKSolver:
         return out
 
     def _weighted_cost(self) -> float:
-        position = np.sum((self._position - self._goal_p) ** 2)
-        return float(position + self.direction_weight ** 2
-                     * np.sum((self._direction - self._goal_d) ** 2))
+        with np.errstate(over='ignore'):   # inf for a goal whose squared distance overflows
+            position = np.sum((self._position - self._goal_p) ** 2)
+            return float(position + self.direction_weight ** 2
+                         * np.sum((self._direction - self._goal_d) ** 2))
 
     def _iterate(self, start: float) -> tuple[int, int, int]:
         """Iterate from self._u in batches until done, the iteration cap or the time cap."""

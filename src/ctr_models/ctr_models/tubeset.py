@@ -14,9 +14,11 @@ A tube-set file looks like::
           - {length: 0.10, precurvature: [0.0, 0.0]}     # m, 1/m (u_x*, u_y*)
           - {length: 0.15, precurvature: [4.348, 0.0]}
 
-or, instead of the material keys, ``bending_stiffness`` (EI) and ``torsional_stiffness`` (GJ)
-in N·m² directly. EI = E·π(OD⁴ − ID⁴)/64 and GJ = G·π(OD⁴ − ID⁴)/32 with G = E / (2(1 + ν))
-unless ``shear_modulus`` is given.
+Numbers follow YAML 1.2 (``65e9``, ``1.2e-3`` are floats, as in ROS 2 parameter files;
+plain PyYAML would read them as strings). Or, instead of the material keys,
+``bending_stiffness`` (EI) and ``torsional_stiffness`` (GJ) in N·m² directly.
+EI = E·π(OD⁴ − ID⁴)/64 and GJ = G·π(OD⁴ − ID⁴)/32 with G = E / (2(1 + ν)) unless
+``shear_modulus`` is given.
 
 Precurvature (u_x*, u_y*) is expressed in the tube's material frame. Every validation error is a
 :class:`TubeSetError` whose message names the tube and the field, e.g.
@@ -33,6 +35,8 @@ from typing import Any
 
 import numpy as np
 import yaml
+
+from ctr_models.yaml_util import safe_load as _yaml_load
 
 __all__ = ['Section', 'Tube', 'TubeSet', 'TubeSetError', 'load_tubeset']
 
@@ -197,7 +201,7 @@ def load_tubeset(path) -> TubeSet:
     except OSError as error:
         raise TubeSetError(f'{path}: cannot read tube-set file: {error.strerror}') from None
     try:
-        data = yaml.safe_load(text)
+        data = _yaml_load(text)   # YAML 1.2 numbers: 60.0e9, 1.2e-3
     except yaml.YAMLError as error:
         raise TubeSetError(f'{path}: not valid YAML: {error}') from None
     return TubeSet.from_dict(data, source=str(path))

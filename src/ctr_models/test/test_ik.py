@@ -147,3 +147,27 @@ def test_bad_settings_and_initial_guess(model):
     with pytest.raises(IKInputError) as info:
         IKSolver(model).solve((0, 0, 0.1), (0, 0, 1), initial_joints=[0.0, 0.0])
     assert info.value.field == 'initial_joints'
+
+
+def test_cold_start_on_a_goal_whose_squared_distance_overflows(model):
+    """A finite goal 1e160 m away: an unsuccessful result with a finite residual, no TypeError."""
+    ik = IKSolver(model, time_limit_s=1.0)
+    result = ik.solve((1e160, 0.0, 0.0), (0.0, 0.0, 1.0))
+    assert not result.success
+    assert result.position_residual == pytest.approx(1e160, rel=1e-6)
+    assert np.all(np.isfinite(result.joints))
+
+
+def test_time_limit_holds_per_solve_for_a_cold_start(model):
+    """All cold-start attempts share one time budget (it was applied per attempt)."""
+    import time
+    ik = IKSolver(model, time_limit_s=2e-4, max_iterations=10 ** 6, iterations_per_call=1,
+                  cold_start_attempts=64)
+    ik.warm_up()
+    ik.reset()
+    start = time.perf_counter()
+    result = ik.solve((5.0, 0.0, 0.0), (0.0, 0.0, 1.0))      # unreachable
+    elapsed = time.perf_counter() - start
+    assert result.status == TIMED_OUT and not result.success
+    # one attempt alone may run up to the cap: 64 capped attempts would take >= 12.8 ms
+    assert elapsed < 5e-3

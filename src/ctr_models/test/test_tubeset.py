@@ -169,3 +169,48 @@ def test_direct_construction_validates_fields():
     with pytest.raises(TubeSetError, match='^inner_diameter: must be < outer_diameter'):
         Tube('t', 0.01, 0.01, (Section(0.1, (0.0, 0.0)),), outer_diameter=1e-3,
              inner_diameter=1e-3)
+
+
+def test_yaml_1_2_numbers_are_read_as_numbers(tmp_path):
+    """``60.0e9`` and ``1.2e-3`` (YAML 1.2, ROS parameter files) are floats, not strings."""
+    text = """name: yaml12
+tubes:
+  - name: outer
+    outer_diameter: 2.0e-3
+    inner_diameter: 1.8e-3
+    youngs_modulus: 60.0e9
+    poissons_ratio: 0.33
+    sections:
+      - {length: 1e-1, precurvature: [0, 5e0]}
+  - name: inner
+    outer_diameter: 1.6e-3
+    inner_diameter: 1.2e-3
+    youngs_modulus: 65e9
+    shear_modulus: .25e11
+    sections:
+      - {length: 0.2, precurvature: [0.0, 1.2E+1]}
+"""
+    assert isinstance(yaml.safe_load(text)['tubes'][0]['youngs_modulus'], str)   # YAML 1.1
+    path = tmp_path / 'yaml12.yaml'
+    path.write_text(text)
+    tubes = load_tubeset(path)
+    outer, inner = tubes.tubes
+    area = math.pi * (2.0e-3 ** 4 - 1.8e-3 ** 4) / 64
+    assert outer.bending_stiffness == pytest.approx(60e9 * area, rel=1e-14)
+    assert outer.sections[0] == Section(0.1, (0.0, 5.0))
+    area = math.pi * (1.6e-3 ** 4 - 1.2e-3 ** 4) / 64
+    assert inner.bending_stiffness == pytest.approx(65e9 * area, rel=1e-14)
+    assert inner.torsional_stiffness == pytest.approx(0.25e11 * 2 * area, rel=1e-14)
+    assert inner.sections[0].precurvature == (0.0, 12.0)
+    # a quoted number stays a string and is refused, naming the field
+    path.write_text(text.replace('youngs_modulus: 65e9', "youngs_modulus: '65e9'"))
+    with pytest.raises(TubeSetError, match=r"tubes\[1\]\)\.youngs_modulus: must be a number"):
+        load_tubeset(path)
+
+
+def test_yaml_loader_keeps_other_scalars():
+    from ctr_models.yaml_util import safe_load
+    data = safe_load('a: 1\nb: 0x10\nc: 1e\nd: 1.0.0\ne: .inf\nf: true\ng: -3E+2\nh: 7.\n')
+    assert data == {'a': 1, 'b': 16, 'c': '1e', 'd': '1.0.0', 'e': math.inf, 'f': True,
+                    'g': -300.0, 'h': 7.0}
+    assert isinstance(data['a'], int)

@@ -8,6 +8,8 @@ import sys
 
 import yaml
 
+from ctr_models.yaml_util import safe_load
+
 
 def add_parser(subparsers) -> None:
     """Register the ``fit`` sub-command."""
@@ -48,7 +50,7 @@ def _joint_map(args, tubeset):
             return seed002_joint_map(tubeset)
         return JointMap.from_tubeset(tubeset)
     try:
-        data = yaml.safe_load(args.joint_map.read_text(encoding='utf-8'))
+        data = safe_load(args.joint_map.read_text(encoding='utf-8'))
     except (OSError, yaml.YAMLError) as error:
         raise ValueError(f'--joint-map {args.joint_map}: cannot read: {error}') from None
     joint_map = JointMap.from_dict(data)
