@@ -16,7 +16,7 @@ from ctr_models.cli_util import join_negative_values
 # Sub-command modules, in the order ``--help`` lists them.
 COMMAND_MODULES = (
     'fk',
-    'fit', 'ik',
+    'fit', 'ik', 'stability',
     'bench',
 )
 
