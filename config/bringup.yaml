@@ -28,9 +28,12 @@ nodes:
   # The hardware driver starts last, once every controller is up: the heavy start-ups above
   # (numba kernels, casadi models) would otherwise stall its motor loop, and a stalled motor
   # loop faults the drives (as it should). Until it runs, teleop and sim_robot wait (WARN).
+  # It also stops last (stop_last): once every other node has exited, so that teleop's final
+  # zero-velocity set point reaches it before it ramps to zero and disables the drives.
   - name: can_motor_driver
     executable: can_motor_driver
     params_file: can_motor_driver.yaml
+    stop_last: true
 smoke:
   topics:
     - {name: /haptic/measured_cp, type: geometry_msgs/msg/PoseStamped, count: 100}

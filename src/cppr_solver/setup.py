@@ -21,7 +21,7 @@ setup(
     entry_points={
         'console_scripts': [
             'cppr-solver = cppr_solver.cli:main',
-            'cppr_shape_service = cppr_solver.shape_service_node:main',
+            'cppr_shape_service = cppr_solver.entry_points:cppr_shape_service',
         ],
     },
 )

@@ -20,11 +20,11 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'haptic_sim = ctr_control.haptic_sim_node:main',
-            'sensor_ingest = ctr_control.sensor_ingest_node:main',
-            'sim_robot = ctr_control.sim_robot_node:main',
-            'teleop = ctr_control.teleop_node:main',
-            'adaptive_estimator = ctr_control.adaptive_estimator_node:main',
+            'haptic_sim = ctr_control.entry_points:haptic_sim',
+            'sensor_ingest = ctr_control.entry_points:sensor_ingest',
+            'sim_robot = ctr_control.entry_points:sim_robot',
+            'teleop = ctr_control.entry_points:teleop',
+            'adaptive_estimator = ctr_control.entry_points:adaptive_estimator',
             'ctr-bringup = ctr_control.bringup:main',
             'ctr-experiment = ctr_control.experiments:main',
         ],

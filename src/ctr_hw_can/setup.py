@@ -20,8 +20,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'can_motor_driver = ctr_hw_can.driver_node:main',
-            'sim_amplifier = ctr_hw_can.sim_amplifier_node:main',
+            'can_motor_driver = ctr_hw_can.entry_points:can_motor_driver',
+            'sim_amplifier = ctr_hw_can.entry_points:sim_amplifier',
             'ctr-hw-can = ctr_hw_can.cli:main',
         ],
     },

@@ -5,16 +5,28 @@
 1. validates every ``--params-file`` against ``NodeClass.PARAMETERS`` before
    ``rclpy.init`` (a missing or corrupt file, an unknown, mistyped or
    out-of-range field: one line on stderr naming the file and the field, exit 2);
-2. initialises rclpy with its own SIGINT/SIGTERM handlers, so the node can still
-   publish while it stops;
-3. spins until a signal arrives or a callback raises;
+2. initialises rclpy without its signal handlers: SIGINT, SIGTERM and SIGHUP only
+   request a stop (:func:`install_stop_handlers`), so the node can still publish
+   while it stops;
+3. spins until a stop is requested or a callback raises;
 4. calls ``node.on_shutdown()`` (where a node that moves motors commands zero
    velocity and disables drives) *before* destroying the node; an exception in a
    callback stops motion first (the same hook) and is reported second (exit 1).
+
+The stop handlers are installed once and stay for the life of the process: a second
+Ctrl-C, or the supervisor's SIGINT arriving while the node is already stopping, is
+noted and changes nothing. (Python's own SIGINT handler raises ``KeyboardInterrupt``
+wherever the main thread happens to be; raised inside a callback that the C++
+EventsExecutor runs, it aborts the process with ``Fatal Python error: Aborted``, and
+raised after the handlers were restored it kills the node before ``on_shutdown``.)
+Console scripts call :func:`node_main`, which installs the handlers *before* the node
+module and its heavy imports load, so a signal during start-up is a stop request too.
 """
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+import importlib
+import os
 import signal
 import sys
 import threading
@@ -25,6 +37,72 @@ from ctr_common.params import ParameterError, check_parameter_files
 EXIT_OK = 0
 EXIT_RUNTIME_ERROR = 1
 EXIT_CONFIG_ERROR = 2
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+_stop_request: threading.Event | None = None
+
+
+def install_stop_handlers() -> threading.Event:
+    """Make SIGINT, SIGTERM and SIGHUP set (and only set) the returned event.
+
+    Idempotent: every call returns the same event. The handlers are never restored:
+    in a node's process the first signal starts the shutdown path and any later one
+    must not interrupt it.
+    """
+    global _stop_request
+    if _stop_request is None:
+        _stop_request = threading.Event()
+        event = _stop_request
+
+        def request_stop(signum, _frame):
+            if event.is_set():
+                _note(f'{signal.Signals(signum).name} while stopping: ignored')
+            event.set()
+
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, request_stop)
+        # ctr-bringup starts its nodes with these signals blocked (a signal that arrives
+        # before this point stays pending instead of killing the interpreter): a pending
+        # one is delivered now, to the handler above.
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+    return _stop_request
+
+
+def ignore_stop_signals() -> None:
+    """Ignore stop signals from now on: the node has stopped, the interpreter is exiting.
+
+    Python's finalisation puts Python-level handlers back to SIG_DFL (but leaves SIG_IGN
+    alone), so a SIGINT arriving while the interpreter tears down would otherwise kill
+    an already cleanly stopped process with status -2.
+    """
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+
+
+def _note(text: str) -> None:
+    # os.write: safe inside a signal handler (print may be re-entered on a buffered stream)
+    try:
+        os.write(2, f'[{os.getpid()}] {text}\n'.encode())
+    except OSError:
+        pass
+
+
+def node_main(module: str) -> Callable[[], int]:
+    """Return the console-script entry point of the node module ``module``.
+
+    The entry point installs the stop handlers first, then imports ``module`` (numba,
+    casadi and the models take seconds to import) and returns its ``main()``.
+    """
+    def main() -> int:
+        install_stop_handlers()
+        try:
+            return importlib.import_module(module).main()
+        finally:
+            ignore_stop_signals()
+    main.__qualname__ = main.__name__ = f'main_of_{module.rsplit(".", 1)[-1]}'
+    return main
 
 
 def ros_arguments(argv: Sequence[str]) -> tuple[list[str], str | None, str]:
@@ -58,8 +136,6 @@ def make_executor():
     whether the 1 kHz and motor loops keep their periods. ``CTR_EXECUTOR=single`` selects
     the SingleThreadedExecutor.
     """
-    import os
-
     from rclpy.executors import SingleThreadedExecutor
     if os.environ.get('CTR_EXECUTOR', 'events') == 'single':
         return SingleThreadedExecutor()
@@ -75,12 +151,13 @@ def _error(node_name: str, message: str) -> None:
 
 
 def run_node(node_class, args: Sequence[str] | None = None) -> int:
-    """Run ``node_class()`` until SIGINT/SIGTERM; return the process exit status.
+    """Run ``node_class()`` until SIGINT/SIGTERM/SIGHUP; return the process exit status.
 
     ``node_class`` has a ``NODE_NAME`` and a ``PARAMETERS`` tuple of
     :class:`ctr_common.params.ParameterSpec`, and its constructor takes no
     arguments (it calls ``declare_parameters`` itself).
     """
+    stop = install_stop_handlers()
     argv = list(sys.argv if args is None else args)
     files, remapped, namespace = ros_arguments(argv)
     node_name = remapped or node_class.NODE_NAME
@@ -100,15 +177,11 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
         _error(node_name, f'rclpy.init failed: {exc}')
         return EXIT_CONFIG_ERROR
 
-    stop = threading.Event()
-
-    def request_stop(signum, _frame):
-        stop.set()
-
-    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     status = EXIT_OK
     try:
+        if stop.is_set():               # stopped while importing or initialising
+            return EXIT_OK
         node = node_class()
         executor = make_executor()
         executor.add_node(node)
@@ -126,10 +199,7 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
             _shutdown_node(node, node_name)
         if status == EXIT_RUNTIME_ERROR:
             _error(node_name, f'stopped after an exception in a callback:\n{failure}')
-        if rclpy.ok():
-            rclpy.shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        rclpy.try_shutdown()
     return status
 
 

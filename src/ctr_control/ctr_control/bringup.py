@@ -16,6 +16,24 @@ in a bring-up file (``config/bringup.yaml``) as child processes, each with
 Nodes start one at a time, in file order: each must publish its first /diagnostics
 before the next starts.
 
+Stopping (Ctrl-C, SIGTERM or SIGHUP to the supervisor, or the end of a smoke run) is
+ordered and idempotent:
+
+- each node runs in a process group of its own, so the terminal's Ctrl-C (SIGINT to the
+  foreground process group) reaches the supervisor only, which then stops the nodes;
+- the nodes get SIGINT in two waves: first every node not marked ``stop_last``, then,
+  once those have exited, the ``stop_last`` ones (the hardware driver): teleop's final
+  zero-velocity set point reaches a driver that is still listening, and the driver's
+  ramp to zero and disable happen last;
+- a node is signalled once; one that has not exited ``stop_timeout_s`` later is killed
+  (SIGKILL), which is reported and makes the run's status non-zero;
+- children start with SIGINT/SIGTERM/SIGHUP blocked, and each node unblocks them once its
+  own stop handlers are in place (``ctr_common.node_runner``): a signal during a node's
+  start-up is held until then rather than killing the interpreter half-initialised.
+
+Every node's exit status is reported; any non-zero one (or a node that exited by itself
+while the stack ran) makes the supervisor's status non-zero.
+
 On a full ROS 2 install the same nodes start with ``ros2 run <pkg> <exe>``.
 """
 from __future__ import annotations
@@ -30,6 +48,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import yaml
@@ -52,6 +71,7 @@ class NodeEntry:
     name: str
     executable: str
     params_file: Path | None
+    stop_last: bool = False     # signalled only once every other node has exited
 
 
 @dataclass(frozen=True)
@@ -85,7 +105,11 @@ def load_bringup(path: Path) -> tuple[list[NodeEntry], list[Expectation], dict |
         params_path = (path.parent / params) if params else None
         if params_path is not None and not params_path.is_file():
             raise BringupError(f'{where}.params_file: {params_path} does not exist')
-        nodes.append(NodeEntry(str(entry['name']), str(entry['executable']), params_path))
+        stop_last = entry.get('stop_last', False)
+        if not isinstance(stop_last, bool):
+            raise BringupError(f'{where}.stop_last: expected true or false, got {stop_last!r}')
+        nodes.append(NodeEntry(str(entry['name']), str(entry['executable']), params_path,
+                               stop_last))
     checks = []
     smoke = data.get('smoke') or {}
     for kind, key in (('topic', 'topics'), ('service', 'services')):
@@ -103,14 +127,36 @@ def load_bringup(path: Path) -> tuple[list[NodeEntry], list[Expectation], dict |
     return nodes, checks, tracking, diagnostics_ok
 
 
-def _die_with_parent() -> None:
-    """In the child: get SIGINT (a clean stop) if the supervisor dies (Linux prctl)."""
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def _child_setup() -> None:
+    """In the child, before exec: stop signals held until the node handles them.
+
+    The node unblocks them once its stop handlers are installed; a signal that arrives
+    earlier is kept pending instead of raising KeyboardInterrupt in a half-started
+    interpreter. The child also gets SIGINT (a clean stop) if the supervisor dies.
+    """
+    signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     try:
         import ctypes
         libc = ctypes.CDLL('libc.so.6', use_errno=True)
         libc.prctl(1, signal.SIGINT)   # PR_SET_PDEATHSIG
     except OSError:
         pass
+
+
+def describe_exit(code: int) -> str:
+    """Say what an exit status means: clean, an error status, or killed by a signal."""
+    if code == 0:
+        return 'status 0 (clean)'
+    if code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f'signal {-code}'
+        return f'status {code} (killed by {name})'
+    return f'status {code} (error)'
 
 
 def _command(entry: NodeEntry) -> list[str]:
@@ -127,9 +173,17 @@ def _command(entry: NodeEntry) -> list[str]:
 class Supervisor:
     """Start, watch and stop the node processes."""
 
-    def __init__(self, nodes: Sequence[NodeEntry]):
+    def __init__(self, nodes: Sequence[NodeEntry], stop_requested: threading.Event | None = None,
+                 stop_timeout_s: float = 15.0):
         self.nodes = list(nodes)
         self.processes: dict[str, subprocess.Popen] = {}
+        self.stop_requested = stop_requested or threading.Event()
+        self.stop_timeout_s = stop_timeout_s
+        self.killed: list[str] = []
+
+    def should_stop(self) -> bool:
+        """Return True once a stop was requested or a node has exited."""
+        return self.stop_requested.is_set() or bool(self.exited())
 
     def start(self, probe=None, ready_timeout_s: float = 60.0) -> None:
         """Start the nodes in file order; raise BringupError if one cannot be started.
@@ -141,17 +195,20 @@ class Supervisor:
         named at once.
         """
         for entry in self.nodes:
+            if self.stop_requested.is_set():
+                print('[bringup] stop requested: not starting the remaining nodes', flush=True)
+                return
             process = subprocess.Popen(_command(entry), env=os.environ.copy(),
-                                       preexec_fn=_die_with_parent)
+                                       stdin=subprocess.DEVNULL, process_group=0,
+                                       preexec_fn=_child_setup)
             self.processes[entry.name] = process
             print(f'[bringup] started {entry.name} (pid {process.pid})', flush=True)
             if probe is not None:
                 self._wait_ready(probe, entry.name, process, ready_timeout_s)
 
-    @staticmethod
-    def _wait_ready(probe, name: str, process: subprocess.Popen, timeout_s: float) -> None:
+    def _wait_ready(self, probe, name: str, process: subprocess.Popen, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not self.stop_requested.is_set():
             if process.poll() is not None:
                 raise BringupError(f'node {name} exited with status {process.returncode} '
                                    'while starting')
@@ -159,6 +216,8 @@ class Supervisor:
             if probe.statuses_of(name):
                 print(f'[bringup] {name} is up', flush=True)
                 return
+        if self.stop_requested.is_set():
+            return
         raise BringupError(f'node {name} published no /diagnostics within {timeout_s} s')
 
     def exited(self) -> list[tuple[str, int]]:
@@ -166,21 +225,35 @@ class Supervisor:
         return [(name, p.returncode) for name, p in self.processes.items()
                 if p.poll() is not None]
 
-    def stop(self, timeout_s: float = 10.0) -> dict[str, int]:
-        """SIGINT every running node, escalate to SIGKILL after ``timeout_s``."""
-        for p in self.processes.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        deadline = time.monotonic() + timeout_s
-        codes = {}
-        for name, p in self.processes.items():
-            try:
-                codes[name] = p.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                p.kill()
-                codes[name] = p.wait()
-                print(f'[bringup] {name} did not stop within {timeout_s} s: killed', flush=True)
+    def stop(self) -> dict[str, int]:
+        """Stop the nodes in two waves (see the module docstring); return their exit statuses.
+
+        Idempotent: a node is signalled at most once, and one that already exited is only
+        reaped. A node still running ``stop_timeout_s`` after its signal is killed.
+        """
+        first = [e.name for e in self.nodes if not e.stop_last and e.name in self.processes]
+        last = [e.name for e in self.nodes if e.stop_last and e.name in self.processes]
+        codes: dict[str, int] = {}
+        for wave in (first, last):
+            for name in wave:
+                process = self.processes[name]
+                if process.poll() is None:
+                    process.send_signal(signal.SIGINT)
+            deadline = time.monotonic() + self.stop_timeout_s
+            for name in wave:
+                codes[name] = self._reap(name, deadline)
         return codes
+
+    def _reap(self, name: str, deadline: float) -> int:
+        process = self.processes[name]
+        try:
+            return process.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            process.kill()
+            self.killed.append(name)
+            print(f'[bringup] {name} did not stop within {self.stop_timeout_s} s: killed',
+                  file=sys.stderr, flush=True)
+            return process.wait()
 
 
 class DiagnosticsWatch:
@@ -233,7 +306,7 @@ def _check_topics_and_services(probe, checks, supervisor, deadline) -> bool:
     for c in checks:
         if c.kind == 'topic':
             while len(received[c.name]) < c.count and time.monotonic() < deadline \
-                    and not supervisor.exited():
+                    and not supervisor.should_stop():
                 probe.spin_once(0.05)
             got = len(received[c.name])
             passed = got >= c.count
@@ -281,7 +354,7 @@ def _check_tracking(probe, spec: dict, supervisor, deadline) -> bool:
     within, hold = float(spec['within_m']), float(spec['hold_s'])
     since = None
     best = float('inf')
-    while time.monotonic() < deadline and not supervisor.exited():
+    while time.monotonic() < deadline and not supervisor.should_stop():
         probe.spin_once(0.02)
         if len(newest) < 2:
             continue
@@ -333,20 +406,20 @@ def run_smoke(checks: Sequence[Expectation], tracking: dict | None,
     return ok
 
 
-def _supervise(supervisor: Supervisor, probe, stop_requested: list) -> bool:
+def _supervise(supervisor: Supervisor, probe) -> bool:
     """Run until a stop request; False if a node exited. Reports status changes."""
     levels: dict[str, int] = {}
-    while not stop_requested:
+    while not supervisor.stop_requested.is_set():
         dead = supervisor.exited()
         if dead:
             name, code = dead[0]
-            print(f'[bringup] {name} exited with status {code}: stopping the stack',
-                  file=sys.stderr, flush=True)
+            print(f'[bringup] {name} exited by itself with {describe_exit(code)}: stopping '
+                  'the stack', file=sys.stderr, flush=True)
             return False
         probe.spin_once(0.1)
         for name, status in probe.latest.items():
             level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
-            if levels.get(name, 0) != level:
+            if levels.get(name) != level:       # first seen, or changed
                 word = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}.get(level, str(level))
                 print(f'[bringup] {name}: {word}: {status.message}', flush=True)
             levels[name] = level
@@ -363,7 +436,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                              'then stop')
     parser.add_argument('--timeout', type=float, default=60.0,
                         help='smoke: seconds allowed for all checks (default 60)')
+    parser.add_argument('--stop-timeout', type=float, default=15.0,
+                        help='seconds a node may take to stop before it is killed (default 15)')
     args = parser.parse_args(argv)
+    # First of all: Ctrl-C, SIGTERM or SIGHUP only request a stop (the nodes are then stopped
+    # in order); a repeated one changes nothing.
+    stop_requested = threading.Event()
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, lambda *_: stop_requested.set())
     try:
         nodes, checks, tracking, diagnostics_ok = load_bringup(args.config)
     except BringupError as exc:
@@ -372,36 +452,35 @@ def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    # Our own handlers: Ctrl-C or SIGTERM stops the children in order, then us.
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     probe = DiagnosticsWatch()
-    supervisor = Supervisor(nodes)
-    stop_requested: list = []
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop_requested.append(True))
+    supervisor = Supervisor(nodes, stop_requested, args.stop_timeout)
     ok = True
     try:
         supervisor.start(probe)
         if args.smoke:
             ok = run_smoke(checks, tracking, diagnostics_ok, supervisor, probe, args.timeout)
+            ok = ok and not stop_requested.is_set()
         else:
-            ok = _supervise(supervisor, probe, stop_requested)
+            ok = _supervise(supervisor, probe)
     except BringupError as exc:
         print(f'ctr-bringup: error: {exc}', file=sys.stderr)
         ok = False
-    except KeyboardInterrupt:
-        pass
+    if stop_requested.is_set():
+        print('[bringup] stop requested: stopping the nodes', flush=True)
     crashed = supervisor.exited()
     codes = supervisor.stop()
     probe.destroy()
     rclpy.try_shutdown()
     for name, code in codes.items():
-        print(f'[bringup] {name} exited with status {code}', flush=True)
+        print(f'[bringup] {name} exited with {describe_exit(code)}', flush=True)
+    clean = not crashed and all(code == 0 for code in codes.values())
     if args.smoke:
-        clean = not crashed and all(code == 0 for code in codes.values())
         print(f'[smoke] {"PASSED" if ok and clean else "FAILED"}', flush=True)
-        return 0 if ok and clean else 1
-    return 0 if ok else 1
+    # Finalisation would put SIG_DFL back (a late Ctrl-C would then kill us with -2).
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+    return 0 if ok and clean else 1
 
 
 if __name__ == '__main__':

@@ -165,9 +165,15 @@ class TeleopNode(Node):
         """Leave the robot holding where it is: one last zero-velocity set point."""
         c = self.controller
         if c.command is not None:
-            self._command.position = c.command.tolist()
-            self._command.velocity = [0.0] * len(self.joint_names)
-            self.command_pub.publish(self._command)
+            msg = self._command
+            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.position = c.command.tolist()
+            msg.velocity = [0.0] * len(self.joint_names)
+            self.command_pub.publish(msg)
+            # The stamp names this set point: the driver logs the stamp of the last one it
+            # received, which is how the shutdown tests check that it arrived.
+            self.get_logger().info(f'final set point (zero velocity) published, stamp '
+                                   f'{msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}')
 
     def _diagnostics(self):
         c = self.controller.counters

@@ -89,6 +89,7 @@ class CanMotorDriverNode(Node):
             self.bank = SimulatedAmplifierBank.for_joints(
                 self.sim_bus, self.config.joints, dynamics, sync_timeout_s=p.sim_sync_timeout_s)
         self.commands_rejected_text = ''
+        self._last_command: JointState | None = None    # the newest accepted set point
         self.states_pub = self.create_publisher(JointState, '/ctr/joint_states',
                                                 qos_profile_sensor_data)
         self.create_subscription(JointState, '/ctr/joint_command', self._on_command, COMMAND_QOS)
@@ -117,6 +118,7 @@ class CanMotorDriverNode(Node):
     def _on_command(self, msg: JointState) -> None:
         try:
             self.driver.set_named_command(msg.name, msg.position, msg.velocity)
+            self._last_command = msg
         except CommandError as error:
             self.commands_rejected_text = str(error)
             self.get_logger().warning(f'joint command rejected: {error}',
@@ -239,6 +241,7 @@ class CanMotorDriverNode(Node):
     def on_shutdown(self) -> None:
         """Ramp to zero, disable the drives, stop the threads, close the bus."""
         self.driver.request_shutdown()
+        self._log_last_command()
         limit = time.monotonic() + self.config.shutdown_timeout_s + \
             self.config.enable_timeout_s + 0.5
         while not self.driver.stopped and self.runner.running and time.monotonic() < limit:
@@ -251,6 +254,16 @@ class CanMotorDriverNode(Node):
             self.bank.stop()
             self.sim_bus.shutdown()
         self.bus.shutdown()
+
+    def _log_last_command(self) -> None:
+        msg = self._last_command
+        if msg is None:
+            self.get_logger().info('shutdown: no set point was received')
+            return
+        speed = max((abs(v) for v in msg.velocity), default=0.0)
+        self.get_logger().info(f'shutdown: last set point received has stamp '
+                               f'{msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}, '
+                               f'largest velocity {speed:.3g}')
 
     def _log_driver_events(self) -> None:
         # rclpy fixes a call site's severity at its first call: one call per level
