@@ -436,6 +436,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                              'then stop')
     parser.add_argument('--timeout', type=float, default=60.0,
                         help='smoke: seconds allowed for all checks (default 60)')
+    parser.add_argument('--bench', type=float, metavar='SECONDS',
+                        help='stack benchmark: measure the running stack for SECONDS (CPU, '
+                             'memory, loop rates, topic rates, tracking), print a table, stop')
+    parser.add_argument('--settle', type=float, default=10.0,
+                        help='bench: seconds to let the stack settle before measuring '
+                             '(default 10)')
+    parser.add_argument('--json', type=Path, metavar='FILE',
+                        help='bench: also write the report to FILE as JSON')
     parser.add_argument('--stop-timeout', type=float, default=15.0,
                         help='seconds a node may take to stop before it is killed (default 15)')
     args = parser.parse_args(argv)
@@ -461,6 +469,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.smoke:
             ok = run_smoke(checks, tracking, diagnostics_ok, supervisor, probe, args.timeout)
             ok = ok and not stop_requested.is_set()
+        elif args.bench is not None:
+            from ctr_control.stack_bench import run_bench, write_report
+            report = run_bench(supervisor, probe, args.bench, args.settle, args.config.parent)
+            write_report(report, args.json)
+            ok = not report['exited_nodes'] and not stop_requested.is_set()
         else:
             ok = _supervise(supervisor, probe)
     except BringupError as exc:

@@ -30,3 +30,15 @@ def test_bad_smoke_section_named(tmp_path, smoke, needle):
     path.write_text('nodes:\n  - {name: a, executable: a}\nsmoke:\n' + smoke)
     with pytest.raises(BringupError, match=needle.replace('[', r'\[').replace(']', r'\]')):
         load_bringup(path)
+
+
+def test_shipped_bringup_stops_the_driver_last():
+    nodes, *_ = load_bringup(CONFIG / 'bringup.yaml')
+    assert [n.name for n in nodes if n.stop_last] == ['can_motor_driver']
+
+
+def test_stop_last_must_be_a_boolean(tmp_path):
+    path = tmp_path / 'b.yaml'
+    path.write_text('nodes:\n  - {name: a, executable: a, stop_last: yes please}\n')
+    with pytest.raises(BringupError, match=r'nodes\[0\]\.stop_last'):
+        load_bringup(path)

@@ -1,0 +1,377 @@
+"""The stack benchmark: ``ctr-bringup --bench SECONDS [--json FILE]``.
+
+Brings the stack up as ``ctr-bringup`` does (every node its own process), lets it settle,
+restarts the haptic master's trajectory, then measures for SECONDS:
+
+- per node, from outside (``/proc``): CPU in % of one core (user + system time of all its
+  threads over the window) and resident memory at the start and the end;
+- per loop, from the nodes' own ``/diagnostics`` (every loop counts its cycles and keeps
+  its recent periods): configured and achieved rate (cycles counted over the window),
+  overruns in the window, period p50/p99 (the median over the 1 s diagnostics snapshots of
+  each snapshot's figure: each covers that loop's recent-period window) and the largest
+  period seen in any snapshot;
+- per topic: messages received by the benchmark's probe (raw, not deserialised) per second;
+- the robot's true tip (``/sim/tip_pose``) against the master's path: distance to the square
+  that ``haptic_sim`` traces (its parameter file), per lap of the master (median, p99, max);
+- the driver's watchdog trips and drive faults in the window, the load average, the machine.
+
+It prints a table and writes one JSON object. The probe's own CPU is reported separately: it
+is measurement cost, not the stack's.
+"""
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass, field
+import json
+import math
+import os
+from pathlib import Path
+import sys
+import time
+
+import numpy as np
+import yaml
+
+from ctr_models.timing import machine_description
+
+# Nodes that run on the robot PC (the rest are simulators); the CPU budget of issue 9 counts
+# them apart. In simulation the driver's process also hosts the simulated amplifiers.
+ROBOT_PC_NODES = ('can_motor_driver', 'teleop', 'sensor_ingest', 'adaptive_estimator',
+                  'cppr_shape_service')
+BENCH_TOPICS = (
+    ('/haptic/measured_cp', 'geometry_msgs/msg/PoseStamped'),
+    ('/ctr/joint_command', 'sensor_msgs/msg/JointState'),
+    ('/ctr/joint_states', 'sensor_msgs/msg/JointState'),
+    ('/sim/true_joint_states', 'sensor_msgs/msg/JointState'),
+    ('/em_tracker/raw', 'geometry_msgs/msg/PoseStamped'),
+    ('/ctr/tip_measured', 'geometry_msgs/msg/PoseStamped'),
+    ('/sim/tip_pose', 'geometry_msgs/msg/PoseStamped'),
+    ('/ft_sensor/raw', 'geometry_msgs/msg/WrenchStamped'),
+    ('/ctr/base_wrench', 'geometry_msgs/msg/WrenchStamped'),
+    ('/ctr/kinematic_model', 'ctr_interfaces/msg/FourierModel'),
+)
+
+
+# --- /proc ---------------------------------------------------------------------------------
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process ``pid`` and all its threads (s)."""
+    with open(f'/proc/{pid}/stat', encoding='ascii') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    # fields[0] is the state (field 3); utime and stime are fields 14 and 15
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def rss_bytes(pid: int) -> int:
+    """Resident set size of process ``pid`` (bytes)."""
+    with open(f'/proc/{pid}/status', encoding='ascii') as f:
+        for line in f:
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
+# --- the master's path ----------------------------------------------------------------------
+
+def distance_to_square(points: np.ndarray, center, side: float) -> np.ndarray:
+    """Distance (m) of each point (N x 3) to the square of ``side`` centred at ``center``.
+
+    The square lies in the plane z = center[2] with edges along x and y, as
+    :class:`ctr_models.trajectories.SquareTrajectory` traces it.
+    """
+    p = np.atleast_2d(np.asarray(points, dtype=float)) - np.asarray(center, dtype=float)
+    half = 0.5 * side
+    x, y, z = np.abs(p[:, 0]), np.abs(p[:, 1]), p[:, 2]
+    # in-plane distance to the boundary of the square: outside, the distance to the
+    # square region; inside, the distance to the nearest edge
+    dx, dy = x - half, y - half
+    outside = np.hypot(np.maximum(dx, 0.0), np.maximum(dy, 0.0))
+    inside = np.minimum(-dx, -dy)
+    in_plane = np.where((dx > 0) | (dy > 0), outside, inside)
+    return np.hypot(in_plane, z)
+
+
+def lap_errors(times: np.ndarray, errors: np.ndarray, lap_period_s: float,
+               duration_s: float) -> list[dict]:
+    """Median, p99 and max of ``errors`` per lap (laps start at t = 0; complete laps only)."""
+    laps = []
+    for k in range(int(duration_s // lap_period_s)):
+        inside = (times >= k * lap_period_s) & (times < (k + 1) * lap_period_s)
+        if not np.any(inside):
+            laps.append({'lap': k + 1, 'samples': 0})
+            continue
+        e = errors[inside]
+        laps.append({'lap': k + 1, 'samples': int(e.size), 'median_m': float(np.median(e)),
+                     'p99_m': float(np.percentile(e, 99)), 'max_m': float(e.max())})
+    return laps
+
+
+# --- loops from diagnostics ---------------------------------------------------------------
+
+@dataclass
+class LoopSnapshot:
+    """One /diagnostics reading of a loop's counters (stamp in s)."""
+
+    stamp: float
+    cycles: float
+    overruns: float
+    configured_hz: float
+    period_median_s: float = math.nan
+    period_p99_s: float = math.nan
+    period_max_s: float = math.nan
+
+
+def loop_snapshot(stamp: float, values: dict[str, str]) -> LoopSnapshot | None:
+    """Read a loop's counters from a status's key/values, or None if it reports no loop.
+
+    Two shapes exist: :class:`ctr_common.loop_stats.LoopStatistics` (``period_target_s``)
+    and the motor loop's (``rate_configured_hz``).
+    """
+    def number(key):
+        try:
+            return float(values[key])
+        except (KeyError, ValueError):
+            return math.nan
+    if 'period_target_s' in values:
+        configured = 1.0 / number('period_target_s')
+    elif 'rate_configured_hz' in values:
+        configured = number('rate_configured_hz')
+    else:
+        return None
+    if 'cycles' not in values:
+        return None
+    return LoopSnapshot(stamp, number('cycles'), number('overruns'), configured,
+                        number('period_median_s'), number('period_p99_s'),
+                        number('period_max_s'))
+
+
+def summarize_loop(snapshots: list[LoopSnapshot]) -> dict:
+    """Achieved rate, overruns and period figures of one loop over the window."""
+    first, last = snapshots[0], snapshots[-1]
+    span = last.stamp - first.stamp
+    out = {'configured_hz': first.configured_hz, 'snapshots': len(snapshots)}
+    if span > 0:
+        out['achieved_hz'] = (last.cycles - first.cycles) / span
+        out['overruns'] = int(last.overruns - first.overruns)
+    # the first snapshot's window reaches back before the measurement: leave it out
+    body = snapshots[1:] or snapshots
+    for key in ('period_median_s', 'period_p99_s'):
+        vals = [getattr(s, key) for s in body if math.isfinite(getattr(s, key))]
+        out[key] = float(np.median(vals)) if vals else math.nan
+    maxima = [s.period_max_s for s in body if math.isfinite(s.period_max_s)]
+    out['period_max_s'] = max(maxima) if maxima else math.nan
+    return out
+
+
+# --- the run --------------------------------------------------------------------------------
+
+@dataclass
+class BenchRecorder:
+    """Everything the probe collects while the window is open."""
+
+    t0: float = 0.0
+    recording: bool = False
+    topic_counts: dict = field(default_factory=lambda: defaultdict(int))
+    loops: dict = field(default_factory=lambda: defaultdict(list))
+    tip_times: list = field(default_factory=list)
+    tip_points: list = field(default_factory=list)
+    statuses: dict = field(default_factory=dict)
+    first_values: dict = field(default_factory=dict)
+
+    def on_topic(self, name: str) -> None:
+        """Count one message of ``name`` (raw: not deserialised)."""
+        if self.recording:
+            self.topic_counts[name] += 1
+
+    def on_tip(self, msg) -> None:
+        """Keep one true tip position with its time in the window."""
+        if self.recording:
+            p = msg.pose.position
+            self.tip_times.append(time.monotonic() - self.t0)
+            self.tip_points.append((p.x, p.y, p.z))
+
+    def on_diagnostics(self, msg) -> None:
+        """Keep the newest status of each name and every loop's counters."""
+        if not self.recording:
+            return
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            self.first_values.setdefault(status.name, values)
+            self.statuses[status.name] = (status, values)
+            snap = loop_snapshot(stamp, values)
+            if snap is not None:
+                self.loops[status.name].append(snap)
+
+
+def _haptic_square(config_dir: Path) -> dict:
+    data = yaml.safe_load((config_dir / 'haptic_sim.yaml').read_text())
+    p = data['haptic_sim']['ros__parameters']
+    side, speed = float(p.get('square_side', 0.04)), float(p.get('speed', 0.016))
+    return {'center': [float(v) for v in p.get('square_center', [0.0, 0.0, 0.21])],
+            'side': side, 'speed': speed, 'lap_period_s': 4.0 * side / speed,
+            'trajectory': p.get('trajectory', 'square')}
+
+
+def run_bench(supervisor, probe, seconds: float, settle_s: float, config_dir: Path) -> dict:
+    """Measure the running stack for ``seconds``; return the report (see the module doc)."""
+    import rclpy
+    from rclpy.qos import QoSProfile, qos_profile_sensor_data
+    from std_srvs.srv import Trigger
+
+    from ctr_control.bringup import _import_type
+
+    node = probe.node
+    rec = BenchRecorder()
+    for name, type_name in BENCH_TOPICS:
+        node.create_subscription(_import_type(type_name), name,
+                                 lambda _msg, n=name: rec.on_topic(n),
+                                 qos_profile_sensor_data, raw=True)
+    tip_type = _import_type('geometry_msgs/msg/PoseStamped')
+    node.create_subscription(tip_type, '/sim/tip_pose', rec.on_tip, QoSProfile(depth=50))
+    diag_type = _import_type('diagnostic_msgs/msg/DiagnosticArray')
+    node.create_subscription(diag_type, '/diagnostics', rec.on_diagnostics, 100)
+
+    def spin_for(duration_s):
+        end = time.monotonic() + duration_s
+        while time.monotonic() < end and not supervisor.should_stop():
+            probe.spin_once(0.01)
+
+    print(f'[bench] settling for {settle_s:.0f} s', flush=True)
+    spin_for(settle_s)
+    square = _haptic_square(config_dir)
+    client = node.create_client(Trigger, '/haptic_sim/restart')
+    if client.wait_for_service(timeout_sec=5.0):
+        future = client.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(node, future, timeout_sec=5.0)
+    pids = {name: p.pid for name, p in supervisor.processes.items() if p.poll() is None}
+    cpu0 = {name: cpu_seconds(pid) for name, pid in pids.items()}
+    rss0 = {name: rss_bytes(pid) for name, pid in pids.items()}
+    own0 = time.process_time()
+    load0 = os.getloadavg()
+    rec.t0 = time.monotonic()
+    rec.recording = True
+    print(f'[bench] measuring for {seconds:.0f} s', flush=True)
+    spin_for(seconds)
+    rec.recording = False
+    elapsed = time.monotonic() - rec.t0
+    own = time.process_time() - own0
+    nodes = {}
+    for name, pid in pids.items():
+        try:
+            cpu = cpu_seconds(pid) - cpu0[name]
+            rss = rss_bytes(pid)
+        except OSError:       # exited during the window
+            nodes[name] = {'exited': True}
+            continue
+        nodes[name] = {'cpu_percent': 100.0 * cpu / elapsed, 'rss_start_mb': rss0[name] / 2**20,
+                       'rss_end_mb': rss / 2**20, 'rss_growth_mb': (rss - rss0[name]) / 2**20}
+    return _report(rec, nodes, elapsed, own, load0, square, supervisor)
+
+
+def _report(rec: BenchRecorder, nodes: dict, elapsed: float, probe_cpu_s: float, load0,
+            square: dict, supervisor) -> dict:
+    cpu = [v['cpu_percent'] for v in nodes.values() if 'cpu_percent' in v]
+    robot = [v['cpu_percent'] for n, v in nodes.items()
+             if n in ROBOT_PC_NODES and 'cpu_percent' in v]
+    loops = {name: summarize_loop(snaps) for name, snaps in sorted(rec.loops.items())
+             if len(snaps) >= 2}
+    topics = {name: rec.topic_counts.get(name, 0) / elapsed for name, _ in BENCH_TOPICS}
+    tracking: dict = {'samples': len(rec.tip_times), 'square': square}
+    if rec.tip_times and square['trajectory'] == 'square':
+        errors = distance_to_square(np.array(rec.tip_points), square['center'], square['side'])
+        tracking['laps'] = lap_errors(np.array(rec.tip_times), errors, square['lap_period_s'],
+                                      elapsed)
+        tracking['all'] = {'median_m': float(np.median(errors)),
+                           'p99_m': float(np.percentile(errors, 99)),
+                           'max_m': float(errors.max())}
+    driver = _driver_counters(rec)
+    return {
+        'machine': machine_description(),
+        'duration_s': elapsed,
+        'load_average_start': list(load0), 'load_average_end': list(os.getloadavg()),
+        'nodes': nodes,
+        'cpu_total_cores': sum(cpu) / 100.0,
+        'cpu_robot_pc_cores': sum(robot) / 100.0,
+        'probe_cpu_cores': probe_cpu_s / elapsed,
+        'loops': loops,
+        'topics_hz': topics,
+        'tracking': tracking,
+        'driver': driver,
+        'exited_nodes': [f'{n} ({c})' for n, c in supervisor.exited()],
+    }
+
+
+def _driver_counters(rec: BenchRecorder) -> dict:
+    out: dict = {}
+    name = 'can_motor_driver: driver'
+    if name in rec.statuses:
+        status, values = rec.statuses[name]
+        first = rec.first_values.get(name, values)
+        for key in ('watchdog_trips', 'commands_rejected', 'setpoints_clipped'):
+            try:
+                out[key] = int(float(values[key]) - float(first[key]))
+            except (KeyError, ValueError):
+                pass
+        out['message'] = status.message
+    faults = [f'{n}: {s.message}' for n, (s, _) in rec.statuses.items()
+              if n.startswith('can_motor_driver: drive') and s.level != b'\x00']
+    out['drive_faults'] = faults
+    return out
+
+
+def format_report(report: dict) -> str:
+    """Format the report as a table for people (milliseconds and % here, SI in the JSON)."""
+    lines = [f'machine: {report["machine"]}',
+             f'window: {report["duration_s"]:.1f} s; load average '
+             f'{report["load_average_start"][0]:.2f} -> {report["load_average_end"][0]:.2f}',
+             '', f'{"node":<22}{"CPU %":>8}{"RSS MB":>9}{"growth MB":>11}']
+    for name, v in report['nodes'].items():
+        if 'cpu_percent' in v:
+            lines.append(f'{name:<22}{v["cpu_percent"]:>8.1f}{v["rss_end_mb"]:>9.1f}'
+                         f'{v["rss_growth_mb"]:>11.2f}')
+        else:
+            lines.append(f'{name:<22}  exited during the window')
+    lines.append(f'{"all nodes":<22}{100 * report["cpu_total_cores"]:>8.1f}   '
+                 f'(robot PC part {100 * report["cpu_robot_pc_cores"]:.1f} %; probe '
+                 f'{100 * report["probe_cpu_cores"]:.1f} %)')
+    lines += ['', f'{"loop":<34}{"conf Hz":>8}{"got Hz":>8}{"overruns":>9}{"p50 ms":>8}'
+                  f'{"p99 ms":>8}{"max ms":>8}']
+    for name, v in report['loops'].items():
+        lines.append(f'{name:<34}{v["configured_hz"]:>8.0f}{v.get("achieved_hz", math.nan):>8.1f}'
+                     f'{v.get("overruns", 0):>9d}{1e3 * v["period_median_s"]:>8.2f}'
+                     f'{1e3 * v["period_p99_s"]:>8.2f}{1e3 * v["period_max_s"]:>8.2f}')
+    lines += ['', f'{"topic":<28}{"Hz":>8}']
+    lines += [f'{name:<28}{hz:>8.1f}' for name, hz in report['topics_hz'].items()]
+    tracking = report['tracking']
+    lines += ['', f'tip path error (true tip to the master\'s square), {tracking["samples"]} '
+                  'samples:']
+    for lap in tracking.get('laps', []):
+        if lap['samples']:
+            lines.append(f'  lap {lap["lap"]}: median {1e3 * lap["median_m"]:.2f} mm, p99 '
+                         f'{1e3 * lap["p99_m"]:.2f} mm, max {1e3 * lap["max_m"]:.2f} mm')
+    d = report['driver']
+    lines += ['', f'driver: {d.get("message", "no status")}; watchdog trips '
+                  f'{d.get("watchdog_trips", "?")}; drive faults: '
+                  f'{"; ".join(d["drive_faults"]) or "none"}']
+    if report['exited_nodes']:
+        lines.append(f'NODES EXITED: {", ".join(report["exited_nodes"])}')
+    return '\n'.join(lines)
+
+
+def write_report(report: dict, path: Path | None) -> None:
+    """Print the table; write the JSON (strict: NaN becomes null) to ``path`` if given."""
+    print(format_report(report), flush=True)
+    if path is not None:
+        path.write_text(json.dumps(_strict(report), indent=2) + '\n')
+        print(f'[bench] JSON written to {path}', file=sys.stderr, flush=True)
+
+
+def _strict(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_strict(v) for v in value]
+    return value

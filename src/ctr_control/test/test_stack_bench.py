@@ -1,0 +1,69 @@
+"""The stack benchmark: path error to the square, laps, loop rates from diagnostics."""
+import math
+
+import numpy as np
+import pytest
+
+from ctr_control.stack_bench import (
+    LoopSnapshot,
+    distance_to_square,
+    lap_errors,
+    loop_snapshot,
+    summarize_loop,
+)
+from ctr_models.trajectories import SquareTrajectory
+
+CENTER = (0.01, -0.02, 0.2)
+SIDE = 0.04
+
+
+def test_points_of_the_traced_square_are_on_the_path():
+    square = SquareTrajectory(center=CENTER, side=SIDE, speed=0.016)
+    points = np.array([square.position(t) for t in np.linspace(0, square.period, 333)])
+    assert np.max(distance_to_square(points, CENTER, SIDE)) < 1e-12
+
+
+@pytest.mark.parametrize('offset, expected', [
+    ((0.0, 0.0, 0.0), SIDE / 2),                 # centre: half a side from every edge
+    ((0.005, 0.0, 0.0), SIDE / 2 - 0.005),       # inside, nearest edge at +x
+    ((SIDE / 2 + 0.003, 0.0, 0.0), 0.003),       # outside an edge
+    ((SIDE / 2 + 0.003, SIDE / 2 + 0.004, 0.0), 0.005),   # outside a corner: 3-4-5
+    ((SIDE / 2, 0.0, 0.002), 0.002),             # on an edge, 2 mm above the plane
+    ((SIDE / 2 - 0.003, 0.0, 0.004), 0.005),     # inside by 3 mm, 4 mm above
+])
+def test_distance_to_square_by_hand(offset, expected):
+    point = np.add(CENTER, offset)
+    assert distance_to_square(point, CENTER, SIDE)[0] == pytest.approx(expected, abs=1e-12)
+
+
+def test_lap_errors_split_by_the_lap_period():
+    times = np.arange(0.0, 25.0, 0.01)
+    errors = np.where(times < 10.0, 0.004, 0.001)
+    errors[times.searchsorted(15.0)] = 0.002       # one spike in lap 2
+    laps = lap_errors(times, errors, 10.0, 25.0)
+    assert [lap['lap'] for lap in laps] == [1, 2]  # the third lap is incomplete
+    assert laps[0]['max_m'] == pytest.approx(0.004) and laps[0]['median_m'] == pytest.approx(0.004)
+    assert laps[1]['max_m'] == pytest.approx(0.002) and laps[1]['median_m'] == pytest.approx(0.001)
+    assert laps[0]['samples'] == 1000
+
+
+def test_loop_snapshot_reads_both_statistics_shapes():
+    ours = loop_snapshot(1.0, {'period_target_s': '0.001', 'cycles': '500', 'overruns': '3',
+                               'period_median_s': '0.001', 'period_p99_s': '0.0012',
+                               'period_max_s': '0.004'})
+    motor = loop_snapshot(1.0, {'rate_configured_hz': '500', 'cycles': '250', 'overruns': '0',
+                                'period_p99_s': '0.0021', 'period_max_s': '0.003'})
+    assert ours.configured_hz == pytest.approx(1000.0) and ours.cycles == 500
+    assert motor.configured_hz == 500 and math.isnan(motor.period_median_s)
+    assert loop_snapshot(1.0, {'updates': '4'}) is None
+
+
+def test_summarize_loop_counts_cycles_over_the_window():
+    snaps = [LoopSnapshot(10.0 + k, 1000.0 + 990.0 * k, 5.0 + k, 1000.0, 0.001,
+                          0.0012 + 1e-4 * k, 0.002 + 1e-3 * k) for k in range(5)]
+    summary = summarize_loop(snaps)
+    assert summary['achieved_hz'] == pytest.approx(990.0)
+    assert summary['overruns'] == 4
+    assert summary['period_max_s'] == pytest.approx(0.006)
+    # p99: median of the snapshots after the first (whose window reaches before the start)
+    assert summary['period_p99_s'] == pytest.approx(0.00145)
