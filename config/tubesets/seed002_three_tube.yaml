@@ -9,46 +9,59 @@
 # Tubes 1 and 2 translate together and rotate independently; tube 3 translates and rotates on its
 # own (kinematic variables alpha_2, alpha_3, L_3). Units: SI (m, 1/m, N*m^2).
 #
-# Assumptions (not in the paper), chosen here:
-# - Absolute stiffness: Nitinol with E = 60 GPa and nu = 0.33 (GJ/EI = 1/(1 + nu) = 0.752) for a
-#   tube 3 of OD 1.60 mm / ID 1.20 mm: EI_3 = E*pi*(OD^4 - ID^4)/64 = 0.0131960 N*m^2.
-#   EI_1 = EI_2 = EI_3 / 0.286 = 0.04614 N*m^2 (the values below keep the ratio 0.286 exact).
-#   The diameters of tubes 1 and 2 (2.57/2.30 and 2.214/1.70 mm) were picked so that
-#   E*pi*(OD^4 - ID^4)/64 gives that stiffness to within 0.2 % and the tubes nest; they are used
-#   here only for the nesting check.
-# - The table's lengths are the parts of the tubes that leave the entry point (s = 0). Each tube
-#   also has a straight transmission section between its actuator and the entry point, whose
-#   torsion the model includes: 100 mm (tube 1), 150 mm (tube 2), 200 mm (tube 3).
+# Assumptions (not in the paper), chosen so that the operating workspace is elastically stable
+# (docs/ctr_models_mechanics.md, "The seed-002 robot revisited"; check with
+# `ctr-models stability --tubes config/tubesets/seed002_three_tube.yaml`):
+# - Absolute stiffness: Nitinol with E = 60 GPa and nu = 0.33 (GJ/EI = 1/(1 + nu) = 0.752),
+#   EI_3 = 0.0131960 N*m^2, EI_1 = EI_2 = EI_3 / 0.286 = 0.04614 N*m^2. Stability and the
+#   unloaded kinematics depend only on stiffness ratios; the absolute value sets how much the
+#   mock tool of section III-B (ctr_control.experiments, MockTool) straightens tube 3:
+#   its EI is 12 % of tube 3's. Diameters (only used for the nesting check) are chosen so
+#   that E*pi*(OD^4 - ID^4)/64 gives these stiffnesses and the tool (1.45 mm OD) fits tube 3:
+#   tube 1 2.549/2.27 mm, tube 2 2.252/1.78 mm, tube 3 1.758/1.50 mm.
+# - Straight transmissions between each actuator and the entry point s = 0 (their torsion is
+#   in the model): 1 mm (tube 1), 2 mm (tube 2), 3 mm (tube 3; behind tube 2's): the rotary
+#   stages clamp the tubes at the robot's front plate. With the earlier 100/150/200 mm the
+#   stability number reached 16.6 (bistable); with 10/20/30 mm the workspace below is not
+#   stable, with 2/4/6 mm its least margin is 0.065 (true set). Tube 3's straight Table I
+#   section 1 (150 mm) acts as a transmission too, so short transmissions alone are not
+#   enough: the joint ranges below are part of the design.
+# - Operating workspace (ctr_models.joints.SEED002_OPERATING_LIMITS, the limits of the shipped
+#   Fourier model): alpha_2 in [1.6, 2 pi - 1.6] rad (tubes 1-2 never closer than 92 deg:
+#   their resultant curvature stays <= 3.03 1/m), L_3 in [15, 86.39] mm, insertion z in
+#   [-50, 100] mm. Least stability margin there 0.095 (stability number 0.827 < 1), at
+#   alpha_2 = 2 pi - 1.6, tube 3 anti-aligned with tubes 1-2, L_3 = 15 mm:
+#   `ctr-models stability --tubes config/tubesets/seed002_three_tube.yaml --seed002-workspace`.
 # - Precurvature lies along the material y axis, (u_x*, u_y*) = (0, kappa): with all alphas zero
 #   the tubes bend towards +x of ctr_base, so the tip starts at (r, 0, d) as in seed 002 Fig. 2b.
 # - Nominal configuration: curved sections of tubes 1 and 2 start at the entry point, so
-#   beta_1 = -0.100 m and beta_2 = -0.150 m; tube 3's tip lies L_3 beyond the tip of tubes 1-2
-#   (0 <= L_3 <= 0.08639 m): beta_3 = L_3 - 0.28639 m (tube 3 length 0.43639 m).
+#   beta_1 = -0.001 m and beta_2 = -0.002 m; tube 3's tip lies L_3 beyond the tip of tubes 1-2:
+#   beta_3 = L_3 - 0.08939 m (tube 3 length 0.23939 m).
 name: seed002_three_tube
-description: Seed 002 Table I three-tube robot, E = 60 GPa Nitinol, transmissions 100/150/200 mm
+description: Seed 002 Table I three-tube robot, E = 60 GPa Nitinol, transmissions 1/2/3 mm
 tubes:
   - name: tube1
     bending_stiffness: 0.04614
     torsional_stiffness: 0.03469
-    outer_diameter: 2.57e-3
-    inner_diameter: 2.30e-3
+    outer_diameter: 2.549e-3
+    inner_diameter: 2.27e-3
     sections:
-      - {length: 0.100, precurvature: [0.0, 0.0]}      # transmission (held straight)
+      - {length: 0.001, precurvature: [0.0, 0.0]}      # transmission (held straight)
       - {length: 0.150, precurvature: [0.0, 4.348]}
   - name: tube2
     bending_stiffness: 0.04614
     torsional_stiffness: 0.03469
-    outer_diameter: 2.214e-3
-    inner_diameter: 1.70e-3
+    outer_diameter: 2.252e-3
+    inner_diameter: 1.78e-3
     sections:
-      - {length: 0.150, precurvature: [0.0, 0.0]}      # transmission (held straight)
+      - {length: 0.002, precurvature: [0.0, 0.0]}      # transmission (held straight)
       - {length: 0.150, precurvature: [0.0, 4.348]}
   - name: tube3
     bending_stiffness: 0.01319604                       # 0.286 * 0.04614
     torsional_stiffness: 0.00992134                     # 0.286 * 0.03469
-    outer_diameter: 1.60e-3
-    inner_diameter: 1.20e-3
+    outer_diameter: 1.758e-3
+    inner_diameter: 1.50e-3
     sections:
-      - {length: 0.200, precurvature: [0.0, 0.0]}      # transmission (held straight)
+      - {length: 0.003, precurvature: [0.0, 0.0]}      # transmission (held straight)
       - {length: 0.150, precurvature: [0.0, 0.0]}      # Table I section 1
       - {length: 0.08639, precurvature: [0.0, 18.182]} # Table I section 2

@@ -31,6 +31,7 @@ from ctr_control.ingest import RigidTransform, TipPositionFilter
 from ctr_control.sim_robot import SensorNoise, SimulatedRobot
 from ctr_control.teleop import TeleopController
 from ctr_models.fourier import FourierModel
+from ctr_models.ik import IKSolver
 from ctr_models.joints import seed002_joint_map
 from ctr_models.mechanics import MechanicsModel
 from ctr_models.rls import FourierModelEstimator
@@ -87,7 +88,10 @@ def run_square_experiment(model: FourierModel, robot: SimulatedRobot,
     tip_filter = TipPositionFilter(measurement_std=max(settings.em_position_std, 1e-6))
     direction = trajectory.unit_direction()
     # Start where the nominal model puts the first goal (the operator starts on the path).
-    start = teleop.ik.solve(trajectory.position(0.0), direction)
+    # (an offline solve with its own generous time cap: teleop's cap of 0.5 ms holds for a
+    # whole cold start, all its attempts together)
+    start = IKSolver(model, max_iterations=200, time_limit_s=1.0).solve(
+        trajectory.position(0.0), direction)
     joints = start.joints.copy()
     teleop.set_measured_joints(joints)
     teleop.engage()

@@ -535,12 +535,21 @@ def extension_wavelengths(joint_map: JointMap, factor: float) -> np.ndarray:
     return lam
 
 
+def _bounded_rotation(lower: float, upper: float) -> bool:
+    """Return whether a rotation variable has finite limits narrower than a turn."""
+    return bool(np.isfinite(lower) and np.isfinite(upper) and upper - lower < 2.0 * np.pi)
+
+
 def grid_variables(joint_map: JointMap, grid: int) -> np.ndarray:
-    """Tensor grid of model variables (grid^m, m), first variable slowest."""
+    """Tensor grid of model variables (grid^m, m), first variable slowest.
+
+    Rotations over [0, 2 pi) (endpoint excluded: periodic), or over their limits (inclusive)
+    when those are narrower than a turn; extensions over their limits (inclusive).
+    """
     lower, upper = joint_map.variable_bounds()
     axes = []
     for i in range(joint_map.n_variables):
-        if i < joint_map.n_rotation_variables:
+        if i < joint_map.n_rotation_variables and not _bounded_rotation(lower[i], upper[i]):
             axes.append(np.linspace(0.0, 2.0 * np.pi, grid, endpoint=False))
         else:
             axes.append(np.linspace(lower[i], upper[i], grid))
@@ -549,12 +558,16 @@ def grid_variables(joint_map: JointMap, grid: int) -> np.ndarray:
 
 
 def random_variables(joint_map: JointMap, count: int, seed: int) -> np.ndarray:
-    """Return uniform random variables (count, m): rotations in [-pi, pi), extensions in limits."""
+    """Return uniform random variables (count, m) of the operating workspace.
+
+    Rotations in [-pi, pi) (or in their limits when narrower than a turn), extensions in
+    their limits.
+    """
     rng = np.random.default_rng(seed)
     lower, upper = joint_map.variable_bounds()
     out = np.empty((count, joint_map.n_variables))
     for i in range(joint_map.n_variables):
-        if i < joint_map.n_rotation_variables:
+        if i < joint_map.n_rotation_variables and not _bounded_rotation(lower[i], upper[i]):
             out[:, i] = rng.uniform(-np.pi, np.pi, count)
         else:
             out[:, i] = rng.uniform(lower[i], upper[i], count)

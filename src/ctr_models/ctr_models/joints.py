@@ -378,9 +378,22 @@ class JointMap:
 
 # Seed 002 (section III): tubes 1 and 2 translate together, tube 3 on its own.
 SEED002_TRANSLATION_GROUPS = ((0, 1), (2,))
-# Insertion travel of the tube assembly: not given by the seed; chosen so that the seed's
-# square (centred 210 mm out) and circle (180 mm out) lie inside the workspace.
+# Insertion travel of the tube assembly (the default of :func:`seed002_joint_map`).
 SEED002_INSERTION_RANGE = (0.0, 0.1)
+# The operating workspace of the revised seed-002 robot (not given by the seed; chosen so that
+# the whole workspace is elastically stable and the seed's square and circle are reachable
+# with their tip directions; docs/ctr_models_mechanics.md, "The seed-002 robot revisited").
+# It is what the shipped Fourier model (config/models/seed002_fourier_q2.json) was fitted
+# over and what its joint map, and so the IK of teleop, enforces:
+# - insertion z: the circle (centre 180 mm out, tip tilted 60 deg) needs the assembly up to
+#   27 mm behind the reference, the square (210 mm out) 47 mm ahead;
+# - alpha_2: tubes 1 and 2 never closer than 1.6 rad (92 deg), so their resultant curvature
+#   stays below 4.348 cos(0.8) = 3.03 1/m (near alignment, tube 3 anti-aligned with them is
+#   past its bifurcation for L_3 below about 40 mm; the square's corners need 1.6);
+# - l_3 >= 15 mm: at most 71 mm of tube 3's curved section inside tubes 1-2 (the square needs
+#   L_3 down to about 15 mm).
+SEED002_OPERATING_LIMITS = {'z': (-0.05, 0.1), 'alpha_2': (1.6, 2.0 * math.pi - 1.6),
+                            'l_3': (0.015, 0.08639)}
 
 
 def seed002_joint_map(tubeset, limits: Mapping[str, Sequence[float]] | None = None) -> JointMap:
@@ -389,7 +402,8 @@ def seed002_joint_map(tubeset, limits: Mapping[str, Sequence[float]] | None = No
     Reference (zero translation joints): the distal (Table I) sections of tubes 1 and 2
     start at the entry point and tube 3's tip is flush with theirs.  ``l_3`` travels
     from 0 to the length of tube 3's distal section (its curved part fully out, Table I:
-    86.39 mm); the insertion ``z`` over :data:`SEED002_INSERTION_RANGE`.
+    86.39 mm); the insertion ``z`` over :data:`SEED002_INSERTION_RANGE`; ``limits``
+    overrides any of them (the revised robot's workspace: :data:`SEED002_OPERATING_LIMITS`).
     """
     lengths = np.array([tube.length for tube in tubeset.tubes])
     if len(lengths) != 3:

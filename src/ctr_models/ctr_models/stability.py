@@ -285,7 +285,8 @@ def scan_axes(joint_map, ranges: Mapping[str, Sequence[float]] | None = None,
     """Return the grid axes per model variable.
 
     Rotations over [0, 2 pi) (``count`` points, so that an even count contains the
-    anti-aligned angle pi), extensions over their limits (inclusive). ``ranges`` maps
+    anti-aligned angle pi) or, when their limits are narrower than a turn, over their
+    limits (inclusive); extensions over their limits (inclusive). ``ranges`` maps
     variable names to ``(lower, upper[, count])``; a range given this way is sampled
     inclusively.
     """
@@ -305,7 +306,9 @@ def scan_axes(joint_map, ranges: Mapping[str, Sequence[float]] | None = None,
                 raise ValueError(f'--range {name}: need finite lower <= upper and count >= 1, '
                                  f'got {spec}')
             axes.append(np.linspace(spec[0], spec[1], points))
-        elif i < joint_map.n_rotation_variables:
+        elif i < joint_map.n_rotation_variables and not (
+                math.isfinite(lower[i]) and math.isfinite(upper[i])
+                and upper[i] - lower[i] < 2.0 * np.pi):
             axes.append(np.linspace(0.0, 2.0 * np.pi, count, endpoint=False))
         else:
             axes.append(np.linspace(lower[i], upper[i], count))
@@ -313,37 +316,80 @@ def scan_axes(joint_map, ranges: Mapping[str, Sequence[float]] | None = None,
 
 
 def scan_stability(model: MechanicsModel, joint_map, axes: Sequence[np.ndarray],
-                   progress: Callable[[int], None] | None = None) -> StabilityScan:
+                   progress: Callable[[int], None] | None = None,
+                   refine: int = 4) -> StabilityScan:
     """Stability margin at every point of the tensor grid ``axes`` of model variables.
 
     Every configuration is solved from a cold start (zero torsion, continuation as the
-    fallback); on a grid that contains planar configurations (relative angles 0 and pi) these
-    are the symmetric equilibria, where the margin is smallest.
+    fallback). The least stable configurations are where a tube's curvature opposes the
+    resultant of the others (for seed 002: alpha_3 = alpha_2 / 2 + pi), which a grid hits only
+    by chance, so the ``refine`` grid points of least margin are then refined by a bounded
+    Powell search (scipy) of the margin inside the grid's box.
     """
+    from scipy.optimize import minimize
     mesh = np.meshgrid(*axes, indexing='ij')
     variables = np.stack([m.reshape(-1) for m in mesh], axis=1)
-    best = (math.inf, None)
-    worst_number = 0.0
+    margins = np.full(variables.shape[0], np.nan)
     failed = unstable = 0
-    for row in variables:
+    worst_number = 0.0
+
+    def evaluate(row):
         beta, alpha = joint_map.variables_to_mechanics(row)
-        result = configuration_stability(model, beta, alpha)
+        return configuration_stability(model, beta, alpha)
+
+    for k, row in enumerate(variables):
+        result = evaluate(row)
         if progress is not None:
             progress(1)
         if not result.success:
             failed += 1
             continue
+        margins[k] = result.margin
         unstable += int(not result.stable)
         worst_number = max(worst_number, result.stability_number)
-        if result.margin < best[0]:
-            best = (result.margin, row)
-    if best[1] is None:
+    if np.all(np.isnan(margins)):
         return StabilityScan(False, f'no equilibrium converged on {variables.shape[0]} '
                                     f'configurations', False, math.nan, {}, math.nan,
                              int(variables.shape[0]), failed, 0)
+    k_best = int(np.nanargmin(margins))
+    best = (float(margins[k_best]), variables[k_best])
+    lower = np.array([axis.min() for axis in axes])
+    upper = np.array([axis.max() for axis in axes])
+    box = [(lo, hi) for lo, hi in zip(lower, upper, strict=True)]
+    refined_unstable = False
+    if refine > 0 and np.any(upper > lower):
+        order = np.argsort(np.where(np.isnan(margins), np.inf, margins))[:refine]
+
+        def objective(v):
+            result = evaluate(np.clip(v, lower, upper))
+            return result.margin if result.success else 2.0
+
+        for k in order:
+            if np.isnan(margins[k]):
+                continue
+            found = minimize(objective, variables[k], method='Powell', bounds=box,
+                             options={'xtol': 1e-3, 'ftol': 1e-4, 'maxfev': 200})
+            x = np.clip(found.x, lower, upper)
+            candidates = [(float(found.fun), x)]
+            # Powell stops short of a bound the minimum lies on: try the nearby bounds too
+            span = np.where(upper > lower, upper - lower, 1.0)
+            snapped = np.where(x - lower < 0.05 * span, lower,
+                               np.where(upper - x < 0.05 * span, upper, x))
+            if np.any(snapped != x):
+                candidates.append((objective(snapped), snapped))
+            for value, point in candidates:
+                if value < best[0]:
+                    best = (float(value), point)
+        if best[0] <= 0.0 and unstable == 0:
+            refined_unstable = True
+            number = (1.0 - best[0]) / (1.0 + best[0]) if best[0] > -1.0 else math.inf
+            worst_number = max(worst_number, number)
+    if best[0] > -1.0:
+        worst_number = max(worst_number, (1.0 - best[0]) / (1.0 + best[0]))
     at = {name: float(v) for name, v in zip(joint_map.variable_names, best[1], strict=True)}
-    stable = unstable == 0 and failed == 0
+    stable = unstable == 0 and failed == 0 and not refined_unstable
     text = (f'{"stable" if stable else "not stable"} on {variables.shape[0]} configurations '
-            f'({unstable} unstable, {failed} not converged); least margin {best[0]:.4g}')
+            f'({unstable} unstable, {failed} not converged; refined {min(refine, len(margins))} '
+            f'least stable); least margin {best[0]:.4g}')
     return StabilityScan(True, text, stable, float(best[0]), at, float(worst_number),
                          int(variables.shape[0]), failed, unstable)

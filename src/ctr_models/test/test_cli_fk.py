@@ -9,8 +9,8 @@ from ctr_models.cli import main
 from ctr_models.mechanics import MechanicsModel
 from ctr_models.tubeset import load_tubeset
 
-SEED002 = str(Path(__file__).resolve().parents[3] / 'config' / 'tubesets'
-              / 'seed002_three_tube.yaml')
+# the first, bistable seed-002 tube set (transmissions 100/150/200 mm; see the file)
+SEED002 = str(Path(__file__).resolve().parent / 'data' / 'seed002_bistable_three_tube.yaml')
 BETA = '-0.1,-0.15,-0.236'
 ALPHA = '0,1,-2'
 KEYS = {'tip_position', 'tip_rotation', 'base_torques', 'success', 'residual', 'iterations'}

@@ -9,7 +9,8 @@ from ctr_models.fast_model import FastModel, FastModelError, euler_rotation
 from ctr_models.mechanics import MechanicsModel
 from ctr_models.tubeset import Section, Tube, TubeSet, load_tubeset
 
-SEED002 = Path(__file__).resolve().parents[3] / 'config' / 'tubesets' / 'seed002_three_tube.yaml'
+# the first, bistable seed-002 tube set (transmissions 100/150/200 mm; see the file)
+SEED002 = Path(__file__).resolve().parent / 'data' / 'seed002_bistable_three_tube.yaml'
 SEED002_BETA = np.array([-0.100, -0.150, 0.050 - 0.28639])
 # Configurations whose tips stay well away from the x axis (theta_2 = 90 deg).
 ALPHAS = [np.array([0.0, 2.2, -1.0]), np.array([0.0, 1.0, 2.5]), np.array([0.0, np.pi, 1.6])]

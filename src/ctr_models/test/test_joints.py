@@ -4,7 +4,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ctr_models.joints import JointConfigError, JointMap, seed002_joint_map
+from ctr_models.joints import (
+    SEED002_OPERATING_LIMITS,
+    JointConfigError,
+    JointMap,
+    seed002_joint_map,
+)
 from ctr_models.tubeset import load_tubeset
 
 TUBESET_FILE = Path(__file__).resolve().parents[3] / 'config/tubesets/seed002_three_tube.yaml'
@@ -15,16 +20,29 @@ def seed_map():
     return seed002_joint_map(load_tubeset(TUBESET_FILE))
 
 
+def seed_map_tubes():
+    return load_tubeset(TUBESET_FILE)
+
+
 def test_seed002_names_and_reference(seed_map):
     assert seed_map.joint_names == ('tube1_rotation', 'tube2_rotation', 'tube3_rotation',
                                     'outer_translation', 'tube3_translation')
     assert seed_map.variable_names == ('alpha_2', 'alpha_3', 'l_3')
     assert seed_map.coordinate_names == ('theta', 'z', 'alpha_2', 'alpha_3', 'l_3')
-    # tube set file: transmissions 100/150/200 mm, Table I sections 150/150/(150 + 86.39) mm;
-    # curved sections of tubes 1-2 start at s = 0, tube 3 flush: beta = -0.1, -0.15, -0.28639
-    np.testing.assert_allclose(seed_map.reference_beta, [-0.100, -0.150, -0.28639], atol=1e-12)
+    # tube set file: transmissions 1/2/3 mm, Table I sections 150/150/(150 + 86.39) mm;
+    # curved sections of tubes 1-2 start at s = 0, tube 3 flush: beta = -0.001, -0.002, -0.08939
+    np.testing.assert_allclose(seed_map.reference_beta, [-0.001, -0.002, -0.08939], atol=1e-12)
     assert seed_map.limits['l_3'].lower == 0.0
     assert seed_map.limits['l_3'].upper == pytest.approx(0.08639)
+    assert seed_map.limits['alpha_2'].lower == -np.inf
+    # the revised robot's operating workspace (stable; docs/ctr_models_mechanics.md)
+    work = seed002_joint_map(load_tubeset(TUBESET_FILE), limits=SEED002_OPERATING_LIMITS)
+    assert work.limits['l_3'].lower == pytest.approx(0.015)
+    assert work.limits['l_3'].upper == pytest.approx(0.08639)
+    assert work.limits['alpha_2'].lower == pytest.approx(1.6)
+    assert work.limits['alpha_2'].upper == pytest.approx(2 * np.pi - 1.6)
+    assert (work.limits['z'].lower, work.limits['z'].upper) == (-0.05, 0.1)
+    assert work.limits['alpha_3'].lower == -np.inf
 
 
 def test_seed002_hand_computed_mapping(seed_map):
@@ -35,7 +53,7 @@ def test_seed002_hand_computed_mapping(seed_map):
     np.testing.assert_allclose(u, [0.3, 0.020, 0.7, -0.8, 0.030], atol=1e-15)
     np.testing.assert_allclose(seed_map.coordinates_to_joints(u), joints, atol=1e-15)
     beta, alpha, z = seed_map.to_mechanics(joints)
-    np.testing.assert_allclose(beta, [-0.100, -0.150, -0.28639 + 0.030], atol=1e-12)
+    np.testing.assert_allclose(beta, [-0.001, -0.002, -0.08939 + 0.030], atol=1e-12)
     np.testing.assert_allclose(alpha, [0.3, 1.0, -0.5])
     assert z == pytest.approx(0.020)
     np.testing.assert_allclose(seed_map.from_mechanics(beta, alpha, z), joints, atol=1e-12)
@@ -96,6 +114,13 @@ def test_limits_violation_and_clip(seed_map):
     assert seed_map.violated_limits(outside) == ['z', 'l_3']
     clipped = seed_map.joints_to_coordinates(seed_map.clip_joints(outside))
     np.testing.assert_allclose(clipped, [0.0, 0.1, 0.0, 0.0, 0.08639])
+    work = seed002_joint_map(seed_map_tubes(), limits=SEED002_OPERATING_LIMITS)
+    outside = work.coordinates_to_joints([0.0, 0.2, 0.5, 0.0, 0.1])
+    assert work.violated_limits(outside) == ['z', 'alpha_2', 'l_3']
+    clipped = work.joints_to_coordinates(work.clip_joints(outside))
+    np.testing.assert_allclose(clipped, [0.0, 0.1, 1.6, 0.0, 0.08639])
+    low = work.coordinates_to_joints([0.0, -0.06, 3.0, 0.0, 0.01])
+    assert work.violated_limits(low) == ['z', 'l_3']
 
 
 def test_dict_round_trip(seed_map):

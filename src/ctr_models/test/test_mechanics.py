@@ -11,7 +11,9 @@ from scipy.optimize import fsolve
 from ctr_models.mechanics import MechanicsError, MechanicsModel, MechanicsResult
 from ctr_models.tubeset import Section, Tube, TubeSet, load_tubeset
 
-SEED002 = Path(__file__).resolve().parents[3] / 'config' / 'tubesets' / 'seed002_three_tube.yaml'
+# the first, bistable seed-002 tube set (transmissions 100/150/200 mm; see the file): the
+# snapping, continuation and branch tests need several equilibria
+SEED002 = Path(__file__).resolve().parent / 'data' / 'seed002_bistable_three_tube.yaml'
 # Nominal seed-002 configuration (see the YAML comments): curved parts of tubes 1-2 start at
 # s = 0, tube 3 extended L_3 = 50 mm beyond them.
 SEED002_BETA = np.array([-0.100, -0.150, 0.050 - 0.28639])

@@ -34,6 +34,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--joint-map', type=Path, default=None,
                         help='YAML/JSON joint map (translation groups, reference beta, limits); '
                              'default: the seed-002 map for a three-tube set')
+    add_limit_option(parser)
     cache = parser.add_mutually_exclusive_group()
     cache.add_argument('--cache-dir', type=Path, default=None,
                        help='dataset cache directory (default ~/.cache/ctr_models)')
@@ -43,16 +44,50 @@ def add_parser(subparsers) -> None:
     parser.set_defaults(func=run, negative_list_options=())
 
 
+def _limit_spec(text: str):
+    """Parse ``NAME=LOWER:UPPER`` (SI units: rad, m)."""
+    import argparse
+    import math
+    name, sep, values = text.partition('=')
+    parts = values.split(':')
+    if not sep or not name or len(parts) != 2:
+        raise argparse.ArgumentTypeError(f'{text!r}: expected NAME=LOWER:UPPER')
+    try:
+        lower, upper = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r}: LOWER and UPPER must be numbers') from None
+    if math.isnan(lower) or math.isnan(upper) or lower > upper:
+        raise argparse.ArgumentTypeError(f'{text!r}: need LOWER <= UPPER')
+    return name, (lower, upper)
+
+
+def add_limit_option(parser) -> None:
+    """Add ``--limit NAME=LO:HI`` (repeatable) and ``--seed002-workspace``."""
+    parser.add_argument('--limit', dest='limits', action='append', type=_limit_spec,
+                        default=[], metavar='NAME=LO:HI',
+                        help='joint-map limit of a coordinate (z, alpha_2, ..., l_3; rad, m), '
+                             'repeatable; overrides the joint map\'s')
+    parser.add_argument('--seed002-workspace', action='store_true',
+                        help='limits of the revised seed-002 robot\'s operating workspace '
+                             '(ctr_models.joints.SEED002_OPERATING_LIMITS); --limit overrides')
+
+
 def _joint_map(args, tubeset):
-    from ctr_models.joints import JointMap, seed002_joint_map
+    from ctr_models.joints import SEED002_OPERATING_LIMITS, JointMap, seed002_joint_map
+    limits = dict(SEED002_OPERATING_LIMITS) if getattr(args, 'seed002_workspace', False) else {}
+    limits.update(dict(getattr(args, 'limits', []) or []))
     if args.joint_map is None:
         if tubeset.n_tubes == 3:
-            return seed002_joint_map(tubeset)
+            return seed002_joint_map(tubeset, limits)
+        if limits:
+            return JointMap.from_tubeset(tubeset, limits=limits)
         return JointMap.from_tubeset(tubeset)
     try:
         data = safe_load(args.joint_map.read_text(encoding='utf-8'))
     except (OSError, yaml.YAMLError) as error:
         raise ValueError(f'--joint-map {args.joint_map}: cannot read: {error}') from None
+    if limits and isinstance(data, dict):
+        data = {**data, 'limits': {**dict(data.get('limits') or {}), **limits}}
     joint_map = JointMap.from_dict(data)
     if not (joint_map.tube_lengths.size == tubeset.n_tubes
             and abs(joint_map.tube_lengths - tubeset.lengths()).max() < 1e-12):

@@ -7,6 +7,8 @@ import math
 from pathlib import Path
 import sys
 
+from ctr_models.commands.fit import add_limit_option
+
 
 def _range_spec(text: str):
     """Parse ``NAME=LOWER:UPPER[:COUNT]`` (SI units: rad, m)."""
@@ -39,6 +41,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--joint-map', type=Path, default=None,
                         help='YAML/JSON joint map (default: the seed-002 map for a three-tube '
                              'set, one carriage per tube otherwise)')
+    add_limit_option(parser)
     parser.add_argument('--range', dest='ranges', action='append', type=_range_spec,
                         default=[], metavar='NAME=LO:HI[:COUNT]',
                         help='sample a model variable (alpha_2, ..., l_3) over [LO, HI] (rad, '
