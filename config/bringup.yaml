@@ -50,6 +50,14 @@ smoke:
     - name: /cppr/solve_shape
       type: ctr_interfaces/srv/SolveCpprShape
       request: {actuation: [0.002, -0.002]}
+  # The loops' rates over their last diagnostics window, against the configured rates.
+  # Not enforced yet: with every node its own process the stack does not keep these rates on
+  # a 2-core machine (docs/architecture.md, "Open problems"); the smoke prints them.
+  rates:
+    enforce: false
+    min_fraction: 0.95
+    statuses: ['haptic_sim: stylus', 'teleop: loop', 'can_motor_driver: motor loop',
+               'adaptive_estimator: updates']
   # No status of these nodes may be in error at the end (a faulted driver fails the smoke).
   diagnostics_ok: [can_motor_driver, teleop, sim_robot, sensor_ingest, adaptive_estimator,
                    cppr_shape_service]

@@ -4,7 +4,8 @@ sim_robot:
     tubeset_file: tubesets/seed002_three_tube_simulated_truth.yaml   # relative: config/
     integration_step: 0.002        # m (RK4 step of the mechanics model)
     em_rate_hz: 240.0              # seed 002's EM tracker rate
-    ft_rate_hz: 1000.0
+    ft_rate_hz: 250.0              # matched to its consumers: nothing needs 1 kHz wrenches yet
+                                   # (seed 000's shape estimator needs >= 250 Hz)
     tracker_to_base_translation: [0.0, 0.0, 0.0]
     tracker_to_base_quaternion: [0.0, 0.0, 0.0, 1.0]
     em_position_std: 0.0005        # m

@@ -13,3 +13,8 @@ teleop:
     ik_time_limit_s: 0.0005
     ik_max_iterations: 30
     auto_engage: true
+    cycle_trigger: haptic       # a cycle per stylus sample (the master's 1 kHz is the clock)
+    hold_rate_hz: 100.0         # hold set points while the stylus stream is silent
+    tracking_tolerance: 0.002   # m: measured tip this far from the goal is off the goal
+    tracking_warn_after_s: 10.0 # off the goal longer than one lap of the square: WARN
+    tip_timeout_s: 0.5

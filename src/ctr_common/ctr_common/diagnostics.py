@@ -53,3 +53,11 @@ class DiagnosticsTimer:
         msg.header.stamp = self._node.get_clock().now().to_msg()
         msg.status = list(self._callback())
         self._publisher.publish(msg)
+
+
+def rate_diagnostic(achieved_hz: float, configured_hz: float) -> tuple[int, str]:
+    """Level and text for a loop's achieved rate: WARN below 95 %, ERROR below 80 %."""
+    from ctr_common.loop_stats import rate_level
+
+    level = {'ok': OK, 'warn': WARN, 'error': ERROR}[rate_level(achieved_hz, configured_hz)]
+    return level, f'{achieved_hz:.0f} of {configured_hz:.0f} Hz'

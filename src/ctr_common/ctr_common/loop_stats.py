@@ -59,3 +59,39 @@ class LoopStatistics:
             out[f'{label}_p99_s'] = stats.p99
             out[f'{label}_max_s'] = stats.max
         return out
+
+
+class RateWindow:
+    """Achieved rate of a counter between two readings (e.g. one per diagnostics period).
+
+    ``update(count, now_s)`` returns (count - previous count) / (now_s - previous now_s),
+    or NaN on the first reading (there is no window yet).
+    """
+
+    def __init__(self):
+        self._count: float | None = None
+        self._time: float | None = None
+        self.rate_hz = float('nan')
+
+    def update(self, count: float, now_s: float) -> float:
+        """Take a reading; return the rate since the previous one (1/s)."""
+        if self._time is not None and now_s > self._time:
+            self.rate_hz = (count - self._count) / (now_s - self._time)
+        self._count, self._time = count, now_s
+        return self.rate_hz
+
+
+RATE_WARN_FRACTION = 0.95
+RATE_ERROR_FRACTION = 0.80
+
+
+def rate_level(achieved_hz: float, configured_hz: float) -> str:
+    """Say how a loop keeps its rate: 'ok', 'warn' (below 95 %) or 'error' (below 80 %).
+
+    NaN (no window yet) is 'ok': the first reading cannot judge.
+    """
+    if not achieved_hz >= RATE_WARN_FRACTION * configured_hz:
+        if achieved_hz != achieved_hz:          # NaN
+            return 'ok'
+        return 'error' if achieved_hz < RATE_ERROR_FRACTION * configured_hz else 'warn'
+    return 'ok'

@@ -22,7 +22,8 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
-from ctr_common.diagnostics import OK, WARN, DiagnosticsTimer, make_status
+from ctr_common.diagnostics import OK, WARN, DiagnosticsTimer, make_status, rate_diagnostic
+from ctr_common.loop_stats import RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
@@ -76,6 +77,7 @@ class AdaptiveEstimatorNode(Node):
         self.skipped = 0
         self.last_problem = ''
         self._update_times: list[float] = []
+        self._update_rate = RateWindow()
         self._last_publish = -np.inf
         self._published_version = -1
         self.model_pub = self.create_publisher(FourierModelMsg, '/ctr/kinematic_model',
@@ -164,9 +166,17 @@ class AdaptiveEstimatorNode(Node):
         if self._update_times:
             s = summarize(self._update_times)
             values.update(update_median_s=s.median, update_p99_s=s.p99, update_max_s=s.max)
+        # RLS updates per second against the tracker's rate (each update is one published
+        # model): seed 002 adapts at the EM tracker's 240 Hz
+        rate = self._update_rate.update(stats.updates, time.monotonic())
+        updates = {'rate_configured_hz': self.params.publish_rate_hz,
+                   'rate_in_window_hz': rate, 'updates': stats.updates}
         if not self.adapting:
-            return [make_status('adaptive_estimator', WARN, 'adaptation paused', values)]
-        return [make_status('adaptive_estimator', OK, 'adapting', values)]
+            return [make_status('adaptive_estimator', WARN, 'adaptation paused', values),
+                    make_status('adaptive_estimator: updates', OK, 'paused', updates)]
+        level, rate_text = rate_diagnostic(rate, self.params.publish_rate_hz)
+        return [make_status('adaptive_estimator', OK, 'adapting', values),
+                make_status('adaptive_estimator: updates', level, rate_text, updates)]
 
 
 def main(args=None) -> int:

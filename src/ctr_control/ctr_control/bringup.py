@@ -85,8 +85,23 @@ class Expectation:
     request: dict | None = None
 
 
+@dataclass(frozen=True)
+class RateCheck:
+    """Smoke check of loop rates: each listed status's window rate against its configured one.
+
+    The statuses carry ``rate_in_window_hz`` and ``rate_configured_hz``. With ``enforce``
+    false the check is printed but does not fail the run (the stack does not yet keep its
+    rates on every machine: docs/architecture.md, "Open problems"). Listed statuses are left
+    out of ``diagnostics_ok``: their level is the rate's, judged here.
+    """
+
+    statuses: tuple[str, ...]
+    min_fraction: float = 0.95
+    enforce: bool = True
+
+
 def load_bringup(path: Path) -> tuple[list[NodeEntry], list[Expectation], dict | None,
-                                      list[str]]:
+                                      list[str], RateCheck | None]:
     """Parse a bring-up file; raise BringupError naming the offending field."""
     try:
         data = yaml.safe_load(path.read_text(encoding='utf-8'))
@@ -124,7 +139,24 @@ def load_bringup(path: Path) -> tuple[list[NodeEntry], list[Expectation], dict |
         raise BringupError(f"{path}: smoke.tracking: needs 'actual', 'goal', 'within_m', "
                            "'hold_s'")
     diagnostics_ok = [str(n) for n in smoke.get('diagnostics_ok') or []]
-    return nodes, checks, tracking, diagnostics_ok
+    return nodes, checks, tracking, diagnostics_ok, _rate_check(path, smoke.get('rates'))
+
+
+def _rate_check(path: Path, spec) -> RateCheck | None:
+    if spec is None:
+        return None
+    where = f'{path}: smoke.rates'
+    if not isinstance(spec, dict) or not isinstance(spec.get('statuses'), list) \
+            or not spec['statuses']:
+        raise BringupError(f"{where}: needs a non-empty 'statuses' list")
+    fraction = spec.get('min_fraction', 0.95)
+    if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) \
+            or not 0 < fraction <= 1:
+        raise BringupError(f'{where}.min_fraction: expected a number in (0, 1], got {fraction!r}')
+    enforce = spec.get('enforce', True)
+    if not isinstance(enforce, bool):
+        raise BringupError(f'{where}.enforce: expected true or false, got {enforce!r}')
+    return RateCheck(tuple(str(n) for n in spec['statuses']), float(fraction), enforce)
 
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -263,9 +295,15 @@ class DiagnosticsWatch:
         from diagnostic_msgs.msg import DiagnosticArray
         import rclpy
 
+        from ctr_common.node_runner import make_executor
+
         self.node = rclpy.create_node(name)
         self.latest: dict[str, object] = {}
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_array, 50)
+        # one executor for the probe's life (rclpy.spin_once(node) adds and removes the node
+        # on the global executor at every call: a third of a core at the bench's rates)
+        self.executor = make_executor()
+        self.executor.add_node(self.node)
 
     def _on_array(self, msg) -> None:
         for status in msg.status:
@@ -273,8 +311,7 @@ class DiagnosticsWatch:
 
     def spin_once(self, timeout_s: float) -> None:
         """Process pending callbacks, waiting at most ``timeout_s``."""
-        import rclpy
-        rclpy.spin_once(self.node, timeout_sec=timeout_s)
+        self.executor.spin_once(timeout_sec=timeout_s)
 
     def statuses_of(self, node_name: str) -> list:
         """Statuses named ``node_name`` or ``node_name: ...`` (the stack's convention)."""
@@ -283,6 +320,7 @@ class DiagnosticsWatch:
 
     def destroy(self) -> None:
         """Destroy the probe node."""
+        self.executor.remove_node(self.node)
         self.node.destroy_node()
 
 
@@ -292,7 +330,6 @@ def _import_type(type_name: str):
 
 
 def _check_topics_and_services(probe, checks, supervisor, deadline) -> bool:
-    import rclpy
     from rclpy.qos import qos_profile_sensor_data
 
     node = probe.node
@@ -321,8 +358,8 @@ def _check_topics_and_services(probe, checks, supervisor, deadline) -> bool:
             response = None
             if passed:
                 future = client.call_async(srv_type.Request(**(c.request or {})))
-                rclpy.spin_until_future_complete(
-                    node, future, timeout_sec=max(0.1, deadline - time.monotonic()))
+                probe.executor.spin_until_future_complete(
+                    future, timeout_sec=max(0.1, deadline - time.monotonic()))
                 response = future.result()
                 passed = response is not None
             text = str(response)[:200] if response is not None else ''
@@ -374,13 +411,16 @@ def _check_tracking(probe, spec: dict, supervisor, deadline) -> bool:
     return False
 
 
-def _check_diagnostics(probe, node_names: Sequence[str]) -> bool:
-    """No status of the named nodes may be ERROR or STALE now (WARN is reported, allowed)."""
+def _check_diagnostics(probe, node_names: Sequence[str], skip: Sequence[str] = ()) -> bool:
+    """No status of the named nodes may be ERROR or STALE now (WARN is reported, allowed).
+
+    Statuses named in ``skip`` (the loop-rate statuses of a RateCheck) are judged there.
+    """
     ok = True
     for _ in range(25):          # half a second to collect fresh statuses
         probe.spin_once(0.02)
     for name in node_names:
-        statuses = probe.statuses_of(name)
+        statuses = [s for s in probe.statuses_of(name) if s.name not in skip]
         if not statuses:
             print(f'[smoke] diagnostics of {name}: NONE', flush=True)
             ok = False
@@ -393,16 +433,39 @@ def _check_diagnostics(probe, node_names: Sequence[str]) -> bool:
     return ok
 
 
+def _check_rates(probe, spec: RateCheck) -> bool:
+    """Each listed loop's rate over its last diagnostics window against its configured rate."""
+    ok = True
+    for name in spec.statuses:
+        status = probe.latest.get(name)
+        values = {kv.key: kv.value for kv in status.values} if status is not None else {}
+        try:
+            achieved = float(values['rate_in_window_hz'])
+            configured = float(values['rate_configured_hz'])
+        except (KeyError, ValueError):
+            print(f'[smoke] rate {name}: NO RATE REPORTED', flush=True)
+            ok = False
+            continue
+        kept = achieved >= spec.min_fraction * configured
+        ok = ok and kept
+        word = 'OK' if kept else ('NOT KEPT' if spec.enforce else 'NOT KEPT (not enforced)')
+        print(f'[smoke] rate {name}: {achieved:.1f} of {configured:.0f} Hz '
+              f'(needs {100 * spec.min_fraction:.0f} %) {word}', flush=True)
+    return ok or not spec.enforce
+
+
 def run_smoke(checks: Sequence[Expectation], tracking: dict | None,
               diagnostics_ok: Sequence[str], supervisor: Supervisor, probe,
-              timeout_s: float) -> bool:
+              timeout_s: float, rates: RateCheck | None = None) -> bool:
     """Check every expectation against the running nodes; print what was exchanged."""
     deadline = time.monotonic() + timeout_s
     ok = _check_topics_and_services(probe, checks, supervisor, deadline)
     if tracking:
         ok = _check_tracking(probe, tracking, supervisor, deadline) and ok
     if diagnostics_ok:
-        ok = _check_diagnostics(probe, diagnostics_ok) and ok
+        ok = _check_diagnostics(probe, diagnostics_ok, rates.statuses if rates else ()) and ok
+    if rates:
+        ok = _check_rates(probe, rates) and ok
     return ok
 
 
@@ -442,6 +505,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--settle', type=float, default=10.0,
                         help='bench: seconds to let the stack settle before measuring '
                              '(default 10)')
+    parser.add_argument('--all-topics', action='store_true',
+                        help='bench: count the 1 kHz topics too (costs the probe CPU)')
     parser.add_argument('--json', type=Path, metavar='FILE',
                         help='bench: also write the report to FILE as JSON')
     parser.add_argument('--stop-timeout', type=float, default=15.0,
@@ -453,7 +518,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for sig in STOP_SIGNALS:
         signal.signal(sig, lambda *_: stop_requested.set())
     try:
-        nodes, checks, tracking, diagnostics_ok = load_bringup(args.config)
+        nodes, checks, tracking, diagnostics_ok, rates = load_bringup(args.config)
     except BringupError as exc:
         print(f'ctr-bringup: error: {exc}', file=sys.stderr)
         return 2
@@ -467,11 +532,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         supervisor.start(probe)
         if args.smoke:
-            ok = run_smoke(checks, tracking, diagnostics_ok, supervisor, probe, args.timeout)
+            ok = run_smoke(checks, tracking, diagnostics_ok, supervisor, probe, args.timeout,
+                           rates)
             ok = ok and not stop_requested.is_set()
         elif args.bench is not None:
             from ctr_control.stack_bench import run_bench, write_report
-            report = run_bench(supervisor, probe, args.bench, args.settle, args.config.parent)
+            report = run_bench(supervisor, probe, args.bench, args.settle, args.config.parent,
+                               args.all_topics)
             write_report(report, args.json)
             ok = not report['exited_nodes'] and not stop_requested.is_set()
         else:

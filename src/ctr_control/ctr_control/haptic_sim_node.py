@@ -22,8 +22,8 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from std_srvs.srv import SetBool, Trigger
 
-from ctr_common.diagnostics import OK, DiagnosticsTimer, make_status
-from ctr_common.loop_stats import LoopStatistics
+from ctr_common.diagnostics import DiagnosticsTimer, make_status, rate_diagnostic
+from ctr_common.loop_stats import LoopStatistics, RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterSpec, declare_parameters
 from ctr_models.trajectories import SquareTrajectory
@@ -68,6 +68,7 @@ class HapticSimNode(Node):
         self._t0 = time.monotonic()
         self._held_at: float | None = 0.0 if p.trajectory == 'hold' else None
         self.stats = LoopStatistics(1.0 / p.rate_hz)
+        self._rate = RateWindow()
         self.publisher = self.create_publisher(PoseStamped, '/haptic/measured_cp',
                                                qos_profile_sensor_data)
         self.create_service(Trigger, '~/restart', self._on_restart)
@@ -113,8 +114,11 @@ class HapticSimNode(Node):
 
     def _diagnostics(self):
         summary = self.stats.summary()
-        return [make_status('haptic_sim: stylus', OK,
-                            'holding' if self._held_at is not None else 'tracing', summary)]
+        rate = self._rate.update(self.stats.cycles, time.monotonic())
+        summary.update(rate_configured_hz=self.params.rate_hz, rate_in_window_hz=rate)
+        level, rate_text = rate_diagnostic(rate, self.params.rate_hz)
+        state = 'holding' if self._held_at is not None else 'tracing'
+        return [make_status('haptic_sim: stylus', level, f'{state} at {rate_text}', summary)]
 
 
 def main(args=None) -> int:

@@ -38,9 +38,14 @@ from ctr_models.timing import machine_description
 # them apart. In simulation the driver's process also hosts the simulated amplifiers.
 ROBOT_PC_NODES = ('can_motor_driver', 'teleop', 'sensor_ingest', 'adaptive_estimator',
                   'cppr_shape_service')
-BENCH_TOPICS = (
+# The 1 kHz streams are counted only with --all-topics: receiving them costs the probe
+# about a tenth of a core each, which the stack under test then lacks; their rates are the
+# publishing loops' own (haptic_sim: stylus, teleop) in the loop table.
+FAST_TOPICS = (
     ('/haptic/measured_cp', 'geometry_msgs/msg/PoseStamped'),
     ('/ctr/joint_command', 'sensor_msgs/msg/JointState'),
+)
+BENCH_TOPICS = (
     ('/ctr/joint_states', 'sensor_msgs/msg/JointState'),
     ('/sim/true_joint_states', 'sensor_msgs/msg/JointState'),
     ('/em_tracker/raw', 'geometry_msgs/msg/PoseStamped'),
@@ -213,9 +218,9 @@ def _haptic_square(config_dir: Path) -> dict:
             'trajectory': p.get('trajectory', 'square')}
 
 
-def run_bench(supervisor, probe, seconds: float, settle_s: float, config_dir: Path) -> dict:
+def run_bench(supervisor, probe, seconds: float, settle_s: float, config_dir: Path,
+              all_topics: bool = False) -> dict:
     """Measure the running stack for ``seconds``; return the report (see the module doc)."""
-    import rclpy
     from rclpy.qos import QoSProfile, qos_profile_sensor_data
     from std_srvs.srv import Trigger
 
@@ -223,7 +228,8 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, config_dir: Pa
 
     node = probe.node
     rec = BenchRecorder()
-    for name, type_name in BENCH_TOPICS:
+    topics = (FAST_TOPICS if all_topics else ()) + BENCH_TOPICS
+    for name, type_name in topics:
         node.create_subscription(_import_type(type_name), name,
                                  lambda _msg, n=name: rec.on_topic(n),
                                  qos_profile_sensor_data, raw=True)
@@ -239,11 +245,19 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, config_dir: Pa
 
     print(f'[bench] settling for {settle_s:.0f} s', flush=True)
     spin_for(settle_s)
+    # another stack on the same ROS domain would mix its diagnostics and topics into ours
+    foreign = {topic: node.count_publishers(topic) for topic in
+               ('/haptic/measured_cp', '/ctr/joint_command', '/ctr/joint_states')}
+    foreign = {t: n for t, n in foreign.items() if n > 1}
+    if foreign:
+        print(f'[bench] WARNING: more than one publisher on {foreign}: another stack runs on '
+              f'ROS_DOMAIN_ID {os.environ.get("ROS_DOMAIN_ID", "0")}; figures are mixed',
+              file=sys.stderr, flush=True)
     square = _haptic_square(config_dir)
     client = node.create_client(Trigger, '/haptic_sim/restart')
     if client.wait_for_service(timeout_sec=5.0):
         future = client.call_async(Trigger.Request())
-        rclpy.spin_until_future_complete(node, future, timeout_sec=5.0)
+        probe.executor.spin_until_future_complete(future, timeout_sec=5.0)
     pids = {name: p.pid for name, p in supervisor.processes.items() if p.poll() is None}
     cpu0 = {name: cpu_seconds(pid) for name, pid in pids.items()}
     rss0 = {name: rss_bytes(pid) for name, pid in pids.items()}
@@ -266,17 +280,19 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, config_dir: Pa
             continue
         nodes[name] = {'cpu_percent': 100.0 * cpu / elapsed, 'rss_start_mb': rss0[name] / 2**20,
                        'rss_end_mb': rss / 2**20, 'rss_growth_mb': (rss - rss0[name]) / 2**20}
-    return _report(rec, nodes, elapsed, own, load0, square, supervisor)
+    report = _report(rec, nodes, elapsed, own, load0, square, supervisor, topics)
+    report['foreign_publishers'] = foreign
+    return report
 
 
 def _report(rec: BenchRecorder, nodes: dict, elapsed: float, probe_cpu_s: float, load0,
-            square: dict, supervisor) -> dict:
+            square: dict, supervisor, topic_list) -> dict:
     cpu = [v['cpu_percent'] for v in nodes.values() if 'cpu_percent' in v]
     robot = [v['cpu_percent'] for n, v in nodes.items()
              if n in ROBOT_PC_NODES and 'cpu_percent' in v]
     loops = {name: summarize_loop(snaps) for name, snaps in sorted(rec.loops.items())
              if len(snaps) >= 2}
-    topics = {name: rec.topic_counts.get(name, 0) / elapsed for name, _ in BENCH_TOPICS}
+    topics = {name: rec.topic_counts.get(name, 0) / elapsed for name, _ in topic_list}
     tracking: dict = {'samples': len(rec.tip_times), 'square': square}
     if rec.tip_times and square['trajectory'] == 'square':
         errors = distance_to_square(np.array(rec.tip_points), square['center'], square['side'])
@@ -356,6 +372,8 @@ def format_report(report: dict) -> str:
                   f'{"; ".join(d["drive_faults"]) or "none"}']
     if report['exited_nodes']:
         lines.append(f'NODES EXITED: {", ".join(report["exited_nodes"])}')
+    if report.get('foreign_publishers'):
+        lines.append(f'ANOTHER STACK ON THIS ROS DOMAIN: {report["foreign_publishers"]}')
     return '\n'.join(lines)
 
 

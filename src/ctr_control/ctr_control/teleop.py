@@ -39,6 +39,7 @@ class TeleopCommand:
     holding: bool
     reason: str
     ik: IKResult | None = None
+    goal: np.ndarray | None = None     # the tip goal of this cycle (m), None while holding
 
 
 @dataclass
@@ -185,4 +186,5 @@ class TeleopController:
             c.velocity_limited += 1
         self._command = self._command + limited
         return TeleopCommand(self._command.copy(), limited / dt, False,
-                             'tracking' if result.success else 'nearest reachable', result)
+                             'tracking' if result.success else 'nearest reachable', result,
+                             goal)

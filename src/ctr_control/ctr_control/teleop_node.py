@@ -5,13 +5,22 @@ stylus pose is kept), ``/ctr/joint_states`` (sensor_msgs/JointState from the dri
 engage from where the robot is) and ``/ctr/kinematic_model`` (ctr_interfaces/FourierModel,
 transient-local: the estimator's newest model). Publishes ``/ctr/joint_command``
 (sensor_msgs/JointState: position set points and velocity feed-forward, reliable, depth 1)
-every cycle. Services: ``~/engage`` (std_srvs/SetBool). Each cycle is timed
+every cycle. Services: ``~/engage`` (std_srvs/SetBool).
+
+A cycle runs on each stylus sample (``cycle_trigger: haptic``, the default: the haptic
+device's 1 kHz servo loop is the clock, as with seed 002's Phantom Omni, and no 1 kHz timer
+of its own costs a wake-up every millisecond), or on a timer at ``rate_hz``
+(``cycle_trigger: timer``). With the haptic trigger a timer at ``hold_rate_hz`` keeps
+publishing hold set points while the stylus stream is silent, so the driver's command
+watchdog sees a controller that is alive and holding. Each cycle is timed
 (:class:`ctr_common.loop_stats.LoopStatistics`: overruns of the period are counted and
 reported on /diagnostics with the IK's own figures). The work is done by
 :class:`ctr_control.teleop.TeleopController`.
 """
 from __future__ import annotations
 
+from collections import deque
+import math
 import sys
 import time
 
@@ -22,13 +31,13 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
-from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status
-from ctr_common.loop_stats import LoopStatistics
+from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status, rate_diagnostic
+from ctr_common.loop_stats import LoopStatistics, RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
-from ctr_control.ingest import quaternion_to_matrix
-from ctr_control.messages import joint_positions
+from ctr_control.ingest import quaternion_z_axis
+from ctr_control.messages import joint_positions, stamp_seconds
 from ctr_control.qos import COMMAND_QOS, MODEL_QOS
 from ctr_control.teleop import TeleopController
 from ctr_interfaces.msg import FourierModel as FourierModelMsg
@@ -59,6 +68,16 @@ class TeleopNode(Node):
         ParameterSpec('ik_max_iterations', 30, 'Iteration cap of one IK solve.', min=1,
                       max=1000),
         ParameterSpec('auto_engage', True, 'Engage as soon as joints and stylus are seen.'),
+        ParameterSpec('cycle_trigger', 'haptic', "'haptic' (a cycle per stylus sample) or "
+                      "'timer' (a cycle every 1/rate_hz).", choices=('haptic', 'timer')),
+        ParameterSpec('tracking_tolerance', 0.002, 'Measured tip farther than this from '
+                      "the goal (m) counts as off the goal.", min=1e-5, max=0.1),
+        ParameterSpec('tracking_warn_after_s', 10.0, 'Off the goal for longer than this (s; '
+                      "seed 002's square: one lap) is WARN.", min=0.0, max=600.0),
+        ParameterSpec('tip_timeout_s', 0.5, '/ctr/tip_measured older than this (s) is '
+                      'stale (reported; teleop runs without it).', min=1e-3, max=60.0),
+        ParameterSpec('hold_rate_hz', 100.0, "With cycle_trigger 'haptic': hold set points "
+                      'per second while the stylus stream is silent.', min=10.0, max=1000.0),
     )
 
     def __init__(self, **node_kwargs):
@@ -91,8 +110,22 @@ class TeleopNode(Node):
                                  MODEL_QOS)
         self.create_subscription(PoseStamped, '/haptic/measured_cp', self._on_haptic,
                                  qos_profile_sensor_data)
+        # The measured (registered, filtered) tip against the goal of its instant: how well
+        # the loop really tracks, which the IK residual (model space) cannot tell.
+        self.create_subscription(PoseStamped, '/ctr/tip_measured', self._on_tip,
+                                 qos_profile_sensor_data)
+        self._goals: deque[tuple[float, np.ndarray]] = deque(maxlen=512)
+        self.tip_error_m = float('nan')
+        self._tip_time: float | None = None
+        self._off_goal_since: float | None = None
+        self._rate = RateWindow()
+        self._ik_failures_seen = 0
         self.create_service(SetBool, '~/engage', self._on_engage)
-        self.create_timer(1.0 / p.rate_hz, self._cycle)
+        self._last_cycle = -float('inf')
+        if p.cycle_trigger == 'timer':
+            self.create_timer(1.0 / p.rate_hz, self._cycle)
+        else:
+            self.create_timer(1.0 / p.hold_rate_hz, self._cycle_if_silent)
         DiagnosticsTimer(self, self._diagnostics)
 
     def _now(self) -> float:
@@ -109,8 +142,27 @@ class TeleopNode(Node):
             self.controller.counters.last_problem = 'non-finite stylus pose dropped'
             return
         self._haptic_position = position
-        self._haptic_direction = quaternion_to_matrix(quat)[:, 2]
+        self._haptic_direction = quaternion_z_axis(quat)
         self._haptic_time = self._now()
+        if self.params.cycle_trigger == 'haptic':
+            self._cycle()
+
+    def _on_tip(self, msg: PoseStamped) -> None:
+        stamp = stamp_seconds(msg.header.stamp)
+        goal = next((g for t, g in reversed(self._goals) if t <= stamp), None)
+        self._tip_time = self._now()
+        if goal is None:        # holding, or the sample is older than the goals kept
+            self.tip_error_m = float('nan')
+            self._off_goal_since = None
+            return
+        p = msg.pose.position
+        self.tip_error_m = math.sqrt((p.x - goal[0]) ** 2 + (p.y - goal[1]) ** 2 +
+                                     (p.z - goal[2]) ** 2)
+        if self.tip_error_m > self.params.tracking_tolerance:
+            if self._off_goal_since is None:
+                self._off_goal_since = stamp
+        else:
+            self._off_goal_since = None
 
     def _on_joints(self, msg: JointState) -> None:
         joints = joint_positions(msg, self.joint_names)
@@ -144,16 +196,23 @@ class TeleopNode(Node):
         return response
 
     # -- the loop -----------------------------------------------------------------------------
+    def _cycle_if_silent(self) -> None:
+        """Hold timer (haptic trigger): run a cycle if no stylus sample ran one lately."""
+        if time.perf_counter() - self._last_cycle > 2.0 / self.params.rate_hz:
+            self._cycle()
+
     def _cycle(self) -> None:
-        start = time.perf_counter()
+        start = self._last_cycle = time.perf_counter()
         c = self.controller
         if not c.engaged and self.params.auto_engage and self._haptic_position is not None:
             c.engage(self._haptic_position)
         if c.command is None:          # nothing measured yet: command nothing
             self.stats.record(start, time.perf_counter())
             return
-        cmd = c.step(self._now(), self._haptic_position, self._haptic_direction,
-                     self._haptic_time)
+        now = self._now()
+        cmd = c.step(now, self._haptic_position, self._haptic_direction, self._haptic_time)
+        if cmd.goal is not None:
+            self._goals.append((now, cmd.goal))
         msg = self._command
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.position = cmd.positions.tolist()
@@ -176,24 +235,50 @@ class TeleopNode(Node):
                                    f'{msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}')
 
     def _diagnostics(self):
+        """Two statuses: 'teleop' (control: engaged, goals reached) and 'teleop: loop' (rate)."""
         c = self.controller.counters
-        values = dict(self.stats.summary())
-        values.update({'engaged': self.controller.engaged, 'holds': c.holds,
-                       'ik_failures': c.ik_failures, 'ik_time_max_s': c.ik_time_max_s,
-                       'ik_iterations_max': c.ik_iterations_max,
-                       'velocity_limited_cycles': c.velocity_limited,
-                       'invalid_goals': c.invalid_goals, 'model_version':
-                       self.controller.model.version, 'model_updates': self.model_updates,
-                       'rejected_models': self.rejected_models, 'last_problem': c.last_problem})
-        if self.controller.command is None:
-            return [make_status('teleop', WARN, 'waiting for /ctr/joint_states', values)]
-        if not self.controller.engaged:
-            return [make_status('teleop', WARN, 'not engaged: holding', values)]
-        if self._haptic_time is None or self._now() - self._haptic_time > \
-                self.params.haptic_timeout_s:
-            return [make_status('teleop', ERROR, 'haptic stream stale: holding', values)]
-        return [make_status('teleop', OK, 'tracking the master', values)]
+        now = self._now()
+        p = self.params
+        rate = self._rate.update(self.stats.cycles, time.perf_counter())
+        failures = c.ik_failures - self._ik_failures_seen
+        self._ik_failures_seen = c.ik_failures
+        off_for = 0.0 if self._off_goal_since is None else now - self._off_goal_since
+        tip_stale = self._tip_time is None or now - self._tip_time > p.tip_timeout_s
+        values = {'engaged': self.controller.engaged, 'holds': c.holds,
+                  'ik_failures': c.ik_failures, 'ik_failures_in_window': failures,
+                  'ik_time_max_s': c.ik_time_max_s, 'ik_iterations_max': c.ik_iterations_max,
+                  'velocity_limited_cycles': c.velocity_limited,
+                  'invalid_goals': c.invalid_goals,
+                  'model_version': self.controller.model.version,
+                  'model_updates': self.model_updates, 'rejected_models': self.rejected_models,
+                  'tip_error_m': self.tip_error_m, 'off_goal_for_s': off_for,
+                  'tip_measured_stale': tip_stale, 'last_problem': c.last_problem}
+        loop = dict(self.stats.summary(), rate_configured_hz=p.rate_hz,
+                    rate_in_window_hz=rate, cycle_trigger=p.cycle_trigger)
+        loop_level, rate_text = rate_diagnostic(rate, p.rate_hz)
+        return [make_status('teleop', *self._judge(failures, off_for, tip_stale), values),
+                make_status('teleop: loop', loop_level, rate_text, loop)]
 
+    def _judge(self, ik_failures: int, off_for: float, tip_stale: bool) -> tuple[int, str]:
+        """Level and message of the control status: OK only while the goals are reached."""
+        p = self.params
+        if self.controller.command is None:
+            return WARN, 'waiting for /ctr/joint_states'
+        if not self.controller.engaged:
+            return WARN, 'not engaged: holding'
+        if self._haptic_time is None or self._now() - self._haptic_time > p.haptic_timeout_s:
+            return ERROR, 'haptic stream stale: holding'
+        problems = []
+        if ik_failures:
+            problems.append(f'goal unreachable (nearest reachable) in {ik_failures} cycles')
+        if off_for > p.tracking_warn_after_s:
+            problems.append(f'tip {self.tip_error_m * 1e3:.2f} mm from the goal for '
+                            f'{off_for:.0f} s (tolerance {p.tracking_tolerance * 1e3:.2f} mm)')
+        tip = ('tip error n/a (no /ctr/tip_measured)' if tip_stale else
+               f'tip error {self.tip_error_m * 1e3:.2f} mm')
+        if problems:
+            return WARN, '; '.join(problems) + f'; {tip}'
+        return OK, f'tracking the master; {tip}'
 
 def main(args=None) -> int:
     """Entry point of the ``teleop`` executable."""

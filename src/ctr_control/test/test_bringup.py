@@ -1,5 +1,6 @@
 """Bring-up files: the shipped one is complete and ordered; bad ones name the field."""
 from pathlib import Path
+import re
 
 import pytest
 
@@ -9,7 +10,7 @@ CONFIG = Path(__file__).resolve().parents[3] / 'config'
 
 
 def test_shipped_bringup_lists_the_loop_with_the_driver_last():
-    nodes, checks, tracking, diagnostics_ok = load_bringup(CONFIG / 'bringup.yaml')
+    nodes, checks, tracking, diagnostics_ok, rates = load_bringup(CONFIG / 'bringup.yaml')
     names = [n.name for n in nodes]
     assert names[-1] == 'can_motor_driver'
     assert {'haptic_sim', 'teleop', 'sim_robot', 'sensor_ingest', 'adaptive_estimator',
@@ -41,4 +42,23 @@ def test_stop_last_must_be_a_boolean(tmp_path):
     path = tmp_path / 'b.yaml'
     path.write_text('nodes:\n  - {name: a, executable: a, stop_last: yes please}\n')
     with pytest.raises(BringupError, match=r'nodes\[0\]\.stop_last'):
+        load_bringup(path)
+
+
+def test_shipped_rate_check_names_loop_statuses_of_listed_nodes():
+    nodes, _, _, _, rates = load_bringup(CONFIG / 'bringup.yaml')
+    names = {n.name for n in nodes}
+    assert rates is not None and rates.min_fraction == 0.95
+    assert {s.split(':')[0] for s in rates.statuses} <= names
+
+
+@pytest.mark.parametrize('rates, needle', [
+    ('  rates: {statuses: []}\n', "smoke.rates: needs a non-empty 'statuses' list"),
+    ("  rates: {statuses: ['a: loop'], min_fraction: 1.5}\n", 'smoke.rates.min_fraction'),
+    ("  rates: {statuses: ['a: loop'], enforce: maybe}\n", 'smoke.rates.enforce'),
+])
+def test_bad_rate_check_named(tmp_path, rates, needle):
+    path = tmp_path / 'b.yaml'
+    path.write_text('nodes:\n  - {name: a, executable: a}\nsmoke:\n' + rates)
+    with pytest.raises(BringupError, match=re.escape(needle)):
         load_bringup(path)

@@ -10,6 +10,7 @@ from ctr_control.ingest import (
     WrenchBias,
     matrix_to_quaternion,
     quaternion_to_matrix,
+    quaternion_z_axis,
 )
 
 
@@ -28,6 +29,25 @@ def test_quaternion_matrix_round_trip_and_known_value():
         q /= np.linalg.norm(q)
         q = q if q[3] >= 0 else -q
         assert matrix_to_quaternion(quaternion_to_matrix(q)) == pytest.approx(q, abs=1e-10)
+
+
+def test_scalar_conversions_agree_with_scipy():
+    """The hand-written per-message conversions against scipy's Rotation (the reference)."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(7)
+    quats = rng.normal(size=(500, 4)) * rng.uniform(0.1, 10.0, size=(500, 1))   # unnormalised
+    # rotations near 180 deg about each axis: each branch of Shepperd's method
+    quats[:3] = [[1.0, 1e-9, 0.0, 1e-9], [0.0, 1.0, 1e-9, 0.0], [1e-9, 0.0, 1.0, 0.0]]
+    for q in quats:
+        reference = Rotation.from_quat(q)
+        assert quaternion_to_matrix(q) == pytest.approx(reference.as_matrix(), abs=1e-12)
+        assert quaternion_z_axis(q) == pytest.approx(reference.as_matrix()[:, 2], abs=1e-12)
+        assert matrix_to_quaternion(reference.as_matrix()) == pytest.approx(
+            reference.as_quat(canonical=True), abs=1e-9)
+    for bad in ([0.0, 0.0, 0.0, 0.0], [np.nan, 0.0, 0.0, 1.0]):
+        with pytest.raises(ValueError, match='finite and non-zero'):
+            quaternion_to_matrix(bad)
 
 
 def test_rigid_transform_applies_and_validates():

@@ -15,7 +15,6 @@ ramp to zero and the drives are disabled before the process exits.
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
 
@@ -26,7 +25,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status
+from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status, rate_diagnostic
+from ctr_common.loop_stats import RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, declare_parameters
 from ctr_hw_can.busload import BusLoadError
@@ -90,6 +90,7 @@ class CanMotorDriverNode(Node):
                 self.sim_bus, self.config.joints, dynamics, sync_timeout_s=p.sim_sync_timeout_s)
         self.commands_rejected_text = ''
         self._last_command: JointState | None = None    # the newest accepted set point
+        self._loop_rate = RateWindow()
         self.states_pub = self.create_publisher(JointState, '/ctr/joint_states',
                                                 qos_profile_sensor_data)
         self.create_subscription(JointState, '/ctr/joint_command', self._on_command, COMMAND_QOS)
@@ -215,16 +216,19 @@ class CanMotorDriverNode(Node):
                   'rate_achieved_hz': loop.achieved_rate_hz, 'cycles': loop.cycles,
                   'overruns': loop.overruns, 'cycle_time_median_s': loop.cycle_median_s,
                   'cycle_time_p99_s': loop.cycle_p99_s, 'cycle_time_max_s': loop.cycle_max_s,
+                  'period_median_s': loop.period_median_s,
                   'period_p99_s': loop.period_p99_s, 'period_max_s': loop.period_max_s}
         if latencies:
             ordered = sorted(latencies)
             values['command_to_frame_median_s'] = ordered[len(ordered) // 2]
             values['command_to_frame_max_s'] = ordered[-1]
-        slow = (math.isfinite(loop.achieved_rate_hz)
-                and loop.achieved_rate_hz < 0.95 * loop.configured_rate_hz)
-        return make_status(f'{self.NODE_NAME}: motor loop', WARN if slow else OK,
-                           f'{loop.achieved_rate_hz:.1f} of {loop.configured_rate_hz:.0f} Hz, '
-                           f'{loop.overruns} overruns', values)
+        # the rate over the last diagnostics period, not since start: a loop that slows down
+        # now must not hide behind a good past
+        rate = self._loop_rate.update(loop.cycles, time.monotonic())
+        values['rate_in_window_hz'] = rate
+        level, rate_text = rate_diagnostic(rate, loop.configured_rate_hz)
+        return make_status(f'{self.NODE_NAME}: motor loop', level,
+                           f'{rate_text}, {loop.overruns} overruns since start', values)
 
     def _drive_status(self, status, drive):
         faults = [f for f in status.faults if f.node_id == drive.node_id]
