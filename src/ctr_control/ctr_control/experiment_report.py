@@ -184,7 +184,9 @@ def write_report(directory: Path, square: dict, circle: dict, settings: dict) ->
         '',
         f'Written {datetime.datetime.now().isoformat(timespec="seconds")}; load average '
         f'{load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}. Model `{settings["model"]}`, simulated '
-        f'robot `{settings["true_tubes"]}`, mechanics step {settings["step"]} m.',
+        f'robot `{settings["true_tubes"]}`, mechanics step {settings["step"]} m, registration '
+        f'error {settings.get("registration_error_deg", 0.0)} deg about z and '
+        f'{settings.get("registration_error_mm", [0.0, 0.0, 0.0])} mm.',
         '',
         '## Square (section III-A): adaptation in a region of the workspace',
         '',

@@ -36,6 +36,7 @@ from ctr_common.paths import resolve_config_path
 from ctr_control.ingest import RigidTransform, TipPositionFilter
 from ctr_control.sim_robot import SensorNoise, SimulatedRobot
 from ctr_control.teleop import TeleopController
+from ctr_models.cli_util import float_list, join_negative_values
 from ctr_models.fourier import FourierModel
 from ctr_models.ik import IKSolver
 from ctr_models.joints import seed002_joint_map
@@ -65,6 +66,13 @@ class ExperimentSettings:
     forgetting: float = 1.0
     max_velocity: tuple = (1.5, 1.5, 1.5, 0.03, 0.03)
     seed: int = 0
+    # Registration error (seed 002: "registration error could also be present here and would
+    # correspond to a rigid body displacement"): the tracker-to-robot registration that
+    # ingest uses is off by this rotation about the robot's z axis (deg) and translation (m),
+    # so the controller's frame sees the true tip at R (p - t) ... as the seed's tracker did;
+    # errors are measured in the registered frame, as the seed measured them.
+    registration_error_deg: float = 0.0
+    registration_error_m: tuple = (0.0, 0.0, 0.0)
 
 
 @dataclass
@@ -208,6 +216,10 @@ class ClosedLoop:
         self.alpha = 1.0 if settings.motor_time_constant_s <= 0 else \
             1.0 - np.exp(-self.dt / settings.motor_time_constant_s)
         self.steps_per_lap = int(round(trajectory.period / self.dt))
+        angle = math.radians(settings.registration_error_deg)
+        c, s = math.cos(angle), math.sin(angle)
+        self.registration = RigidTransform(np.array([[c, -s, 0.0], [s, c, 0.0], [0, 0, 1.0]]),
+                                           np.asarray(settings.registration_error_m, float))
         self.k = 0
         self.laps_done = 0
         self.rls_updates = 0
@@ -222,7 +234,7 @@ class ClosedLoop:
             command = self.teleop.step(t, goal, self.direction, t)
             self.joints = self.joints + self.alpha * (command.positions - self.joints)
             if self.k % self.em_every == 0 and self.robot.update(self.joints) is None:
-                tip = self.robot.tip_position.copy()
+                tip = self.registration.apply(self.robot.tip_position)
                 errors.append(float(np.linalg.norm(tip - goal)))
                 tr = self.trace
                 tr.t.append(t)
@@ -231,7 +243,7 @@ class ClosedLoop:
                 tr.lap.append(self.laps_done)
                 tr.adapting.append(adapt)
                 position, _ = self.robot.em_sample()
-                measured = self.robot.tracker_to_base.apply(position)
+                measured = self.registration.apply(self.robot.tracker_to_base.apply(position))
                 if self.filter.update(t, measured) is None and adapt:
                     if self.estimator.update(self.joints, self.filter.position):
                         self.rls_updates += 1
@@ -373,7 +385,9 @@ def square_report(model, args, progress: bool = True) -> dict:
     square = SquareTrajectory()
     for adapt in (False, True):
         settings = ExperimentSettings(laps=args.laps, adapt=adapt,
-                                      motor_time_constant_s=args.motor_time_constant)
+                                      motor_time_constant_s=args.motor_time_constant,
+                                      registration_error_deg=args.registration_error_deg,
+                                      registration_error_m=_metres(args))
         robot = build_robot(args.true_tubes, args.step, settings)
         total = int(round(square.period * settings.teleop_rate_hz)) * settings.laps
         bar = _progress_bar(total, 'square, ' + ('adaptive' if adapt else 'fixed'), progress)
@@ -400,7 +414,9 @@ def square_report(model, args, progress: bool = True) -> dict:
 
 def circle_report(model, args, progress: bool = True) -> dict:
     """Run the section-B protocol; return the report (and the trace)."""
-    settings = ExperimentSettings(motor_time_constant_s=args.motor_time_constant)
+    settings = ExperimentSettings(motor_time_constant_s=args.motor_time_constant,
+                                  registration_error_deg=args.registration_error_deg,
+                                  registration_error_m=_metres(args))
     robot = build_robot(args.true_tubes, args.step, settings)
     tool = MockTool()
     tool_mechanics = MechanicsModel(tool.insert(robot.mechanics.tubeset), step=args.step)
@@ -421,6 +437,10 @@ def circle_report(model, args, progress: bool = True) -> dict:
                       'tube3_bending_stiffness': robot.mechanics.tubeset.tubes[-1]
                       .bending_stiffness}
     return {'report': report, 'result': result, 'trajectory': circle}
+
+
+def _metres(args) -> tuple:
+    return tuple(v * 1e-3 for v in args.registration_error_mm)
 
 
 def _print_square(report: dict) -> None:
@@ -469,13 +489,25 @@ def main(argv=None) -> int:
                        help='circle traversals per adaptive phase (seed: 2)')
         p.add_argument('--step', type=float, default=2e-3, help='mechanics step (m)')
         p.add_argument('--motor-time-constant', type=float, default=0.0)
+        p.add_argument('--registration-error-deg', type=float, default=0.0,
+                       help='registration error: rotation about the robot z axis (deg)')
+        p.add_argument('--registration-error-mm', type=float_list(3), default=[0.0, 0.0, 5.0],
+                       metavar='DX,DY,DZ',
+                       help='registration error: translation (mm); default 0,0,5: an error of '
+                            '5 mm in the seed\'s d (the circle-fit centre to robot origin '
+                            'distance, "measured from the tube design")')
         p.add_argument('--no-progress', action='store_true', help='no progress bars')
         if name == 'report':
             p.add_argument('-o', '--output', type=Path, default=Path('experiment_report'),
                            help='directory for report.md and the figures')
         else:
             p.add_argument('--json', action='store_true', help='print one JSON object')
-    args = parser.parse_args(argv)
+    args = parser.parse_args(join_negative_values(
+        list(sys.argv[1:] if argv is None else argv), ['--registration-error-mm']))
+    if any(abs(v) > 50.0 for v in args.registration_error_mm):
+        print('ctr-experiment: error: --registration-error-mm: each value must be within '
+              f'+-50 mm, got {args.registration_error_mm}', file=sys.stderr)
+        return 2
     for name, value, low in (('--laps', args.laps, 2 if args.command != 'circle' else 1),
                              ('--adaptive-laps', args.adaptive_laps, 1)):
         if value < low:
@@ -488,6 +520,11 @@ def main(argv=None) -> int:
         return 2
     if args.motor_time_constant < 0 or not math.isfinite(args.motor_time_constant):
         print('ctr-experiment: error: --motor-time-constant: must be >= 0', file=sys.stderr)
+        return 2
+    if not (math.isfinite(args.registration_error_deg)
+            and abs(args.registration_error_deg) <= 45.0):
+        print('ctr-experiment: error: --registration-error-deg: must be in [-45, 45], got '
+              f'{args.registration_error_deg}', file=sys.stderr)
         return 2
     try:
         model = FourierModel.load(args.model)
@@ -509,7 +546,9 @@ def main(argv=None) -> int:
         path = write_report(args.output, square, circle,
                             {'model': str(args.model), 'true_tubes': str(args.true_tubes),
                              'laps': args.laps, 'adaptive_laps': args.adaptive_laps,
-                             'step': args.step})
+                             'step': args.step,
+                             'registration_error_deg': args.registration_error_deg,
+                             'registration_error_mm': list(args.registration_error_mm)})
         _print_square(square['report'])
         _print_circle(circle['report'])
         print(f'wrote {path}')

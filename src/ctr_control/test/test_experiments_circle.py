@@ -145,3 +145,33 @@ def test_cli_bad_input(capsys, args, message):
     assert main(args + ['--no-progress']) == 2
     err = capsys.readouterr().err
     assert message in err and 'Traceback' not in err
+
+
+@pytest.mark.slow
+def test_registration_error_is_seen_and_adapted_away():
+    """A 5 mm error in the seed's d (registration along z): the registered tip is 5 mm off
+    before adaptation (the robot itself tracks as without it) and RLS removes it."""
+    model = FourierModel.load(CONFIG / 'models' / 'seed002_fourier_q2.json')
+    square = SquareTrajectory(speed=0.064)
+    runs = {}
+    for offset in (0.0, 0.005):
+        settings = ExperimentSettings(laps=2, em_position_std=2e-4, adapt=True,
+                                      max_velocity=FAST.max_velocity,
+                                      registration_error_m=(0.0, 0.0, offset))
+        runs[offset] = run_square_experiment(model, build_robot(TRUTH, 3e-3, settings),
+                                             square, settings)
+    plain, shifted = runs[0.0].trace.arrays(), runs[0.005].trace.arrays()
+    first = (plain['lap'] == 0) & (plain['t'] < 0.005)    # before RLS has moved the model
+    dz = shifted['tip'][:first.sum(), 2] - plain['tip'][first, 2]
+    np.testing.assert_allclose(dz, 0.005, atol=1e-4)
+    assert runs[0.005].lap_max_error[0] > 0.004
+    assert runs[0.005].lap_max_error[1] < 1e-3
+
+
+def test_cli_rejects_a_bad_registration_error(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(['square', '--registration-error-mm', '0,0', '--no-progress'])
+    assert info.value.code == 2
+    assert 'expected 3' in capsys.readouterr().err
+    assert main(['square', '--registration-error-mm', '0,-80,0', '--no-progress']) == 2
+    assert 'within +-50 mm' in capsys.readouterr().err

@@ -177,7 +177,7 @@ def test_cli_scan_json(tmp_path, capsys):
     unstable_file = write_tubes(tmp_path / 'unstable.yaml', 0.2)
     code = main(['stability', '--tubes', str(unstable_file), '--json', '--no-progress',
                  '--joint-map', str(unstable_file.with_suffix('.map.yaml')),
-                 '--range', 'alpha_2=3.0:3.3:4', '--range', 'l_2=0:0:1'])
+                 '--ranges', 'alpha_2=3.0:3.3:4', '--range', 'l_2=0:0:1'])
     out = json.loads(capsys.readouterr().out)
     assert code == 1 and out['stable'] is False and out['min_margin'] < 0
     assert out['configurations'] == 4 and 3.0 <= out['at']['alpha_2'] <= 3.3

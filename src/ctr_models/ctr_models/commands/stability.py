@@ -42,7 +42,7 @@ def add_parser(subparsers) -> None:
                         help='YAML/JSON joint map (default: the seed-002 map for a three-tube '
                              'set, one carriage per tube otherwise)')
     add_limit_option(parser)
-    parser.add_argument('--range', dest='ranges', action='append', type=_range_spec,
+    parser.add_argument('--range', '--ranges', dest='ranges', action='append', type=_range_spec,
                         default=[], metavar='NAME=LO:HI[:COUNT]',
                         help='sample a model variable (alpha_2, ..., l_3) over [LO, HI] (rad, '
                              'm); repeatable. Default: rotations over [0, 2 pi) and '
