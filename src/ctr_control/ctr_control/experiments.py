@@ -73,6 +73,9 @@ class ExperimentSettings:
     # errors are measured in the registered frame, as the seed measured them.
     registration_error_deg: float = 0.0
     registration_error_m: tuple = (0.0, 0.0, 0.0)
+    # The seed adapts the position outputs only; True adapts the tip direction too (the
+    # tracker's orientation, registered the same way).
+    adapt_direction: bool = False
 
 
 @dataclass
@@ -202,7 +205,9 @@ class ClosedLoop:
         self.dt = 1.0 / settings.teleop_rate_hz
         self.em_every = max(1, round(settings.teleop_rate_hz / settings.em_rate_hz))
         self.teleop = TeleopController(model, self.dt, settings.max_velocity)
-        self.estimator = FourierModelEstimator(model, sigma=settings.sigma,
+        outputs = ('x', 'y', 'z', 'dx', 'dy', 'dz') if settings.adapt_direction \
+            else ('x', 'y', 'z')
+        self.estimator = FourierModelEstimator(model, outputs=outputs, sigma=settings.sigma,
                                                forgetting=settings.forgetting)
         self.filter = TipPositionFilter(measurement_std=max(settings.em_position_std, 1e-6))
         self.direction = trajectory.unit_direction()
@@ -244,8 +249,10 @@ class ClosedLoop:
                 tr.adapting.append(adapt)
                 position, _ = self.robot.em_sample()
                 measured = self.registration.apply(self.robot.tracker_to_base.apply(position))
+                direction = (self.registration.rotation @ self.robot.tip_rotation[:, 2]
+                             if self.settings.adapt_direction else None)
                 if self.filter.update(t, measured) is None and adapt:
-                    if self.estimator.update(self.joints, self.filter.position):
+                    if self.estimator.update(self.joints, self.filter.position, direction):
                         self.rls_updates += 1
                         self.teleop.set_model(self.estimator.current_model())
             self.k += 1
@@ -387,7 +394,8 @@ def square_report(model, args, progress: bool = True) -> dict:
         settings = ExperimentSettings(laps=args.laps, adapt=adapt,
                                       motor_time_constant_s=args.motor_time_constant,
                                       registration_error_deg=args.registration_error_deg,
-                                      registration_error_m=_metres(args))
+                                      registration_error_m=_metres(args),
+                                      adapt_direction=args.adapt_direction)
         robot = build_robot(args.true_tubes, args.step, settings)
         total = int(round(square.period * settings.teleop_rate_hz)) * settings.laps
         bar = _progress_bar(total, 'square, ' + ('adaptive' if adapt else 'fixed'), progress)
@@ -416,7 +424,8 @@ def circle_report(model, args, progress: bool = True) -> dict:
     """Run the section-B protocol; return the report (and the trace)."""
     settings = ExperimentSettings(motor_time_constant_s=args.motor_time_constant,
                                   registration_error_deg=args.registration_error_deg,
-                                  registration_error_m=_metres(args))
+                                  registration_error_m=_metres(args),
+                                  adapt_direction=args.adapt_direction)
     robot = build_robot(args.true_tubes, args.step, settings)
     tool = MockTool()
     tool_mechanics = MechanicsModel(tool.insert(robot.mechanics.tubeset), step=args.step)
@@ -489,6 +498,8 @@ def main(argv=None) -> int:
                        help='circle traversals per adaptive phase (seed: 2)')
         p.add_argument('--step', type=float, default=2e-3, help='mechanics step (m)')
         p.add_argument('--motor-time-constant', type=float, default=0.0)
+        p.add_argument('--adapt-direction', action='store_true',
+                       help='adapt the tip-direction outputs too (the seed: position only)')
         p.add_argument('--registration-error-deg', type=float, default=0.0,
                        help='registration error: rotation about the robot z axis (deg)')
         p.add_argument('--registration-error-mm', type=float_list(3), default=[0.0, 0.0, 5.0],
