@@ -53,3 +53,9 @@ can_motor_driver:
     sim_sync_timeout_s: 1.0        # simulated drives fault after this long without SYNC/RPDO
     true_state_rate_hz: 250.0
     diagnostics_period_s: 1.0
+    # Real-time settings of the motor-loop thread (docs/architecture.md, "Real-time settings"):
+    # SCHED_FIFO priority (0: normal scheduler), CPUs ([-1]: all), mlockall. Refused settings
+    # are one WARN each at start; the loop then runs without them.
+    thread_priority: 90
+    cpu_affinity: [-1]
+    lock_memory: false

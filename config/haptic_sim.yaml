@@ -8,3 +8,10 @@ haptic_sim:
     speed: 0.016                # m/s
     direction: [0.0, 0.0, 1.0]
     frame_id: ctr_base
+    # Real-time settings of the simulated master's 1 kHz stream (a real master's driver runs
+    # at the device's own priority; docs/architecture.md, "Real-time settings"):
+    # SCHED_FIFO priority (0: normal scheduler), CPUs ([-1]: all), mlockall. Refused settings
+    # are one WARN each at start; the loop then runs without them.
+    thread_priority: 70
+    cpu_affinity: [-1]
+    lock_memory: false

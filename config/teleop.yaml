@@ -14,7 +14,14 @@ teleop:
     ik_max_iterations: 30
     auto_engage: true
     cycle_trigger: haptic       # a cycle per stylus sample (the master's 1 kHz is the clock)
+    command_rate_hz: 500.0      # set points at the motor loop's rate (IK at rate_hz)
     hold_rate_hz: 100.0         # hold set points while the stylus stream is silent
     tracking_tolerance: 0.002   # m: measured tip this far from the goal is off the goal
     tracking_warn_after_s: 10.0 # off the goal longer than one lap of the square: WARN
     tip_timeout_s: 0.5
+    # Real-time settings of the 1 kHz loop (docs/architecture.md, "Real-time settings"):
+    # SCHED_FIFO priority (0: normal scheduler), CPUs ([-1]: all), mlockall. Refused settings
+    # are one WARN each at start; the loop then runs without them.
+    thread_priority: 80
+    cpu_affinity: [-1]
+    lock_memory: false

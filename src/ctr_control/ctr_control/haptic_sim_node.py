@@ -26,6 +26,7 @@ from ctr_common.diagnostics import DiagnosticsTimer, make_status, rate_diagnosti
 from ctr_common.loop_stats import LoopStatistics, RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterSpec, declare_parameters
+from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime, describe_current_thread
 from ctr_models.trajectories import SquareTrajectory
 
 
@@ -56,7 +57,7 @@ class HapticSimNode(Node):
         ParameterSpec('direction', [0.0, 0.0, 1.0], 'Goal tip direction (unit vector).',
                       length=3),
         ParameterSpec('frame_id', 'ctr_base', 'Frame of the published pose.'),
-    )
+    ) + REALTIME_PARAMETERS     # for the thread that spins the executor (the publishing loop)
 
     def __init__(self, **node_kwargs):
         super().__init__(self.NODE_NAME, **node_kwargs)
@@ -79,6 +80,9 @@ class HapticSimNode(Node):
         self._msg.header.frame_id = p.frame_id
         q = self._msg.pose.orientation
         q.x, q.y, q.z, q.w = self._orientation
+        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
+            self.get_logger().warning(f'loop: {problem}')
+        self.loop_scheduling = describe_current_thread()
 
     def trajectory_time(self, now: float) -> float:
         """Time along the trajectory (s), frozen while held."""
@@ -115,7 +119,8 @@ class HapticSimNode(Node):
     def _diagnostics(self):
         summary = self.stats.summary()
         rate = self._rate.update(self.stats.cycles, time.monotonic())
-        summary.update(rate_configured_hz=self.params.rate_hz, rate_in_window_hz=rate)
+        summary.update(rate_configured_hz=self.params.rate_hz, rate_in_window_hz=rate,
+                       scheduling=self.loop_scheduling)
         level, rate_text = rate_diagnostic(rate, self.params.rate_hz)
         state = 'holding' if self._held_at is not None else 'tracing'
         return [make_status('haptic_sim: stylus', level, f'{state} at {rate_text}', summary)]

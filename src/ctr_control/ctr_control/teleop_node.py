@@ -5,7 +5,8 @@ stylus pose is kept), ``/ctr/joint_states`` (sensor_msgs/JointState from the dri
 engage from where the robot is) and ``/ctr/kinematic_model`` (ctr_interfaces/FourierModel,
 transient-local: the estimator's newest model). Publishes ``/ctr/joint_command``
 (sensor_msgs/JointState: position set points and velocity feed-forward, reliable, depth 1)
-every cycle. Services: ``~/engage`` (std_srvs/SetBool).
+at ``command_rate_hz`` (the motor loop's rate) while the IK runs every cycle. Services:
+``~/engage`` (std_srvs/SetBool).
 
 A cycle runs on each stylus sample (``cycle_trigger: haptic``, the default: the haptic
 device's 1 kHz servo loop is the clock, as with seed 002's Phantom Omni, and no 1 kHz timer
@@ -36,6 +37,7 @@ from ctr_common.loop_stats import LoopStatistics, RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
+from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime, describe_current_thread
 from ctr_control.ingest import quaternion_z_axis
 from ctr_control.messages import joint_positions, stamp_seconds
 from ctr_control.qos import COMMAND_QOS, MODEL_QOS
@@ -76,9 +78,12 @@ class TeleopNode(Node):
                       "seed 002's square: one lap) is WARN.", min=0.0, max=600.0),
         ParameterSpec('tip_timeout_s', 0.5, '/ctr/tip_measured older than this (s) is '
                       'stale (reported; teleop runs without it).', min=1e-3, max=60.0),
+        ParameterSpec('command_rate_hz', 500.0, 'Set points published per second at most '
+                      "(the motor loop's rate; the IK still runs every cycle).", min=10.0,
+                      max=5000.0),
         ParameterSpec('hold_rate_hz', 100.0, "With cycle_trigger 'haptic': hold set points "
                       'per second while the stylus stream is silent.', min=10.0, max=1000.0),
-    )
+    ) + REALTIME_PARAMETERS     # for the thread that spins the executor: the loop's thread
 
     def __init__(self, **node_kwargs):
         super().__init__(self.NODE_NAME, **node_kwargs)
@@ -122,11 +127,17 @@ class TeleopNode(Node):
         self._ik_failures_seen = 0
         self.create_service(SetBool, '~/engage', self._on_engage)
         self._last_cycle = -float('inf')
+        self._last_publish = -float('inf')
         if p.cycle_trigger == 'timer':
             self.create_timer(1.0 / p.rate_hz, self._cycle)
         else:
             self.create_timer(1.0 / p.hold_rate_hz, self._cycle_if_silent)
         DiagnosticsTimer(self, self._diagnostics)
+        # This (main) thread spins the executor, which runs the cycles: it is the loop thread.
+        # Threads started later (the executor's) inherit its scheduling; DDS's do not.
+        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
+            self.get_logger().warning(f'loop: {problem}')
+        self.loop_scheduling = describe_current_thread()
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -213,11 +224,15 @@ class TeleopNode(Node):
         cmd = c.step(now, self._haptic_position, self._haptic_direction, self._haptic_time)
         if cmd.goal is not None:
             self._goals.append((now, cmd.goal))
-        msg = self._command
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.position = cmd.positions.tolist()
-        msg.velocity = cmd.velocities.tolist()
-        self.command_pub.publish(msg)
+        # The IK runs every cycle; set points go out at the rate the motor loop consumes them
+        # (a 1 kHz stream into a 500 Hz loop costs both processes for nothing).
+        if start - self._last_publish >= 0.9 / self.params.command_rate_hz:
+            self._last_publish = start
+            msg = self._command
+            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.position = cmd.positions.tolist()
+            msg.velocity = cmd.velocities.tolist()
+            self.command_pub.publish(msg)
         self.stats.record(start, time.perf_counter())
 
     def on_shutdown(self) -> None:
@@ -254,7 +269,8 @@ class TeleopNode(Node):
                   'tip_error_m': self.tip_error_m, 'off_goal_for_s': off_for,
                   'tip_measured_stale': tip_stale, 'last_problem': c.last_problem}
         loop = dict(self.stats.summary(), rate_configured_hz=p.rate_hz,
-                    rate_in_window_hz=rate, cycle_trigger=p.cycle_trigger)
+                    rate_in_window_hz=rate, cycle_trigger=p.cycle_trigger,
+                    scheduling=self.loop_scheduling)
         loop_level, rate_text = rate_diagnostic(rate, p.rate_hz)
         return [make_status('teleop', *self._judge(failures, off_for, tip_stale), values),
                 make_status('teleop: loop', loop_level, rate_text, loop)]

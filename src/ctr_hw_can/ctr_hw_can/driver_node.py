@@ -29,6 +29,7 @@ from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_statu
 from ctr_common.loop_stats import RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, declare_parameters
+from ctr_common.realtime import apply_realtime, describe_current_thread
 from ctr_hw_can.busload import BusLoadError
 from ctr_hw_can.config import ConfigError, driver_config_from_parameters, dynamics_from_parameters
 from ctr_hw_can.driver import CommandError, JointSample, MotorDriver, Phase
@@ -104,7 +105,11 @@ class CanMotorDriverNode(Node):
             self.create_timer(1.0 / p.true_state_rate_hz, self._publish_true_states)
         self.create_timer(0.1, self._log_events)
         DiagnosticsTimer(self, self._diagnostics, p.diagnostics_period_s)
-        self.runner = MotorLoopRunner(self.driver, on_sample=self._publish_sample)
+        self._realtime = (p.thread_priority, p.cpu_affinity, p.lock_memory)
+        self.realtime_problems: list[str] = []
+        self.loop_scheduling = 'not started'
+        self.runner = MotorLoopRunner(self.driver, on_sample=self._publish_sample,
+                                      thread_setup=self._setup_loop_thread)
         if self.bank is not None:
             self.bank.power_on()
             self.bank.start()
@@ -217,6 +222,8 @@ class CanMotorDriverNode(Node):
                   'overruns': loop.overruns, 'cycle_time_median_s': loop.cycle_median_s,
                   'cycle_time_p99_s': loop.cycle_p99_s, 'cycle_time_max_s': loop.cycle_max_s,
                   'period_median_s': loop.period_median_s,
+                  'scheduling': self.loop_scheduling,
+                  'realtime_refused': '; '.join(self.realtime_problems),
                   'period_p99_s': loop.period_p99_s, 'period_max_s': loop.period_max_s}
         if latencies:
             ordered = sorted(latencies)
@@ -268,6 +275,13 @@ class CanMotorDriverNode(Node):
         self.get_logger().info(f'shutdown: last set point received has stamp '
                                f'{msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}, '
                                f'largest velocity {speed:.3g}')
+
+    def _setup_loop_thread(self) -> None:
+        """On the motor-loop thread: its real-time priority, CPUs, memory lock."""
+        self.realtime_problems = apply_realtime(*self._realtime)
+        self.loop_scheduling = describe_current_thread()
+        for problem in self.realtime_problems:   # one WARN each, at start (rclpy's logger is
+            self.get_logger().warning(f'motor loop: {problem}')   # thread-safe)
 
     def _log_driver_events(self) -> None:
         # rclpy fixes a call site's severity at its first call: one call per level

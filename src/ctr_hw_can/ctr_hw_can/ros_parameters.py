@@ -8,6 +8,7 @@ lengths, duplicate node ids, bus load) happen in
 from __future__ import annotations
 
 from ctr_common.params import ParameterSpec
+from ctr_common.realtime import REALTIME_PARAMETERS
 from ctr_hw_can.config import DriverConfig, ParameterTable, seed002_dynamics, seed002_joints
 
 _JOINTS = seed002_joints()
@@ -116,8 +117,9 @@ def _timing_specs() -> tuple[ParameterSpec, ...]:
     )
 
 
+# thread_priority, cpu_affinity, lock_memory: for the motor-loop thread
 DRIVER_PARAMETERS = (_bus_specs() + _joint_specs() + _driver_joint_specs() + _timing_specs()
-                     + _sim_specs())
+                     + _sim_specs() + REALTIME_PARAMETERS)
 SIM_AMPLIFIER_PARAMETERS = _bus_specs() + _joint_specs() + _sim_specs() + (
     ParameterSpec('diagnostics_period_s', 1.0, 'period of /diagnostics, s', min=0.1, max=60.0),
 )

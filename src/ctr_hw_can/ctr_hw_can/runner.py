@@ -94,14 +94,17 @@ class MotorLoopRunner:
     """Call ``driver.step()`` every period on a background thread.
 
     ``on_sample`` gets every fresh :class:`JointSample` (from the loop thread);
-    ``on_cycle`` is called after every cycle (e.g. to stop a benchmark).
+    ``thread_setup`` runs first on the loop thread (real-time priority, CPU affinity:
+    :func:`ctr_common.realtime.apply_realtime` applies to the calling thread only).
     """
 
     def __init__(self, driver: MotorDriver,
                  on_sample: Callable[[JointSample], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic,
+                 thread_setup: Callable[[], None] | None = None):
         self.driver = driver
         self.on_sample = on_sample
+        self.thread_setup = thread_setup
         self.clock = clock
         self.period_s = driver.config.period_s
         self.timing = LoopTiming(self.period_s)
@@ -130,6 +133,8 @@ class MotorLoopRunner:
         return self._thread is not None and self._thread.is_alive()
 
     def _run(self) -> None:
+        if self.thread_setup is not None:
+            self.thread_setup()
         clock, period = self.clock, self.period_s
         deadline = clock()
         try:

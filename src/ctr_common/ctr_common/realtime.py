@@ -1,0 +1,73 @@
+"""Real-time settings of a loop thread, as ros2_control's controller_manager has them (no rclpy).
+
+A node with a deadline loop declares :data:`REALTIME_PARAMETERS` and calls
+:func:`apply_realtime` *from the loop thread itself* (Linux schedules threads, so the
+priority and the CPU set apply to the calling thread only; the node's other threads, DDS's
+among them, keep the normal scheduler):
+
+- ``thread_priority`` > 0: SCHED_FIFO at that priority (1-99) for the loop thread;
+- ``cpu_affinity``: the CPUs the loop thread may run on (empty: all);
+- ``lock_memory``: ``mlockall(MCL_CURRENT | MCL_FUTURE)`` for the process, so no page fault
+  stalls the loop on memory that was swapped out.
+
+Where the system refuses (no CAP_SYS_NICE / ``rtprio`` limit, no ``memlock`` limit, a CPU
+that does not exist), each refused setting is returned as one line naming what is missing;
+the node logs it once as a WARN and the loop runs anyway with what was granted.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+import ctypes
+import os
+
+from ctr_common.params import ParameterSpec
+
+REALTIME_PARAMETERS = (
+    ParameterSpec('thread_priority', 0, 'SCHED_FIFO priority of the loop thread (1-99; 0: '
+                  'the normal scheduler).', min=0, max=99),
+    ParameterSpec('cpu_affinity', [-1], 'CPUs the loop thread may run on ([-1]: all).',
+                  length=-1, min=-1),
+    ParameterSpec('lock_memory', False, 'Lock the process memory (mlockall) so that no page '
+                  'fault stalls the loop.'),
+)
+
+_MCL_CURRENT, _MCL_FUTURE = 1, 2
+
+
+def apply_realtime(priority: int = 0, cpus: Sequence[int] = (), lock_memory: bool = False
+                   ) -> list[str]:
+    """Apply the settings to the calling thread (and, for memory, the process).
+
+    Returns one line per setting that the system refused (empty: all granted).
+    """
+    problems = []
+    cpus = [int(c) for c in cpus if int(c) >= 0]
+    if cpus:
+        try:
+            os.sched_setaffinity(0, cpus)
+        except (OSError, ValueError) as exc:
+            problems.append(f'CPU affinity {cpus} refused ({exc}); the loop runs on any CPU')
+    if priority > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+        except (OSError, AttributeError) as exc:
+            problems.append(f'SCHED_FIFO priority {priority} refused ({exc}): needs '
+                            'CAP_SYS_NICE or an rtprio limit (docs/architecture.md, '
+                            '"Real-time settings"); the loop runs with the normal scheduler')
+    if lock_memory:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
+            err = ctypes.get_errno()
+            problems.append(f'mlockall refused ({os.strerror(err)}): needs CAP_IPC_LOCK or a '
+                            'memlock limit; memory stays pageable')
+    return problems
+
+
+def describe_current_thread() -> str:
+    """Say how the calling thread is scheduled (policy, priority, CPUs) for diagnostics."""
+    policy = os.sched_getscheduler(0)
+    name = {os.SCHED_OTHER: 'SCHED_OTHER', os.SCHED_FIFO: 'SCHED_FIFO',
+            os.SCHED_RR: 'SCHED_RR'}.get(policy, str(policy))
+    priority = os.sched_getparam(0).sched_priority
+    cpus = sorted(os.sched_getaffinity(0))
+    return f'{name} {priority}, CPUs {cpus}'

@@ -1,0 +1,69 @@
+"""Real-time settings of a loop thread: applied to the calling thread only, refusals named."""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import threading
+
+import pytest
+
+from ctr_common.realtime import apply_realtime, describe_current_thread
+
+
+def _in_thread(func):
+    """Run ``func`` on a fresh thread (never change the test runner's own scheduling)."""
+    out = {}
+    thread = threading.Thread(target=lambda: out.update(value=func()))
+    thread.start()
+    thread.join()
+    return out['value']
+
+
+def _fifo_permitted() -> bool:
+    def probe():
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+            return True
+        except OSError:
+            return False
+    return _in_thread(probe)
+
+
+def test_nothing_requested_changes_nothing():
+    before = describe_current_thread()
+    assert _in_thread(lambda: (apply_realtime(), describe_current_thread())) == ([], before)
+
+
+@pytest.mark.skipif(not _fifo_permitted(), reason='SCHED_FIFO not permitted for this user')
+def test_priority_and_affinity_apply_to_the_calling_thread_only():
+    main_before = describe_current_thread()
+    problems, described = _in_thread(lambda: (apply_realtime(7, [0]), describe_current_thread()))
+    assert problems == []
+    assert described == 'SCHED_FIFO 7, CPUs [0]'
+    assert describe_current_thread() == main_before      # this thread untouched
+
+
+def test_a_cpu_that_does_not_exist_is_refused_by_name():
+    cpu = os.cpu_count() + 100
+    problems = _in_thread(lambda: apply_realtime(0, [cpu]))
+    assert len(problems) == 1 and f'CPU affinity [{cpu}] refused' in problems[0]
+    assert 'runs on any CPU' in problems[0]
+
+
+@pytest.mark.skipif(shutil.which('setpriv') is None, reason='setpriv (util-linux) not found')
+def test_refused_priority_and_memory_lock_are_named_with_the_fix():
+    """Without CAP_SYS_NICE and CAP_IPC_LOCK (dropped from the bounding set by setpriv)."""
+    code = ('from ctr_common.realtime import apply_realtime; '
+            'print("\\n".join(apply_realtime(50, lock_memory=True)))')
+    result = subprocess.run(['setpriv', '--bounding-set', '-sys_nice,-ipc_lock',
+                             sys.executable, '-c', code], capture_output=True, text=True,
+                            timeout=60)
+    if result.returncode != 0 and 'setpriv' in result.stderr:
+        pytest.skip(f'setpriv cannot drop capabilities here: {result.stderr.strip()}')
+    assert result.returncode == 0, result.stderr
+    problems = result.stdout.strip().splitlines()
+    assert len(problems) == 2, result.stdout
+    assert 'SCHED_FIFO priority 50 refused' in problems[0] and 'CAP_SYS_NICE' in problems[0]
+    assert 'mlockall refused' in problems[1] and 'CAP_IPC_LOCK' in problems[1]
