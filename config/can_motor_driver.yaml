@@ -49,7 +49,9 @@ can_motor_driver:
     sim_time_constants_s: [0.004, 0.004, 0.004, 0.004, 0.004]
     sim_acceleration_limits: [30.0, 30.0, 30.0, 0.4, 0.4]
     sim_quick_stop_decelerations: [75.0, 75.0, 75.0, 1.0, 1.0]
-    sim_initial_positions: [0.0, 0.0, 0.0, 0.0, 0.0]
+    # Start inside the stable operating workspace (alpha_2 = tube2 - tube1 in [1.6, 2 pi - 1.6],
+    # l_3 = tube3_translation - outer_translation >= 15 mm; docs/ctr_models_mechanics.md).
+    sim_initial_positions: [0.0, 3.141592653589793, 0.0, 0.0, 0.015]
     sim_sync_timeout_s: 1.0        # simulated drives fault after this long without SYNC/RPDO
     true_state_rate_hz: 250.0
     diagnostics_period_s: 1.0

@@ -70,7 +70,7 @@ class NodeEntry:
 
     name: str
     executable: str
-    params_file: Path | None
+    params_files: tuple[Path, ...] = ()   # in order: a later file overrides an earlier one
     stop_last: bool = False     # signalled only once every other node has exited
 
 
@@ -116,14 +116,11 @@ def load_bringup(path: Path) -> tuple[list[NodeEntry], list[Expectation], dict |
         where = f'{path}: nodes[{i}]'
         if not isinstance(entry, dict) or not {'name', 'executable'} <= entry.keys():
             raise BringupError(f"{where}: needs 'name' and 'executable'")
-        params = entry.get('params_file')
-        params_path = (path.parent / params) if params else None
-        if params_path is not None and not params_path.is_file():
-            raise BringupError(f'{where}.params_file: {params_path} does not exist')
+        params_paths = _params_files(entry, where, path.parent)
         stop_last = entry.get('stop_last', False)
         if not isinstance(stop_last, bool):
             raise BringupError(f'{where}.stop_last: expected true or false, got {stop_last!r}')
-        nodes.append(NodeEntry(str(entry['name']), str(entry['executable']), params_path,
+        nodes.append(NodeEntry(str(entry['name']), str(entry['executable']), params_paths,
                                stop_last))
     checks = []
     smoke = data.get('smoke') or {}
@@ -140,6 +137,25 @@ def load_bringup(path: Path) -> tuple[list[NodeEntry], list[Expectation], dict |
                            "'hold_s'")
     diagnostics_ok = [str(n) for n in smoke.get('diagnostics_ok') or []]
     return nodes, checks, tracking, diagnostics_ok, _rate_check(path, smoke.get('rates'))
+
+
+def _params_files(entry: dict, where: str, base: Path) -> tuple[Path, ...]:
+    """``params_file: F`` or ``params_files: [F, overlay, ...]`` (relative to ``base``)."""
+    if 'params_file' in entry and 'params_files' in entry:
+        raise BringupError(f"{where}: give 'params_file' or 'params_files', not both")
+    key = 'params_files' if 'params_files' in entry else 'params_file'
+    given = entry.get(key)
+    if given is None:
+        return ()
+    names = given if key == 'params_files' else [given]
+    if not isinstance(names, list) or not all(isinstance(n, str) and n for n in names):
+        raise BringupError(f'{where}.{key}: expected a file name or a list of them, '
+                           f'got {given!r}')
+    paths = tuple(base / n for n in names)
+    for p in paths:
+        if not p.is_file():
+            raise BringupError(f'{where}.{key}: {p} does not exist')
+    return paths
 
 
 def _rate_check(path: Path, spec) -> RateCheck | None:
@@ -197,8 +213,8 @@ def _command(entry: NodeEntry) -> list[str]:
         raise BringupError(f'node {entry.name}: executable {entry.executable!r} is not on PATH '
                            '(source env.sh, or run tools/bootstrap.sh)')
     cmd = [exe, '--ros-args', '-r', f'__node:={entry.name}']
-    if entry.params_file is not None:
-        cmd += ['--params-file', str(entry.params_file)]
+    for params in entry.params_files:
+        cmd += ['--params-file', str(params)]
     return cmd
 
 

@@ -15,7 +15,7 @@ def test_shipped_bringup_lists_the_loop_with_the_driver_last():
     assert names[-1] == 'can_motor_driver'
     assert {'haptic_sim', 'teleop', 'sim_robot', 'sensor_ingest', 'adaptive_estimator',
             'cppr_shape_service'} <= set(names)
-    assert all(n.params_file is not None and n.params_file.is_file() for n in nodes)
+    assert all(n.params_files and all(p.is_file() for p in n.params_files) for n in nodes)
     assert set(diagnostics_ok) <= set(names)
     kinds = {c.kind for c in checks}
     assert kinds == {'topic', 'service'}
@@ -61,4 +61,20 @@ def test_bad_rate_check_named(tmp_path, rates, needle):
     path = tmp_path / 'b.yaml'
     path.write_text('nodes:\n  - {name: a, executable: a}\nsmoke:\n' + rates)
     with pytest.raises(BringupError, match=re.escape(needle)):
+        load_bringup(path)
+
+
+def test_parameter_files_in_order_and_named_when_missing(tmp_path):
+    (tmp_path / 'robot.yaml').write_text('x: {ros__parameters: {}}\n')
+    (tmp_path / 'sim.yaml').write_text('x: {ros__parameters: {}}\n')
+    path = tmp_path / 'b.yaml'
+    path.write_text('nodes:\n  - {name: x, executable: x, params_files: [robot.yaml, sim.yaml]}\n')
+    nodes, *_ = load_bringup(path)
+    assert nodes[0].params_files == (tmp_path / 'robot.yaml', tmp_path / 'sim.yaml')
+    path.write_text('nodes:\n  - {name: x, executable: x, params_files: [robot.yaml, no.yaml]}\n')
+    with pytest.raises(BringupError, match=r'nodes\[0\]\.params_files: .*no\.yaml does not exist'):
+        load_bringup(path)
+    path.write_text('nodes:\n  - {name: x, executable: x, params_file: robot.yaml, '
+                    'params_files: [sim.yaml]}\n')
+    with pytest.raises(BringupError, match='not both'):
         load_bringup(path)

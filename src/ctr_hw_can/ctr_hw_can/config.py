@@ -209,12 +209,26 @@ def seed002_joints() -> tuple[JointConfig, ...]:
             translation('tube3_translation', 5, 0.10 + 0.08639))
 
 
-def seed002_dynamics(joints: Sequence[JointConfig]) -> tuple[AmplifierDynamics, ...]:
-    """Return simulated drive dynamics a little faster than each joint's driver limits."""
+# Where the simulated seed-002 robot starts in the stack (config/can_motor_driver.yaml): inside
+# the revised robot's stable operating workspace (ctr_models.joints.SEED002_OPERATING_LIMITS:
+# alpha_2 = tube2 - tube1 in [1.6, 2 pi - 1.6], l_3 = tube3_translation - outer_translation
+# >= 15 mm), not at the all-zero pose where tube 3 lies inside tubes 1-2 and snaps.
+SEED002_SIM_START = (0.0, math.pi, 0.0, 0.0, 0.015)
+
+
+def seed002_dynamics(joints: Sequence[JointConfig],
+                     initial_positions: Sequence[float] | None = None
+                     ) -> tuple[AmplifierDynamics, ...]:
+    """Return simulated drive dynamics a little faster than each joint's driver limits.
+
+    The drives start at ``initial_positions`` (default: all zero).
+    """
+    starts = [0.0] * len(joints) if initial_positions is None else initial_positions
     return tuple(AmplifierDynamics(time_constant_s=0.004,
                                    acceleration_limit=2.0 * j.acceleration_max,
-                                   quick_stop_deceleration=5.0 * j.acceleration_max)
-                 for j in joints)
+                                   quick_stop_deceleration=5.0 * j.acceleration_max,
+                                   initial_position=float(q0))
+                 for j, q0 in zip(joints, starts, strict=True))
 
 
 # --- flat (ROS parameter) form ---------------------------------------------------------------

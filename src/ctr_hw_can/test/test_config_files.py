@@ -5,6 +5,7 @@ from pathlib import Path
 import pytest
 
 from ctr_hw_can.config import (
+    SEED002_SIM_START,
     DriverConfig,
     driver_config_from_parameters,
     dynamics_from_parameters,
@@ -32,7 +33,8 @@ def test_driver_file_matches_library_defaults():
     assert config == DriverConfig(joints=joints, auto_enable=True, motor_loop_rate_hz=250.0,
                                   command_timeout_s=0.1, heartbeat_timeout_s=1.0,
                                   feedback_timeout_s=0.2)
-    assert dynamics_from_parameters(values, config.joints) == seed002_dynamics(config.joints)
+    assert dynamics_from_parameters(values, config.joints) == seed002_dynamics(
+        config.joints, SEED002_SIM_START)
     assert values['simulate_amplifiers'] is True
 
 
