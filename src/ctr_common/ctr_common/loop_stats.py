@@ -50,7 +50,8 @@ class LoopStatistics:
         n = min(self.cycles, self._window)
         out: dict[str, float] = {'cycles': self.cycles, 'overruns': self.overruns,
                                  'late_starts': self.late_starts,
-                                 'period_target_s': self.period_s}
+                                 'period_target_s': self.period_s,
+                                 'period_window': self._window}
         if n == 0:
             return out
         for label, buf in (('duration', self._durations), ('period', self._periods)):

@@ -50,6 +50,7 @@ import subprocess
 import sys
 import threading
 import time
+import traceback
 
 import yaml
 
@@ -518,9 +519,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--bench', type=float, metavar='SECONDS',
                         help='stack benchmark: measure the running stack for SECONDS (CPU, '
                              'memory, loop rates, topic rates, tracking), print a table, stop')
-    parser.add_argument('--settle', type=float, default=10.0,
-                        help='bench: seconds to let the stack settle before measuring '
-                             '(default 10)')
+    parser.add_argument('--settle', type=float, default=20.0,
+                        help='bench: seconds to let the stack settle before measuring; longer '
+                             "than the loops' period windows (4096 periods: 16 s at 250 Hz), "
+                             'so that no start-up stall counts (default 20)')
     parser.add_argument('--all-topics', action='store_true',
                         help='bench: count the 1 kHz topics too (costs the probe CPU)')
     parser.add_argument('--json', type=Path, metavar='FILE',
@@ -553,7 +555,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             ok = ok and not stop_requested.is_set()
         elif args.bench is not None:
             from ctr_control.stack_bench import run_bench, write_report
-            report = run_bench(supervisor, probe, args.bench, args.settle, args.config.parent,
+            report = run_bench(supervisor, probe, args.bench, args.settle, nodes,
                                args.all_topics)
             write_report(report, args.json)
             ok = not report['exited_nodes'] and not stop_requested.is_set()
@@ -561,6 +563,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             ok = _supervise(supervisor, probe)
     except BringupError as exc:
         print(f'ctr-bringup: error: {exc}', file=sys.stderr)
+        ok = False
+    except Exception:           # a bug of ours: still stop the nodes in order, then explain
+        failure = traceback.format_exc()
+        print(f'ctr-bringup: internal error, stopping the nodes:\n{failure}', file=sys.stderr,
+              flush=True)
         ok = False
     if stop_requested.is_set():
         print('[bringup] stop requested: stopping the nodes', flush=True)

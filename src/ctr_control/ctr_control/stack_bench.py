@@ -124,6 +124,7 @@ class LoopSnapshot:
     period_median_s: float = math.nan
     period_p99_s: float = math.nan
     period_max_s: float = math.nan
+    window: float = math.nan        # periods the figures above describe (the loop's ring)
 
 
 def loop_snapshot(stamp: float, values: dict[str, str]) -> LoopSnapshot | None:
@@ -147,7 +148,7 @@ def loop_snapshot(stamp: float, values: dict[str, str]) -> LoopSnapshot | None:
         return None
     return LoopSnapshot(stamp, number('cycles'), number('overruns'), configured,
                         number('period_median_s'), number('period_p99_s'),
-                        number('period_max_s'))
+                        number('period_max_s'), number('period_window'))
 
 
 def summarize_loop(snapshots: list[LoopSnapshot]) -> dict:
@@ -158,8 +159,13 @@ def summarize_loop(snapshots: list[LoopSnapshot]) -> dict:
     if span > 0:
         out['achieved_hz'] = (last.cycles - first.cycles) / span
         out['overruns'] = int(last.overruns - first.overruns)
-    # the first snapshot's window reaches back before the measurement: leave it out
-    body = snapshots[1:] or snapshots
+    # a snapshot whose period window reaches back before the measurement (the first ones,
+    # and all of them for a ring longer than the settling time) would count start-up stalls
+    def inside(s: LoopSnapshot) -> bool:
+        reach = s.window / s.configured_hz if math.isfinite(s.window) else 0.0
+        return s.stamp - reach >= first.stamp and s is not first
+    body = [s for s in snapshots if inside(s)]
+    out['period_snapshots'] = len(body)
     for key in ('period_median_s', 'period_p99_s'):
         vals = [getattr(s, key) for s in body if math.isfinite(getattr(s, key))]
         out[key] = float(np.median(vals)) if vals else math.nan
@@ -209,16 +215,31 @@ class BenchRecorder:
                 self.loops[status.name].append(snap)
 
 
-def _haptic_square(config_dir: Path) -> dict:
-    data = yaml.safe_load((config_dir / 'haptic_sim.yaml').read_text())
-    p = data['haptic_sim']['ros__parameters']
+def haptic_square(nodes) -> dict:
+    """Return the square that the bring-up's ``haptic_sim`` entry traces.
+
+    Its parameter files are merged in order over the node's declared defaults.
+    """
+    from ctr_control.haptic_sim_node import HapticSimNode
+
+    p = {spec.name: spec.default for spec in HapticSimNode.PARAMETERS}
+    for entry in nodes:
+        if entry.executable == 'haptic_sim':
+            for path in entry.params_files:
+                data = yaml.safe_load(path.read_text()) or {}
+                for key in (entry.name, f'/{entry.name}', '/**'):
+                    p.update((data.get(key) or {}).get('ros__parameters') or {})
+            break
+    else:
+        return {'trajectory': 'none (no haptic_sim in the bring-up)', 'center': [0.0] * 3,
+                'side': 0.0, 'speed': 0.0, 'lap_period_s': math.inf}
     side, speed = float(p.get('square_side', 0.04)), float(p.get('speed', 0.016))
     return {'center': [float(v) for v in p.get('square_center', [0.0, 0.0, 0.21])],
             'side': side, 'speed': speed, 'lap_period_s': 4.0 * side / speed,
             'trajectory': p.get('trajectory', 'square')}
 
 
-def run_bench(supervisor, probe, seconds: float, settle_s: float, config_dir: Path,
+def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
               all_topics: bool = False) -> dict:
     """Measure the running stack for ``seconds``; return the report (see the module doc)."""
     from rclpy.qos import QoSProfile, qos_profile_sensor_data
@@ -253,7 +274,7 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, config_dir: Pa
         print(f'[bench] WARNING: more than one publisher on {foreign}: another stack runs on '
               f'ROS_DOMAIN_ID {os.environ.get("ROS_DOMAIN_ID", "0")}; figures are mixed',
               file=sys.stderr, flush=True)
-    square = _haptic_square(config_dir)
+    square = haptic_square(nodes)
     client = node.create_client(Trigger, '/haptic_sim/restart')
     if client.wait_for_service(timeout_sec=5.0):
         future = client.call_async(Trigger.Request())

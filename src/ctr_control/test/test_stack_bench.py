@@ -67,3 +67,28 @@ def test_summarize_loop_counts_cycles_over_the_window():
     assert summary['period_max_s'] == pytest.approx(0.006)
     # p99: median of the snapshots after the first (whose window reaches before the start)
     assert summary['period_p99_s'] == pytest.approx(0.00145)
+
+
+def test_haptic_square_from_the_entry_files_merged_in_order(tmp_path):
+    pytest.importorskip('rclpy', reason='rclpy not importable: source env.sh')
+    from ctr_control.bringup import NodeEntry
+    from ctr_control.stack_bench import haptic_square
+
+    base = tmp_path / 'haptic.yaml'
+    base.write_text('haptic_sim:\n  ros__parameters:\n    square_side: 0.02\n    speed: 0.01\n')
+    overlay = tmp_path / 'overlay.yaml'
+    overlay.write_text('haptic_sim:\n  ros__parameters:\n    speed: 0.004\n')
+    square = haptic_square([NodeEntry('haptic_sim', 'haptic_sim', (base, overlay))])
+    assert square['side'] == 0.02 and square['speed'] == 0.004
+    assert square['lap_period_s'] == pytest.approx(20.0)
+    assert square['center'] == [0.0, 0.0, 0.210]       # the node's declared default
+    assert haptic_square([NodeEntry('teleop', 'teleop')])['lap_period_s'] == math.inf
+
+
+def test_snapshots_whose_window_reaches_before_the_start_do_not_count():
+    # ring of 2000 periods at 1 kHz: 2 s; snapshots 1 s apart, a start-up stall in the first 2
+    snaps = [LoopSnapshot(float(k), 1000.0 * k, 0.0, 1000.0, 0.001, 0.002,
+                          0.3 if k < 2 else 0.004, 2000.0) for k in range(6)]
+    summary = summarize_loop(snaps)
+    assert summary['period_snapshots'] == 4            # stamps 2..5 reach back to >= 0
+    assert summary['period_max_s'] == pytest.approx(0.004)

@@ -38,6 +38,7 @@ from ctr_hw_can.runner import MotorLoopRunner
 from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
 
 COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+PERIOD_WINDOW = 4096
 
 
 def open_bus(interface: str, channel: str, bitrate: int) -> can.BusABC:
@@ -108,8 +109,11 @@ class CanMotorDriverNode(Node):
         self._realtime = (p.thread_priority, p.cpu_affinity, p.lock_memory)
         self.realtime_problems: list[str] = []
         self.loop_scheduling = 'not started'
+        # 4096 periods of statistics, as every loop of the stack (ctr_common.loop_stats): the
+        # diagnostics describe the last 16 s at 250 Hz, not the start-up minutes ago
         self.runner = MotorLoopRunner(self.driver, on_sample=self._publish_sample,
-                                      thread_setup=self._setup_loop_thread)
+                                      thread_setup=self._setup_loop_thread,
+                                      timing_window=PERIOD_WINDOW)
         if self.bank is not None:
             self.bank.power_on()
             self.bank.start()
@@ -221,7 +225,7 @@ class CanMotorDriverNode(Node):
                   'rate_achieved_hz': loop.achieved_rate_hz, 'cycles': loop.cycles,
                   'overruns': loop.overruns, 'cycle_time_median_s': loop.cycle_median_s,
                   'cycle_time_p99_s': loop.cycle_p99_s, 'cycle_time_max_s': loop.cycle_max_s,
-                  'period_median_s': loop.period_median_s,
+                  'period_median_s': loop.period_median_s, 'period_window': PERIOD_WINDOW,
                   'scheduling': self.loop_scheduling,
                   'realtime_refused': '; '.join(self.realtime_problems),
                   'period_p99_s': loop.period_p99_s, 'period_max_s': loop.period_max_s}

@@ -101,13 +101,14 @@ class MotorLoopRunner:
     def __init__(self, driver: MotorDriver,
                  on_sample: Callable[[JointSample], None] | None = None,
                  clock: Callable[[], float] = time.monotonic,
-                 thread_setup: Callable[[], None] | None = None):
+                 thread_setup: Callable[[], None] | None = None,
+                 timing_window: int = TIMING_WINDOW):
         self.driver = driver
         self.on_sample = on_sample
         self.thread_setup = thread_setup
         self.clock = clock
         self.period_s = driver.config.period_s
-        self.timing = LoopTiming(self.period_s)
+        self.timing = LoopTiming(self.period_s, timing_window)
         self.error: BaseException | None = None
         self._running = threading.Event()
         self._thread: threading.Thread | None = None
