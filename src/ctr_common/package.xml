@@ -7,6 +7,8 @@
   <maintainer email="maintainers@ctr-control.org">CTR control maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>ctr_models</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -21,6 +21,8 @@ from typing import Any
 
 import yaml
 
+from ctr_models.yaml_util import safe_load as yaml12_load
+
 
 class ParameterError(ValueError):
     """A parameter value (from a file, the command line or a default) is invalid."""
@@ -142,7 +144,7 @@ def load_parameter_file(path: str | Path, node_name: str,
         raise ParameterError('--params-file', f"cannot read '{source}': {exc.strerror}") \
             from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml12_load(text)     # 65e9, 1.2e-3 are doubles, as for ROS's own parser
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''

@@ -94,3 +94,12 @@ def test_array_spec_needs_typed_default():
     spec = ParameterSpec('x', [], 'empty')
     with pytest.raises(TypeError, match='array default must not be empty'):
         _ = spec.element_type
+
+
+def test_yaml_1_2_numbers_are_floats_as_for_ros(tmp_path):
+    """65e9 and 1.2e-3 are doubles for rcl's parser; PyYAML's YAML 1.1 reads them as text."""
+    path = tmp_path / 'p.yaml'
+    path.write_text('n:\n  ros__parameters:\n    rate_hz: 2.4e2\n    gains: [1e-3, 65e9]\n')
+    values = check_parameter_files([path], 'n', SPECS)
+    assert values['rate_hz'] == 240.0
+    assert values['gains'] == [1e-3, 65e9]

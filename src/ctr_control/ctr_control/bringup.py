@@ -54,6 +54,8 @@ import traceback
 
 import yaml
 
+from ctr_models.yaml_util import safe_load as yaml12_load
+
 # env.sh exports CTR_CONFIG_DIR (the repository's config/); the fallback is the
 # source tree, which a --symlink-install build resolves to.
 CONFIG_DIR = Path(os.environ.get('CTR_CONFIG_DIR',
@@ -105,7 +107,7 @@ def load_bringup(path: Path) -> tuple[list[NodeEntry], list[Expectation], dict |
                                       list[str], RateCheck | None]:
     """Parse a bring-up file; raise BringupError naming the offending field."""
     try:
-        data = yaml.safe_load(path.read_text(encoding='utf-8'))
+        data = yaml12_load(path.read_text(encoding='utf-8'))
     except FileNotFoundError:
         raise BringupError(f'bring-up file {path} does not exist') from None
     except yaml.YAMLError as exc:

@@ -30,9 +30,9 @@ import sys
 import time
 
 import numpy as np
-import yaml
 
 from ctr_models.timing import machine_description
+from ctr_models.yaml_util import safe_load as yaml12_load
 
 # Nodes that run on the robot PC (the rest are simulators); the CPU budget of issue 9 counts
 # them apart. In simulation the driver's process also hosts the simulated amplifiers.
@@ -226,7 +226,7 @@ def haptic_square(nodes) -> dict:
     for entry in nodes:
         if entry.executable == 'haptic_sim':
             for path in entry.params_files:
-                data = yaml.safe_load(path.read_text()) or {}
+                data = yaml12_load(path.read_text()) or {}
                 for key in (entry.name, f'/{entry.name}', '/**'):
                     p.update((data.get(key) or {}).get('ros__parameters') or {})
             break
