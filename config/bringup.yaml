@@ -61,6 +61,6 @@ smoke:
   # No status of these nodes may be in error at the end (a faulted driver fails the smoke).
   diagnostics_ok: [can_motor_driver, teleop, sim_robot, sensor_ingest, adaptive_estimator,
                    cppr_shape_service]
-  # Optional (not enabled: see docs/architecture.md, "Open problems"): the robot's true tip
-  # must follow the master's square within 5 mm for 3 s.
-  # tracking: {actual: /sim/tip_pose, goal: /haptic/measured_cp, within_m: 0.005, hold_s: 3.0}
+  # The robot's true tip must follow the master's square within 5 mm for 3 s (the first lap
+  # from the start pose is 4-5 mm off at worst, later laps within about 1 mm).
+  tracking: {actual: /sim/tip_pose, goal: /haptic/measured_cp, within_m: 0.005, hold_s: 3.0}

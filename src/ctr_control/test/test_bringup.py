@@ -19,7 +19,8 @@ def test_shipped_bringup_lists_the_loop_with_the_driver_last():
     assert set(diagnostics_ok) <= set(names)
     kinds = {c.kind for c in checks}
     assert kinds == {'topic', 'service'}
-    assert tracking is None          # documented as not enabled yet
+    assert tracking == {'actual': '/sim/tip_pose', 'goal': '/haptic/measured_cp',
+                        'within_m': 0.005, 'hold_s': 3.0}
 
 
 @pytest.mark.parametrize('smoke, needle', [
