@@ -15,3 +15,9 @@ sim_robot:
     ft_bias: [0.3, -0.1, 0.5, 0.002, -0.001, 0.003]
     seed: 0
     joint_timeout_s: 0.2
+    # Real-time settings of the simulated tracker's executor thread (a real tracker is
+    # hardware with its own clock; docs/architecture.md, "Real-time settings"): below the
+    # 1 kHz loops, above the normally scheduled rest.
+    thread_priority: 60
+    cpu_affinity: [-1]
+    lock_memory: false

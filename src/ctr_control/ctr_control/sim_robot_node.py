@@ -22,6 +22,7 @@ from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_statu
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
+from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime
 from ctr_control.ingest import RigidTransform, matrix_to_quaternion
 from ctr_control.messages import joint_positions
 from ctr_control.sim_robot import SensorNoise, SimulatedRobot
@@ -55,7 +56,7 @@ class SimRobotNode(Node):
         ParameterSpec('seed', 0, 'Random seed of the sensor noise.', min=0),
         ParameterSpec('joint_timeout_s', 0.2, 'True joints declared stale after (s).',
                       min=1e-3, max=10.0),
-    )
+    ) + REALTIME_PARAMETERS     # for the executor thread (the simulated tracker's clock)
 
     def __init__(self, **node_kwargs):
         super().__init__(self.NODE_NAME, **node_kwargs)
@@ -92,6 +93,8 @@ class SimRobotNode(Node):
         self.create_timer(1.0 / p.em_rate_hz, self._em_tick)
         self.create_timer(1.0 / p.ft_rate_hz, self._ft_tick)
         DiagnosticsTimer(self, self._diagnostics)
+        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
+            self.get_logger().warning(f'loop: {problem}')
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
