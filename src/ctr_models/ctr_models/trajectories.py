@@ -11,6 +11,22 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+def _check_path(size_name: str, size: float, speed: float, center, direction) -> None:
+    """Check a path's parameters; raise ValueError naming the bad one.
+
+    Refused: a non-positive size or speed, a centre that is not 3 finite numbers, a zero
+    direction.
+    """
+    if not (size > 0 and speed > 0):
+        raise ValueError(f'{size_name} and speed must be > 0, got {size_name}={size!r}, '
+                         f'speed={speed!r}')
+    if len(center) != 3 or not np.all(np.isfinite(center)):
+        raise ValueError(f'center must be 3 finite numbers, got {center!r}')
+    norm = float(np.linalg.norm(direction))
+    if not np.isfinite(norm) or norm < 1e-9:
+        raise ValueError(f'direction must be a non-zero vector, got {direction!r}')
+
+
 @dataclass(frozen=True)
 class SquareTrajectory:
     """A square in a plane z = const, traced at constant speed, starting at a corner.
@@ -25,14 +41,7 @@ class SquareTrajectory:
     direction: tuple[float, float, float] = field(default=(0.0, 0.0, 1.0))
 
     def __post_init__(self):
-        if not (self.side > 0 and self.speed > 0):
-            raise ValueError(f'side and speed must be > 0, got side={self.side!r}, '
-                             f'speed={self.speed!r}')
-        if len(self.center) != 3 or not np.all(np.isfinite(self.center)):
-            raise ValueError(f'center must be 3 finite numbers, got {self.center!r}')
-        norm = float(np.linalg.norm(self.direction))
-        if not np.isfinite(norm) or norm < 1e-9:
-            raise ValueError(f'direction must be a non-zero vector, got {self.direction!r}')
+        _check_path('side', self.side, self.speed, self.center, self.direction)
 
     @property
     def period(self) -> float:
@@ -72,14 +81,7 @@ class CircleTrajectory:
         default=(-float(np.sin(np.radians(60.0))), 0.0, float(np.cos(np.radians(60.0)))))
 
     def __post_init__(self):
-        if not (self.radius > 0 and self.speed > 0):
-            raise ValueError(f'radius and speed must be > 0, got radius={self.radius!r}, '
-                             f'speed={self.speed!r}')
-        if len(self.center) != 3 or not np.all(np.isfinite(self.center)):
-            raise ValueError(f'center must be 3 finite numbers, got {self.center!r}')
-        norm = float(np.linalg.norm(self.direction))
-        if not np.isfinite(norm) or norm < 1e-9:
-            raise ValueError(f'direction must be a non-zero vector, got {self.direction!r}')
+        _check_path('radius', self.radius, self.speed, self.center, self.direction)
 
     @property
     def period(self) -> float:
