@@ -211,6 +211,10 @@ class ClosedLoop:
                                                forgetting=settings.forgetting)
         self.filter = TipPositionFilter(measurement_std=max(settings.em_position_std, 1e-6))
         self.direction = trajectory.unit_direction()
+        # Compile (or load) the IK kernels before any timed solve: on a fresh clone numba
+        # compiles them at the first call, which would eat the solves' wall-time caps and
+        # start the experiment from a truncated solution (lap 1 then 9.5 mm off, not 3.3).
+        self.teleop.ik.warm_up()
         # Start where the nominal model puts the first goal (the operator starts on the path),
         # an offline solve with its own time cap (teleop's 0.5 ms holds per whole cold start).
         start = IKSolver(model, max_iterations=200, time_limit_s=1.0).solve(
