@@ -12,7 +12,6 @@ to the offline model), ``~/enable`` (std_srvs/SetBool: adaptation on/off).
 """
 from __future__ import annotations
 
-from collections import deque
 import sys
 import time
 
@@ -79,7 +78,6 @@ class AdaptiveEstimatorNode(Node):
         self.last_problem = ''
         self._update_times: list[float] = []
         self._update_rate = RateWindow()
-        self._pending: deque[tuple[float, tuple]] = deque(maxlen=16)   # tip samples
         self._last_publish = -np.inf
         self._published_version = -1
         self.model_pub = self.create_publisher(FourierModelMsg, '/ctr/kinematic_model',
@@ -119,36 +117,19 @@ class AdaptiveEstimatorNode(Node):
             return
         if not self.history.add(stamp_seconds(msg.header.stamp), joints):
             self.last_problem = 'joint state out of order: dropped'
-            return
-        # tip samples that waited for the joints of their instant can be paired now
-        while self._pending and self._pending[0][0] <= self.history.newest_time:
-            self._update(*self._pending.popleft())
 
     def _on_tip(self, msg: PoseStamped) -> None:
         if not self.adapting:
             return
-        p = msg.pose.position
-        sample = (stamp_seconds(msg.header.stamp), (p.x, p.y, p.z))
-        if len(self.history) and sample[0] > self.history.newest_time:
-            # Newer than the newest joints (the tracker's and the driver's samples arrive
-            # in either order): wait for the joint sample after it and interpolate, rather
-            # than pair the tip with joints from before its instant.
-            if len(self._pending) == self._pending.maxlen:   # joints stalled: pair as is
-                self._update(*self._pending.popleft())
-            self._pending.append(sample)
-            return
-        self._update(*sample)
-
-    def _update(self, stamp: float, position) -> None:
-        """One RLS update with the joints interpolated at ``stamp`` (seed 002, eqs 5-7)."""
-        joints = self.history.at(stamp)
+        joints = self.history.at(stamp_seconds(msg.header.stamp))
         if isinstance(joints, str):
             self.unpaired += 1
             self.last_problem = joints
             return
+        p = msg.pose.position
         start = time.perf_counter()
         try:
-            accepted = self.estimator.update(joints, list(position))
+            accepted = self.estimator.update(joints, [p.x, p.y, p.z])
         except ValueError as exc:
             self.skipped += 1
             self.last_problem = f'tip sample refused: {exc}'

@@ -28,15 +28,10 @@ class JointHistory:
     def __len__(self) -> int:
         return self._count
 
-    @property
-    def newest_time(self) -> float:
-        """Time of the newest joint sample (-inf when empty)."""
-        return self._t[(self._next - 1) % self.capacity] if self._count else -np.inf
-
     def add(self, t: float, joints) -> bool:
         """Append a sample; False (and nothing stored) if out of order or not finite."""
         q = np.asarray(joints, dtype=float)
-        newest = self.newest_time
+        newest = self._t[(self._next - 1) % self.capacity] if self._count else -np.inf
         if not (np.isfinite(t) and np.all(np.isfinite(q))) or t <= newest:
             return False
         self._t[self._next] = t
