@@ -14,11 +14,6 @@ def stamp_seconds(stamp) -> float:
     return stamp.sec + 1e-9 * stamp.nanosec
 
 
-def stamp_nanoseconds(stamp) -> int:
-    """Return a builtin_interfaces/Time in integer nanoseconds (exact)."""
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
 def joint_positions(msg, names: Sequence[str]) -> np.ndarray | str:
     """Return the positions of ``names`` (in order) in a sensor_msgs/JointState, or why not.
 

@@ -11,23 +11,20 @@ newest solve (zero-order hold). Sensor streams use sensor-data QoS. The work is 
 from __future__ import annotations
 
 import sys
-import time
 
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 import numpy as np
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from rclpy.time import Time
 from sensor_msgs.msg import JointState
 
-from ctr_common.diagnostics import ERROR, WARN, DiagnosticsTimer, make_status, rate_diagnostic
-from ctr_common.loop_stats import RateWindow
+from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
 from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime
 from ctr_control.ingest import RigidTransform, matrix_to_quaternion
-from ctr_control.messages import joint_positions, stamp_nanoseconds
+from ctr_control.messages import joint_positions
 from ctr_control.sim_robot import SensorNoise, SimulatedRobot
 from ctr_models.joints import seed002_joint_map
 from ctr_models.mechanics import MechanicsModel
@@ -81,10 +78,8 @@ class SimRobotNode(Node):
                                     joint_map, tracker, noise, seed=p.seed)
         self.joint_names = joint_map.joint_names
         self._joints: np.ndarray | None = None
-        self._joints_ns = 0               # when the true joints were where they are (ns)
-        self._velocities: np.ndarray | None = None
-        self.em_samples = 0
-        self._em_rate = RateWindow()
+        self._joints_stamp = None         # when the true joints were where they are
+        self._sampled_stamp = None        # the joints' stamp of the last tracker sample
         self._joints_rx: float | None = None
         self.bad_joint_messages = 0
         self.last_problem = ''
@@ -111,30 +106,17 @@ class SimRobotNode(Node):
             self.last_problem = joints
             return
         self._joints = joints
-        velocity = np.zeros_like(joints)
-        if len(msg.velocity) == len(msg.name):
-            index = {name: i for i, name in enumerate(msg.name)}
-            velocity = np.array([msg.velocity[index[n]] for n in self.joint_names])
-            if not np.all(np.isfinite(velocity)):
-                velocity = np.zeros_like(joints)
-        self._velocities = velocity
-        self._joints_ns = stamp_nanoseconds(msg.header.stamp)
+        self._joints_stamp = msg.header.stamp
         self._joints_rx = self._now()
 
     def _em_tick(self) -> None:
-        # The tracker samples on its own clock, as a real one does: the tip where the robot is
-        # at this tick, i.e. the newest true joints moved on by their velocities to the tick
-        # (at most two tracker periods: a stalled truth stream is not extrapolated further),
-        # stamped with the instant those joints describe. (Sampling only when a new truth
-        # message had arrived tied the tracker to the 250 Hz truth stream: 140-188 Hz.)
-        if self._joints is None:
+        # A tracker sample shows the tip where the robot was when it was taken: stamp it with
+        # the time of the true joints it is computed from (not the time of this tick), and
+        # take no second sample of the same joints.
+        if self._joints is None or self._joints_stamp == self._sampled_stamp:
             return
-        ahead_ns = min(max(self.get_clock().now().nanoseconds - self._joints_ns, 0),
-                       int(2e9 / self.params.em_rate_hz))
-        joints = self._joints + self._velocities * (ahead_ns * 1e-9)
-        stamp = Time(nanoseconds=self._joints_ns + ahead_ns).to_msg()
-        self.em_samples += 1
-        problem = self.robot.update(joints)
+        self._sampled_stamp = stamp = self._joints_stamp
+        problem = self.robot.update(self._joints)
         if problem is not None:
             self.last_problem = f'mechanics: {problem}'
         if not np.all(np.isfinite(self.robot.tip_position)):
@@ -164,9 +146,7 @@ class SimRobotNode(Node):
         self.ft_pub.publish(msg)
 
     def _diagnostics(self):
-        rate = self._em_rate.update(self.em_samples, time.monotonic())
-        values = {'rate_configured_hz': self.params.em_rate_hz, 'rate_in_window_hz': rate,
-                  'failed_solves': self.robot.failed_solves,
+        values = {'failed_solves': self.robot.failed_solves,
                   'bad_joint_messages': self.bad_joint_messages,
                   'last_problem': self.last_problem,
                   'tip_position_mm': np.round(self.robot.tip_position * 1e3, 3).tolist()}
@@ -175,8 +155,7 @@ class SimRobotNode(Node):
         age = self._now() - self._joints_rx
         if age > self.params.joint_timeout_s:
             return [make_status('sim_robot', ERROR, f'true joints stale for {age:.2f} s', values)]
-        level, rate_text = rate_diagnostic(rate, self.params.em_rate_hz)
-        return [make_status('sim_robot', level, f'simulating; tracker at {rate_text}', values)]
+        return [make_status('sim_robot', OK, 'simulating', values)]
 
 
 def _fill_pose(msg: PoseStamped, position, quaternion) -> None:
