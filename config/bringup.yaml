@@ -57,7 +57,7 @@ smoke:
     enforce: false
     min_fraction: 0.95
     statuses: ['haptic_sim: stylus', 'teleop: loop', 'can_motor_driver: motor loop',
-               'adaptive_estimator: updates']
+               'sim_robot: tracker', 'adaptive_estimator: updates']
   # No status of these nodes may be in error at the end (a faulted driver fails the smoke).
   diagnostics_ok: [can_motor_driver, teleop, sim_robot, sensor_ingest, adaptive_estimator,
                    cppr_shape_service]

@@ -11,6 +11,7 @@ newest solve (zero-order hold). Sensor streams use sensor-data QoS. The work is 
 from __future__ import annotations
 
 import sys
+import time
 
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 import numpy as np
@@ -18,7 +19,8 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
-from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status
+from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status, rate_diagnostic
+from ctr_common.loop_stats import RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
@@ -81,6 +83,8 @@ class SimRobotNode(Node):
         self._joints_stamp = None         # when the true joints were where they are
         self._sampled_stamp = None        # the joints' stamp of the last tracker sample
         self._joints_rx: float | None = None
+        self.em_samples = 0
+        self._em_rate = RateWindow()
         self.bad_joint_messages = 0
         self.last_problem = ''
         self.tip_pub = self.create_publisher(PoseStamped, '/sim/tip_pose', 10)
@@ -116,6 +120,7 @@ class SimRobotNode(Node):
         if self._joints is None or self._joints_stamp == self._sampled_stamp:
             return
         self._sampled_stamp = stamp = self._joints_stamp
+        self.em_samples += 1
         problem = self.robot.update(self._joints)
         if problem is not None:
             self.last_problem = f'mechanics: {problem}'
@@ -150,12 +155,21 @@ class SimRobotNode(Node):
                   'bad_joint_messages': self.bad_joint_messages,
                   'last_problem': self.last_problem,
                   'tip_position_mm': np.round(self.robot.tip_position * 1e3, 3).tolist()}
+        rate = self._em_rate.update(self.em_samples, time.monotonic())
+        # The tracker samples only fresh true joints (their stamps pair the tip with the
+        # joints of its instant), so its rate is bounded by the truth stream's.
+        level, rate_text = rate_diagnostic(rate, self.params.em_rate_hz)
+        tracker = make_status('sim_robot: tracker', level, rate_text, {
+            'rate_configured_hz': self.params.em_rate_hz, 'rate_in_window_hz': rate,
+            'samples': self.em_samples})
         if self._joints_rx is None:
-            return [make_status('sim_robot', WARN, 'waiting for /sim/true_joint_states', values)]
+            return [make_status('sim_robot', WARN, 'waiting for /sim/true_joint_states',
+                                values), tracker]
         age = self._now() - self._joints_rx
         if age > self.params.joint_timeout_s:
-            return [make_status('sim_robot', ERROR, f'true joints stale for {age:.2f} s', values)]
-        return [make_status('sim_robot', OK, 'simulating', values)]
+            return [make_status('sim_robot', ERROR, f'true joints stale for {age:.2f} s',
+                                values), tracker]
+        return [make_status('sim_robot', OK, 'simulating', values), tracker]
 
 
 def _fill_pose(msg: PoseStamped, position, quaternion) -> None:
