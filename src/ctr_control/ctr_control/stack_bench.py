@@ -50,7 +50,6 @@ BENCH_TOPICS = (
     ('/sim/true_joint_states', 'sensor_msgs/msg/JointState'),
     ('/em_tracker/raw', 'geometry_msgs/msg/PoseStamped'),
     ('/ctr/tip_measured', 'geometry_msgs/msg/PoseStamped'),
-    ('/sim/tip_pose', 'geometry_msgs/msg/PoseStamped'),
     ('/ft_sensor/raw', 'geometry_msgs/msg/WrenchStamped'),
     ('/ctr/base_wrench', 'geometry_msgs/msg/WrenchStamped'),
     ('/ctr/kinematic_model', 'ctr_interfaces/msg/FourierModel'),
@@ -314,6 +313,7 @@ def _report(rec: BenchRecorder, nodes: dict, elapsed: float, probe_cpu_s: float,
     loops = {name: summarize_loop(snaps) for name, snaps in sorted(rec.loops.items())
              if len(snaps) >= 2}
     topics = {name: rec.topic_counts.get(name, 0) / elapsed for name, _ in topic_list}
+    topics['/sim/tip_pose'] = len(rec.tip_times) / elapsed   # received once, for tracking
     tracking: dict = {'samples': len(rec.tip_times), 'square': square}
     if rec.tip_times and square['trajectory'] == 'square':
         errors = distance_to_square(np.array(rec.tip_points), square['center'], square['side'])

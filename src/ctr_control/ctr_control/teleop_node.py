@@ -208,8 +208,13 @@ class TeleopNode(Node):
 
     # -- the loop -----------------------------------------------------------------------------
     def _cycle_if_silent(self) -> None:
-        """Hold timer (haptic trigger): run a cycle if no stylus sample ran one lately."""
-        if time.perf_counter() - self._last_cycle > 2.0 / self.params.rate_hz:
+        """Hold timer (haptic trigger): run a cycle once the stylus stream has gone silent.
+
+        Silent means no sample for ``haptic_timeout_s``, the controller's own staleness
+        limit (so the cycle holds): a shorter threshold would slip extra cycles between
+        jittery stylus samples and count them in the loop's rate.
+        """
+        if time.perf_counter() - self._last_cycle > self.params.haptic_timeout_s:
             self._cycle()
 
     def _cycle(self) -> None:
