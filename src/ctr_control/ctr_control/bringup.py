@@ -529,6 +529,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help='bench: count the 1 kHz topics too (costs the probe CPU)')
     parser.add_argument('--json', type=Path, metavar='FILE',
                         help='bench: also write the report to FILE as JSON')
+    parser.add_argument('--trace', type=Path, metavar='FILE.npz',
+                        help='bench: also record the control chain (goal, set points, joints, '
+                             'tips, models, statuses) to FILE.npz; read it with python -m '
+                             'ctr_control.stack_trace FILE.npz (costs the probe CPU)')
     parser.add_argument('--stop-timeout', type=float, default=15.0,
                         help='seconds a node may take to stop before it is killed (default 15)')
     args = parser.parse_args(argv)
@@ -558,7 +562,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif args.bench is not None:
             from ctr_control.stack_bench import run_bench, write_report
             report = run_bench(supervisor, probe, args.bench, args.settle, nodes,
-                               args.all_topics)
+                               args.all_topics, args.trace)
             write_report(report, args.json)
             ok = not report['exited_nodes'] and not stop_requested.is_set()
         else:

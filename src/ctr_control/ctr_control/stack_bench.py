@@ -214,22 +214,29 @@ class BenchRecorder:
                 self.loops[status.name].append(snap)
 
 
-def haptic_square(nodes) -> dict:
-    """Return the square that the bring-up's ``haptic_sim`` entry traces.
+def node_parameters(nodes, executable: str, parameters) -> dict | None:
+    """Return the parameters of the bring-up's first ``executable`` entry, or None.
 
-    Its parameter files are merged in order over the node's declared defaults.
+    Its parameter files are merged in order over the node's declared defaults
+    (``parameters``: its ``PARAMETERS`` specs).
     """
-    from ctr_control.haptic_sim_node import HapticSimNode
-
-    p = {spec.name: spec.default for spec in HapticSimNode.PARAMETERS}
+    p = {spec.name: spec.default for spec in parameters}
     for entry in nodes:
-        if entry.executable == 'haptic_sim':
+        if entry.executable == executable:
             for path in entry.params_files:
                 data = yaml12_load(path.read_text()) or {}
                 for key in (entry.name, f'/{entry.name}', '/**'):
                     p.update((data.get(key) or {}).get('ros__parameters') or {})
-            break
-    else:
+            return p
+    return None
+
+
+def haptic_square(nodes) -> dict:
+    """Return the square that the bring-up's ``haptic_sim`` entry traces."""
+    from ctr_control.haptic_sim_node import HapticSimNode
+
+    p = node_parameters(nodes, 'haptic_sim', HapticSimNode.PARAMETERS)
+    if p is None:
         return {'trajectory': 'none (no haptic_sim in the bring-up)', 'center': [0.0] * 3,
                 'side': 0.0, 'speed': 0.0, 'lap_period_s': math.inf}
     side, speed = float(p.get('square_side', 0.04)), float(p.get('speed', 0.016))
@@ -238,9 +245,25 @@ def haptic_square(nodes) -> dict:
             'trajectory': p.get('trajectory', 'square')}
 
 
+def teleop_joint_map(nodes):
+    """Return the joint map of the model that the bring-up's teleop loads (None: no teleop)."""
+    from ctr_common.paths import resolve_config_path
+    from ctr_control.teleop_node import TeleopNode
+    from ctr_models.fourier import FourierModel
+
+    p = node_parameters(nodes, 'teleop', TeleopNode.PARAMETERS)
+    if p is None:
+        return None
+    return FourierModel.load(resolve_config_path(p['model_file'])).joint_map
+
+
 def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
-              all_topics: bool = False) -> dict:
-    """Measure the running stack for ``seconds``; return the report (see the module doc)."""
+              all_topics: bool = False, trace_path: Path | None = None) -> dict:
+    """Measure the running stack for ``seconds``; return the report (see the module doc).
+
+    With ``trace_path``, also record the control chain's streams there
+    (:mod:`ctr_control.stack_trace`).
+    """
     from rclpy.qos import QoSProfile, qos_profile_sensor_data
     from std_srvs.srv import Trigger
 
@@ -253,10 +276,27 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
         node.create_subscription(_import_type(type_name), name,
                                  lambda _msg, n=name: rec.on_topic(n),
                                  qos_profile_sensor_data, raw=True)
+    trace = None
+    if trace_path is not None:
+        from ctr_control.stack_trace import TraceRecorder, subscribe
+        joint_map = teleop_joint_map(nodes)
+        trace = TraceRecorder(joint_map.joint_names if joint_map else (), joint_map)
+        subscribe(node, trace, _import_type)
+
+    def on_tip(msg):
+        rec.on_tip(msg)
+        if trace is not None:
+            trace.on_pose('tip', msg)
+
+    def on_diagnostics(msg):
+        rec.on_diagnostics(msg)
+        if trace is not None:
+            trace.on_diagnostics(msg)
+
     tip_type = _import_type('geometry_msgs/msg/PoseStamped')
-    node.create_subscription(tip_type, '/sim/tip_pose', rec.on_tip, QoSProfile(depth=50))
+    node.create_subscription(tip_type, '/sim/tip_pose', on_tip, QoSProfile(depth=50))
     diag_type = _import_type('diagnostic_msgs/msg/DiagnosticArray')
-    node.create_subscription(diag_type, '/diagnostics', rec.on_diagnostics, 100)
+    node.create_subscription(diag_type, '/diagnostics', on_diagnostics, 100)
 
     def spin_for(duration_s):
         end = time.monotonic() + duration_s
@@ -285,9 +325,15 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
     load0 = os.getloadavg()
     rec.t0 = time.monotonic()
     rec.recording = True
+    if trace is not None:
+        trace.t0, trace.recording = rec.t0, True
     print(f'[bench] measuring for {seconds:.0f} s', flush=True)
     spin_for(seconds)
     rec.recording = False
+    if trace is not None:
+        trace.recording = False
+        trace.save(trace_path)
+        print(f'[bench] trace written to {trace_path}', file=sys.stderr, flush=True)
     elapsed = time.monotonic() - rec.t0
     own = time.process_time() - own0
     nodes = {}
