@@ -9,7 +9,7 @@ adaptive_estimator:
     # tracker outliers are already rejected by sensor_ingest's chi-square gate.
     innovation_gate: 0.05
     trace_limit: 0.0            # 0: library default
-    publish_rate_hz: 240.0
+    publish_rate_hz: 300.0       # average cap (token bucket): every update of the 240 Hz tracker passes
     adapt: true
     # A tip sample may be newer than the newest joint state by up to this much: joint states
     # come at the motor-loop rate (250 Hz) through DDS, tip samples at 240 Hz.

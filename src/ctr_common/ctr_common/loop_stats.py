@@ -86,6 +86,32 @@ RATE_WARN_FRACTION = 0.95
 RATE_ERROR_FRACTION = 0.80
 
 
+class RateLimiter:
+    """A token bucket: at most ``rate_hz`` events per second on average, bursts of ``burst``.
+
+    Unlike "at least 1 / rate since the last one", it does not drop events of a stream that
+    has the same average rate but jitters (two tracker samples 3 ms apart at 240 Hz): the
+    adaptive estimator's publications were halved that way (135 of 240 Hz).
+    """
+
+    def __init__(self, rate_hz: float, burst: float = 2.0):
+        if not (rate_hz > 0.0 and burst >= 1.0):
+            raise ValueError(f'need rate_hz > 0 and burst >= 1, got {rate_hz}, {burst}')
+        self.rate_hz, self.burst = rate_hz, burst
+        self._tokens = burst
+        self._last: float | None = None
+
+    def allow(self, now: float) -> bool:
+        """Return whether an event at ``now`` (s, monotonic) passes; it then uses a token."""
+        if self._last is not None:
+            self._tokens = min(self.burst, self._tokens + (now - self._last) * self.rate_hz)
+        self._last = now
+        if self._tokens >= 1.0:
+            self._tokens -= 1.0
+            return True
+        return False
+
+
 def rate_level(achieved_hz: float, configured_hz: float) -> str:
     """Say how a loop keeps its rate: 'ok', 'warn' (below 95 %) or 'error' (below 80 %).
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from ctr_common.loop_stats import LoopStatistics
+from ctr_common.loop_stats import LoopStatistics, RateLimiter
 
 
 def test_overruns_and_late_starts_counted():
@@ -32,3 +32,27 @@ def test_ring_buffer_keeps_recent_window_only():
 def test_invalid_period_rejected():
     with pytest.raises(ValueError, match='period_s'):
         LoopStatistics(0.0)
+
+
+def test_rate_limiter_passes_a_jittered_stream_of_its_own_rate_whole():
+    # 240 Hz with samples alternately 3 and 5.33 ms apart: "1 / rate since the last one"
+    # would drop every 3 ms one (half of them); the token bucket passes all
+    limiter = RateLimiter(240.0)
+    t, passed = 0.0, 0
+    for k in range(2400):
+        t += 0.003 if k % 2 else 2 / 240 - 0.003
+        passed += limiter.allow(t)
+    assert passed == 2400
+
+
+def test_rate_limiter_caps_a_faster_stream_at_its_rate():
+    limiter = RateLimiter(100.0)
+    passed = sum(limiter.allow(k / 1000.0) for k in range(10_000))     # 1 kHz for 10 s
+    assert passed == pytest.approx(1000, abs=3)
+
+
+def test_rate_limiter_refuses_bad_settings():
+    with pytest.raises(ValueError, match='rate_hz'):
+        RateLimiter(0.0)
+    with pytest.raises(ValueError, match='burst'):
+        RateLimiter(10.0, burst=0.5)

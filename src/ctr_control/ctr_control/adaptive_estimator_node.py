@@ -7,7 +7,8 @@ the joints at its time stamp (:class:`ctr_control.estimation.JointHistory`, fed 
 ``/ctr/joint_states``) and given to recursive least squares
 (:class:`ctr_models.rls.FourierModelEstimator`, eqs 4-7). The newest model is published on
 ``/ctr/kinematic_model`` (ctr_interfaces/FourierModel, transient-local, so a late teleop node
-still gets it) at most at ``publish_rate_hz``. Services: ``~/reset`` (std_srvs/Trigger: back
+still gets it) after every accepted update, at most ``publish_rate_hz`` on average (a token
+bucket: a jittered 240 Hz stream passes whole). Services: ``~/reset`` (std_srvs/Trigger: back
 to the offline model), ``~/enable`` (std_srvs/SetBool: adaptation on/off).
 """
 from __future__ import annotations
@@ -23,7 +24,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from ctr_common.diagnostics import OK, WARN, DiagnosticsTimer, make_status, rate_diagnostic
-from ctr_common.loop_stats import RateWindow
+from ctr_common.loop_stats import RateLimiter, RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
@@ -50,7 +51,8 @@ class AdaptiveEstimatorNode(Node):
                       'this (m); 0 disables the gate.', min=0.0, max=1.0),
         ParameterSpec('trace_limit', 0.0, 'Bound on trace(M) against wind-up when kappa < 1; '
                       '0: the library default (100 sigma P when kappa < 1).', min=0.0),
-        ParameterSpec('publish_rate_hz', 240.0, 'Highest rate of model publications (Hz).',
+        ParameterSpec('publish_rate_hz', 300.0,
+                      'Highest average rate of model publications (Hz; bursts of 2 pass).',
                       min=0.1, max=1000.0),
         ParameterSpec('adapt', True, 'Adapt from the start (else publish the offline model).'),
         ParameterSpec('max_joint_age_s', 0.01, 'Largest gap between a tip sample and the '
@@ -78,7 +80,7 @@ class AdaptiveEstimatorNode(Node):
         self.last_problem = ''
         self._update_times: list[float] = []
         self._update_rate = RateWindow()
-        self._last_publish = -np.inf
+        self._limiter = RateLimiter(p.publish_rate_hz)
         self._published_version = -1
         self.model_pub = self.create_publisher(FourierModelMsg, '/ctr/kinematic_model',
                                                MODEL_QOS)
@@ -98,16 +100,14 @@ class AdaptiveEstimatorNode(Node):
         scratch.update(joints, self.offline.evaluate(joints).position)
 
     def _publish(self, force: bool = False) -> None:
-        now = time.monotonic()
         model = self.estimator.current_model()
         if not force and (model.version == self._published_version
-                          or now - self._last_publish < 1.0 / self.params.publish_rate_hz):
+                          or not self._limiter.allow(time.monotonic())):
             return
         msg = FourierModelMsg(**model.to_message_fields())
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self.params.frame_id
         self.model_pub.publish(msg)
-        self._last_publish = now
         self._published_version = model.version
 
     def _on_joints(self, msg: JointState) -> None:

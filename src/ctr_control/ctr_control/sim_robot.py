@@ -23,6 +23,39 @@ from ctr_models.joints import JointMap
 from ctr_models.mechanics import MechanicsModel, MechanicsResult
 
 
+class SampleClock:
+    """Which samples of a faster stream a slower sensor takes, at its own average rate.
+
+    The simulated EM tracker (240 Hz) sees the robot only where the true joints are known,
+    i.e. at the instants of the simulated amplifiers' truth stream (250 Hz). Taking a sample
+    at every truth instant at or after the next tick of a ``rate_hz`` clock (the tick advanced
+    by one period per sample, not reset to the sample's time) keeps the average rate at
+    ``rate_hz`` while every sample is paired with the true joints of its own instant: no
+    joints are extrapolated, no truth is sampled twice. (A 240 Hz timer that samples the
+    newest fresh truth loses a sample whenever timer and stream beat or the timer catches up
+    after a stall: 176-201 Hz were measured in the stack.) A clock that fell more than two
+    periods behind (the stream paused) restarts at the next instant instead of taking a
+    burst of catch-up samples; one period of lag is normal (a jittered instant just before
+    the tick is skipped and the next one is up to a stream period later).
+    """
+
+    def __init__(self, rate_hz: float):
+        if not rate_hz > 0.0:
+            raise ValueError(f'rate_hz must be positive, got {rate_hz}')
+        self.period = 1.0 / rate_hz
+        self._next: float | None = None
+
+    def take(self, t: float) -> bool:
+        """Return whether the instant ``t`` (s, non-decreasing) is sampled."""
+        if self._next is not None and t < self._next:
+            return False
+        if self._next is None or t - self._next > 2.0 * self.period:
+            self._next = t + self.period          # first sample, or restart after a pause
+        else:
+            self._next += self.period
+        return True
+
+
 @dataclass(frozen=True)
 class SensorNoise:
     """Noise of the simulated sensors (1 sigma) and the F/T bias."""

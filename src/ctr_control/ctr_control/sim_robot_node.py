@@ -1,11 +1,12 @@
 """Simulated robot and sensors: true joints in, EM-tracker and F/T streams out.
 
 Subscribes ``/sim/true_joint_states`` (sensor_msgs/JointState from the simulated
-amplifiers: where the motors really are). At the EM rate (240 Hz, seed 002) it solves the
-mechanics model of the "true" tube set at the newest joints (warm-started) and publishes
-``/sim/tip_pose`` (the truth, ctr_base, for evaluation only) and ``/em_tracker/raw``
-(tracker frame, noisy). At the F/T rate (1 kHz) it publishes ``/ft_sensor/raw`` from the
-newest solve (zero-order hold). Sensor streams use sensor-data QoS. The work is done by
+amplifiers: where the motors really are). At the EM rate (240 Hz on average, seed 002: the
+truth instants that :class:`ctr_control.sim_robot.SampleClock` picks) it solves the mechanics
+model of the "true" tube set at those joints (warm-started) and publishes ``/sim/tip_pose``
+(the truth, ctr_base, for evaluation only) and ``/em_tracker/raw`` (tracker frame, noisy),
+both stamped with the joints' stamp. At the F/T rate it publishes ``/ft_sensor/raw`` from
+the newest solve (zero-order hold). Sensor streams use sensor-data QoS. The work is done by
 :class:`ctr_control.sim_robot.SimulatedRobot`.
 """
 from __future__ import annotations
@@ -26,8 +27,8 @@ from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
 from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime
 from ctr_control.ingest import RigidTransform, matrix_to_quaternion
-from ctr_control.messages import joint_positions
-from ctr_control.sim_robot import SensorNoise, SimulatedRobot
+from ctr_control.messages import joint_positions, stamp_seconds
+from ctr_control.sim_robot import SampleClock, SensorNoise, SimulatedRobot
 from ctr_models.joints import seed002_joint_map
 from ctr_models.mechanics import MechanicsModel
 from ctr_models.tubeset import TubeSetError, load_tubeset
@@ -81,7 +82,7 @@ class SimRobotNode(Node):
         self.joint_names = joint_map.joint_names
         self._joints: np.ndarray | None = None
         self._joints_stamp = None         # when the true joints were where they are
-        self._sampled_stamp = None        # the joints' stamp of the last tracker sample
+        self._tracker_clock = SampleClock(p.em_rate_hz)
         self._joints_rx: float | None = None
         self.em_samples = 0
         self._em_rate = RateWindow()
@@ -94,7 +95,6 @@ class SimRobotNode(Node):
                                             qos_profile_sensor_data)
         self.create_subscription(JointState, '/sim/true_joint_states', self._on_joints,
                                  qos_profile_sensor_data)
-        self.create_timer(1.0 / p.em_rate_hz, self._em_tick)
         self.create_timer(1.0 / p.ft_rate_hz, self._ft_tick)
         DiagnosticsTimer(self, self._diagnostics)
         for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
@@ -112,14 +112,13 @@ class SimRobotNode(Node):
         self._joints = joints
         self._joints_stamp = msg.header.stamp
         self._joints_rx = self._now()
+        if self._tracker_clock.take(stamp_seconds(msg.header.stamp)):
+            self._em_sample()
 
-    def _em_tick(self) -> None:
+    def _em_sample(self) -> None:
         # A tracker sample shows the tip where the robot was when it was taken: stamp it with
-        # the time of the true joints it is computed from (not the time of this tick), and
-        # take no second sample of the same joints.
-        if self._joints is None or self._joints_stamp == self._sampled_stamp:
-            return
-        self._sampled_stamp = stamp = self._joints_stamp
+        # the time of the true joints it is computed from (not the time of its computation).
+        stamp = self._joints_stamp
         self.em_samples += 1
         problem = self.robot.update(self._joints)
         if problem is not None:
@@ -156,8 +155,8 @@ class SimRobotNode(Node):
                   'last_problem': self.last_problem,
                   'tip_position_mm': np.round(self.robot.tip_position * 1e3, 3).tolist()}
         rate = self._em_rate.update(self.em_samples, time.monotonic())
-        # The tracker samples only fresh true joints (their stamps pair the tip with the
-        # joints of its instant), so its rate is bounded by the truth stream's.
+        # The tracker samples truth instants only (their stamps pair the tip with the joints
+        # of its instant), so a truth stream slower than the tracker bounds its rate.
         level, rate_text = rate_diagnostic(rate, self.params.em_rate_hz)
         tracker = make_status('sim_robot: tracker', level, rate_text, {
             'rate_configured_hz': self.params.em_rate_hz, 'rate_in_window_hz': rate,

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from ctr_control.ingest import RigidTransform, quaternion_to_matrix
-from ctr_control.sim_robot import SensorNoise, SimulatedRobot
+from ctr_control.sim_robot import SampleClock, SensorNoise, SimulatedRobot
 from ctr_models.joints import seed002_joint_map
 from ctr_models.mechanics import MechanicsModel
 from ctr_models.tubeset import load_tubeset
@@ -72,3 +72,34 @@ def test_unreachable_configuration_keeps_last_pose_and_says_why(robot_parts):
     reason = robot.update(np.array([0.0, 0.0, 0.0, 0.0, 5.0]))
     assert reason is not None and robot.failed_solves == 1
     assert robot.tip_position == pytest.approx(before)
+
+
+def _sampled(clock, instants):
+    return [t for t in instants if clock.take(t)]
+
+
+def test_sample_clock_keeps_the_tracker_rate_from_a_faster_stream():
+    # truth at 250 Hz with up to 1 ms of jitter, tracker at 240 Hz: 240 Hz on average, every
+    # sample one of the stream's own instants, none taken twice
+    rng = np.random.default_rng(3)
+    instants = np.arange(0.0, 10.0, 1 / 250) + rng.uniform(0.0, 1e-3, 2500)
+    taken = _sampled(SampleClock(240.0), instants)
+    assert len(taken) / 10.0 == pytest.approx(240.0, abs=1.0)
+    assert set(taken) <= set(instants) and len(set(taken)) == len(taken)
+    # never two samples closer than the stream allows, never a gap of three stream periods
+    gaps = np.diff(taken)
+    assert gaps.min() > 1 / 250 - 1e-3 - 1e-9 and gaps.max() < 2 / 250 + 1e-3
+
+
+def test_sample_clock_takes_every_instant_of_a_slower_stream_and_restarts_after_a_pause():
+    clock = SampleClock(240.0)
+    slow = list(np.arange(0.0, 1.0, 1 / 100))            # 100 Hz: every instant is taken
+    assert _sampled(clock, slow) == slow
+    # after a 0.5 s pause the clock does not take a burst of catch-up samples
+    resumed = list(1.5 + np.arange(0.0, 0.1, 1 / 250))
+    assert len(_sampled(clock, resumed)) == pytest.approx(24, abs=1)
+
+
+def test_sample_clock_refuses_a_rate_that_is_not_positive():
+    with pytest.raises(ValueError, match='rate_hz'):
+        SampleClock(0.0)
