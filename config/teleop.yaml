@@ -12,6 +12,7 @@ teleop:
     haptic_timeout_s: 0.05
     ik_time_limit_s: 0.0005
     ik_max_iterations: 30
+    feedforward_window_s: 0.02  # velocity feed-forward: mean set-point velocity over 20 ms
     auto_engage: true
     cycle_trigger: haptic       # a cycle per stylus sample (the master's 1 kHz is the clock)
     command_rate_hz: 500.0      # set points at the motor loop's rate (IK at rate_hz)

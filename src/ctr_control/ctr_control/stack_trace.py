@@ -31,7 +31,7 @@ from ctr_control.messages import joint_positions, stamp_seconds
 # stream name -> (topic, message type) of what the trace receives (deserialised)
 TRACE_TOPICS = {
     'goal': ('/haptic/measured_cp', 'geometry_msgs/msg/PoseStamped'),
-    'command': ('/ctr/joint_command', 'sensor_msgs/msg/JointState'),
+    'command': ('/ctr/joint_command', 'sensor_msgs/msg/JointState'),   # q, then v_ff
     'joints': ('/ctr/joint_states', 'sensor_msgs/msg/JointState'),
     'true_joints': ('/sim/true_joint_states', 'sensor_msgs/msg/JointState'),
     'tip_measured': ('/ctr/tip_measured', 'geometry_msgs/msg/PoseStamped'),
@@ -73,8 +73,15 @@ class TraceRecorder:
             return
         if stream == 'true_joints':
             self._true_joints = joints
-        if self.recording:
-            self._keep(stream, msg.header.stamp, joints)
+        if not self.recording:
+            return
+        if stream == 'command':       # positions, then the velocity feed-forward (NaN: none)
+            velocities = np.full(len(joints), np.nan)
+            if len(msg.velocity) == len(msg.name):
+                index = {name: i for i, name in enumerate(msg.name)}
+                velocities = [msg.velocity[index[n]] for n in self.joint_names]
+            joints = np.concatenate([joints, velocities])
+        self._keep(stream, msg.header.stamp, joints)
 
     def on_model(self, msg) -> None:
         """Keep a model's version and its tip error at the newest true joints (m)."""
@@ -203,7 +210,8 @@ def _setpoint_lag(trace: dict, t_from: float, t_to: float) -> list:
     # the set point in force when each measured sample was received
     index = np.searchsorted(command[:, 0], joints[:, 0], side='right') - 1
     valid = index >= 0
-    lag = np.abs(command[index[valid], 2:] - joints[valid, 2:])
+    n = joints.shape[1] - 2
+    lag = np.abs(command[index[valid], 2:2 + n] - joints[valid, 2:])
     return [float(v) for v in lag.max(axis=0)] if len(lag) else []
 
 

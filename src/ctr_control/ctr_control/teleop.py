@@ -11,15 +11,22 @@ set point for the motor controller." One :meth:`TeleopController.step`:
    solution (``ctr_models.ik``; the first cycle after engaging in absolute mode starts cold);
    an unreachable goal yields the nearest reachable configuration;
 3. limits each joint's step to ``max_velocity * dt`` so that no set point asks a motor
-   for more than its velocity limit, and computes the velocity feed-forward; ``dt`` is the
-   time since the previous cycle (a late cycle may move as far as the time that passed),
-   bounded to [period / 2, ``max_dt_periods`` periods] so that a stall never lets one set
-   point jump;
+   for more than its velocity limit; ``dt`` is the time since the previous cycle (a late
+   cycle may move as far as the time that passed), bounded to [period / 2,
+   ``max_dt_periods`` periods] so that a stall never lets one set point jump. The velocity
+   feed-forward is the set points' mean velocity over the last ``feedforward_window_s``
+   (20 ms), not the last cycle's step / dt: the cycles jitter with the stylus stream and
+   every model update moves the IK solution a little, so per-cycle velocities in the
+   stack spanned 0.3-3.4 rad/s around a mean of 0.5 rad/s; the driver's position loop adds
+   the feed-forward unfiltered, and its correction is bounded by the braking speed, so
+   such noise drove joints away from their set points by up to 4 rad (10-minute soak,
+   docs/architecture.md);
 4. holds (same set point, zero velocity) when the stylus stream is stale, the goal is
    invalid or the loop is not engaged, and says why.
 """
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 import math
 import time
@@ -62,7 +69,8 @@ class TeleopController:
     def __init__(self, model: FourierModel, period_s: float, max_velocity,
                  mapping: str = 'absolute', scale: float = 1.0, offset=(0.0, 0.0, 0.0),
                  haptic_timeout_s: float = 0.05, ik_time_limit_s: float = 5e-4,
-                 ik_max_iterations: int = 30, max_dt_periods: float = 10.0):
+                 ik_max_iterations: int = 30, max_dt_periods: float = 10.0,
+                 feedforward_window_s: float = 0.02):
         n = model.joint_map.n_joints
         vmax = np.asarray(max_velocity, dtype=float)
         if vmax.shape != (n,) or not np.all(np.isfinite(vmax)) or np.any(vmax <= 0):
@@ -71,6 +79,8 @@ class TeleopController:
             raise ValueError(f"mapping: must be 'absolute' or 'relative', got {mapping!r}")
         if not (period_s > 0 and scale > 0 and haptic_timeout_s > 0):
             raise ValueError('period_s, scale and haptic_timeout_s must be > 0')
+        if not (math.isfinite(feedforward_window_s) and feedforward_window_s > 0):
+            raise ValueError(f'feedforward_window_s: must be > 0, got {feedforward_window_s}')
         self.model = model
         self.joint_map = model.joint_map
         self.period_s = float(period_s)
@@ -91,6 +101,8 @@ class TeleopController:
         self._warm_start: np.ndarray | None = None
         self._last_step_time: float | None = None
         self._zero = np.zeros(n)
+        self.feedforward_window_s = float(feedforward_window_s)
+        self._recent: deque[tuple[float, np.ndarray]] = deque()   # (time, set point)
 
     # -- state from outside ---------------------------------------------------------------
     def set_model(self, model: FourierModel) -> None:
@@ -107,6 +119,7 @@ class TeleopController:
         if self._measured is None:
             return 'no measured joint state yet'
         self._command = self._measured.copy()
+        self._recent.clear()
         self._last_step_time = None
         self.ik.reset()
         if self.mapping == 'relative':
@@ -145,10 +158,24 @@ class TeleopController:
     def _hold(self, reason: str) -> TeleopCommand:
         self.counters.holds += 1
         self._last_step_time = None      # resuming moves at most one period's worth
+        self._recent.clear()             # and its feed-forward starts from rest
         self.counters.last_problem = reason
         positions = self._command if self._command is not None else (
             self._measured if self._measured is not None else self._zero)
         return TeleopCommand(positions.copy(), self._zero.copy(), True, reason)
+
+    def _feedforward(self, now_s: float) -> np.ndarray:
+        """Mean set-point velocity over the last ``feedforward_window_s`` (0 from rest)."""
+        recent = self._recent
+        recent.append((now_s, self._command.copy()))
+        # keep the newest entry that is at least a window old, and everything after it
+        while len(recent) > 2 and now_s - recent[1][0] >= self.feedforward_window_s:
+            recent.popleft()
+        t_old, q_old = recent[0]
+        if now_s - t_old <= 0.0:
+            return self._zero.copy()
+        velocity = (self._command - q_old) / (now_s - t_old)
+        return np.clip(velocity, -self.max_velocity, self.max_velocity)
 
     def step(self, now_s: float, haptic_position, haptic_direction,
              haptic_time_s: float | None) -> TeleopCommand:
@@ -185,6 +212,6 @@ class TeleopController:
         if np.any(limited != step):
             c.velocity_limited += 1
         self._command = self._command + limited
-        return TeleopCommand(self._command.copy(), limited / dt, False,
+        return TeleopCommand(self._command.copy(), self._feedforward(now_s), False,
                              'tracking' if result.success else 'nearest reachable', result,
                              goal)

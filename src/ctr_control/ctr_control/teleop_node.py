@@ -69,6 +69,8 @@ class TeleopNode(Node):
                       min=1e-5, max=0.01),
         ParameterSpec('ik_max_iterations', 30, 'Iteration cap of one IK solve.', min=1,
                       max=1000),
+        ParameterSpec('feedforward_window_s', 0.02, 'Velocity feed-forward: the set points\' '
+                      'mean velocity over this window (s).', min=1e-3, max=1.0),
         ParameterSpec('auto_engage', True, 'Engage as soon as joints and stylus are seen.'),
         ParameterSpec('cycle_trigger', 'haptic', "'haptic' (a cycle per stylus sample) or "
                       "'timer' (a cycle every 1/rate_hz).", choices=('haptic', 'timer')),
@@ -93,7 +95,8 @@ class TeleopNode(Node):
             model = FourierModel.load(path)
             self.controller = TeleopController(
                 model, 1.0 / p.rate_hz, p.max_velocity, p.mapping, p.scale, p.offset,
-                p.haptic_timeout_s, p.ik_time_limit_s, p.ik_max_iterations)
+                p.haptic_timeout_s, p.ik_time_limit_s, p.ik_max_iterations,
+                feedforward_window_s=p.feedforward_window_s)
         except FourierModelError as exc:
             raise ParameterError('model_file', str(exc)) from None
         except ValueError as exc:

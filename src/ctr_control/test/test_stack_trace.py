@@ -21,9 +21,9 @@ def _pose(t, xyz):
                                x=xyz[0], y=xyz[1], z=xyz[2])))
 
 
-def _joints(t, names, positions):
+def _joints(t, names, positions, velocities=()):
     return SimpleNamespace(header=SimpleNamespace(stamp=_stamp(t)), name=list(names),
-                           position=list(positions))
+                           position=list(positions), velocity=list(velocities))
 
 
 def _synthetic_trace(bad_lap_time: float | None) -> dict:
@@ -35,8 +35,8 @@ def _synthetic_trace(bad_lap_time: float | None) -> dict:
         off = np.abs(times - bad_lap_time) < 0.05
         tip[off, 2] += 0.004
     rows = np.column_stack([times, times, tip])
-    command = np.column_stack([times, times, np.zeros((len(times), 2))])
-    joints = command.copy()
+    command = np.column_stack([times, times, np.zeros((len(times), 4))])    # q, v_ff
+    joints = command[:, :4].copy()
     if bad_lap_time is not None:
         joints[np.abs(times - bad_lap_time) < 0.2, 3] = 0.25     # joint b lags its set point
     return {'tip': rows, 'command': command, 'joints': joints,
@@ -76,9 +76,13 @@ def test_recorder_keeps_messages_only_while_recording_and_round_trips(tmp_path):
     rec.on_joints('joints', _joints(2.5, ('b', 'a'), (2.0, 1.0)))   # any order
     rec.on_joints('joints', _joints(2.6, ('a',), (1.0,)))            # refused: no b
     rec.on_joints('joints', _joints(2.7, NAMES, (np.nan, 1.0)))      # refused: NaN
+    rec.on_joints('command', _joints(2.8, ('b', 'a'), (2.0, 1.0), (0.5, -0.5)))
+    rec.on_joints('command', _joints(2.9, NAMES, (1.0, 2.0)))         # no feed-forward
     rec.save(tmp_path / 't.npz')
     trace = load_trace(tmp_path / 't.npz')
     assert trace['tip'].shape == (1, 5)
     assert trace['tip'][0, 1:] == pytest.approx([2.5, 0.001, 0.002, 0.2])
     assert trace['joints'][:, 2:].tolist() == [[1.0, 2.0]]
     assert list(trace['joint_names']) == list(NAMES)
+    assert trace['command'][0, 2:].tolist() == [1.0, 2.0, -0.5, 0.5]
+    assert np.isnan(trace['command'][1, 4:]).all()

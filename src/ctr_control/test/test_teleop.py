@@ -53,18 +53,46 @@ def test_tracks_a_goal_within_velocity_limits(model):
     goal = model.evaluate(target)
     previous = c.command
     t = 0.0
-    for _ in range(3000):                       # 3 s at 1 kHz
+    history = []
+    for k in range(3000):                       # 3 s at 1 kHz
         cmd = c.step(t, goal.position, goal.direction, t)
         assert not cmd.holding
         step = cmd.positions - previous
         assert np.all(np.abs(step) <= VMAX * PERIOD + 1e-15)
-        assert cmd.velocities == pytest.approx(step / PERIOD)
+        history.append(cmd.positions)
+        # feed-forward: the mean velocity over the last 20 ms (20 cycles; fewer at the start)
+        back = min(k, 20)
+        expected = (cmd.positions - history[k - back]) / (back * PERIOD) if back else 0.0
+        assert cmd.velocities == pytest.approx(expected, abs=1e-9)
         previous = cmd.positions
         t += PERIOD
     reached = model.evaluate(c.command)
     assert np.linalg.norm(reached.position - goal.position) < 1e-5      # 0.01 mm
     assert c.counters.velocity_limited > 0                              # the limit acted
     assert c.counters.holds == 0
+
+
+def test_feedforward_is_smooth_when_cycles_jitter(model):
+    # Cycles alternately 0.2 and 1.8 ms apart (a jittery stylus stream), the goal moving
+    # steadily: each cycle's step / dt swings by a factor of about 5; the feed-forward is
+    # the set points' mean velocity over 20 ms and stays within 10 % of the joints' speed.
+    c = _controller(model)
+    c.set_measured_joints(Q0)
+    c.engage()
+    speed = np.array([0.2, -0.1, 0.15, 0.002, 0.001])
+    t, times, commands, feedforward = 0.0, [], [], []
+    for k in range(600):                        # 0.6 s
+        goal = model.evaluate(Q0 + speed * t)
+        cmd = c.step(t, goal.position, goal.direction, t)
+        times.append(t)
+        commands.append(cmd.positions)
+        feedforward.append(cmd.velocities)
+        t += 0.0002 if k % 2 else 0.0018
+    times, commands, feedforward = map(np.array, (times, commands, feedforward))
+    per_cycle = np.diff(commands[:, 0]) / np.maximum(np.diff(times), 0.5 * PERIOD)
+    late = times[1:] > 0.1
+    assert per_cycle[late].max() > 2 * per_cycle[late].min()        # the naive one swings
+    assert feedforward[times > 0.1, 0] == pytest.approx(speed[0], rel=0.1)
 
 
 def test_stale_stream_holds_position_with_zero_velocity(model):
