@@ -19,6 +19,7 @@ teleop:
     hold_rate_hz: 100.0         # hold set points while the stylus stream is silent
     tracking_tolerance: 0.002   # m: measured tip this far from the goal is off the goal
     tracking_warn_after_s: 10.0 # off the goal longer than one lap of the square: WARN
+    tracking_error_limit: 0.01  # m: a tip this far from the goal is WARN at once
     tip_timeout_s: 0.5
     # Real-time settings of the 1 kHz loop (docs/architecture.md, "Real-time settings"):
     # SCHED_FIFO priority (0: normal scheduler), CPUs ([-1]: all), mlockall. Refused settings

@@ -78,6 +78,8 @@ class TeleopNode(Node):
                       "the goal (m) counts as off the goal.", min=1e-5, max=0.1),
         ParameterSpec('tracking_warn_after_s', 10.0, 'Off the goal for longer than this (s; '
                       "seed 002's square: one lap) is WARN.", min=0.0, max=600.0),
+        ParameterSpec('tracking_error_limit', 0.01, 'A measured tip this far from the goal '
+                      '(m) is WARN at once, however briefly.', min=1e-4, max=1.0),
         ParameterSpec('tip_timeout_s', 0.5, '/ctr/tip_measured older than this (s) is '
                       'stale (reported; teleop runs without it).', min=1e-3, max=60.0),
         ParameterSpec('command_rate_hz', 500.0, 'Set points published per second at most '
@@ -126,6 +128,7 @@ class TeleopNode(Node):
         self.tip_error_m = float('nan')
         self._tip_time: float | None = None
         self._off_goal_since: float | None = None
+        self._tip_error_max_window = 0.0     # the largest tip error since the last status
         self._rate = RateWindow()
         self._ik_failures_seen = 0
         self.create_service(SetBool, '~/engage', self._on_engage)
@@ -172,6 +175,7 @@ class TeleopNode(Node):
         p = msg.pose.position
         self.tip_error_m = math.sqrt((p.x - goal[0]) ** 2 + (p.y - goal[1]) ** 2 +
                                      (p.z - goal[2]) ** 2)
+        self._tip_error_max_window = max(self._tip_error_max_window, self.tip_error_m)
         if self.tip_error_m > self.params.tracking_tolerance:
             if self._off_goal_since is None:
                 self._off_goal_since = stamp
@@ -266,6 +270,7 @@ class TeleopNode(Node):
         failures = c.ik_failures - self._ik_failures_seen
         self._ik_failures_seen = c.ik_failures
         off_for = 0.0 if self._off_goal_since is None else now - self._off_goal_since
+        worst, self._tip_error_max_window = self._tip_error_max_window, 0.0
         tip_stale = self._tip_time is None or now - self._tip_time > p.tip_timeout_s
         values = {'engaged': self.controller.engaged, 'holds': c.holds,
                   'ik_failures': c.ik_failures, 'ik_failures_in_window': failures,
@@ -274,16 +279,18 @@ class TeleopNode(Node):
                   'invalid_goals': c.invalid_goals,
                   'model_version': self.controller.model.version,
                   'model_updates': self.model_updates, 'rejected_models': self.rejected_models,
-                  'tip_error_m': self.tip_error_m, 'off_goal_for_s': off_for,
+                  'tip_error_m': self.tip_error_m, 'tip_error_max_in_window_m': worst,
+                  'off_goal_for_s': off_for,
                   'tip_measured_stale': tip_stale, 'last_problem': c.last_problem}
         loop = dict(self.stats.summary(), rate_configured_hz=p.rate_hz,
                     rate_in_window_hz=rate, cycle_trigger=p.cycle_trigger,
                     scheduling=self.loop_scheduling)
         loop_level, rate_text = rate_diagnostic(rate, p.rate_hz)
-        return [make_status('teleop', *self._judge(failures, off_for, tip_stale), values),
+        return [make_status('teleop', *self._judge(failures, off_for, worst, tip_stale), values),
                 make_status('teleop: loop', loop_level, rate_text, loop)]
 
-    def _judge(self, ik_failures: int, off_for: float, tip_stale: bool) -> tuple[int, str]:
+    def _judge(self, ik_failures: int, off_for: float, worst_error: float, tip_stale: bool
+               ) -> tuple[int, str]:
         """Level and message of the control status: OK only while the goals are reached."""
         p = self.params
         if self.controller.command is None:
@@ -295,6 +302,9 @@ class TeleopNode(Node):
         problems = []
         if ik_failures:
             problems.append(f'goal unreachable (nearest reachable) in {ik_failures} cycles')
+        if worst_error > p.tracking_error_limit:
+            problems.append(f'tip up to {worst_error * 1e3:.2f} mm from the goal since the last '
+                            f'status (limit {p.tracking_error_limit * 1e3:.2f} mm)')
         if off_for > p.tracking_warn_after_s:
             problems.append(f'tip {self.tip_error_m * 1e3:.2f} mm from the goal for '
                             f'{off_for:.0f} s (tolerance {p.tracking_tolerance * 1e3:.2f} mm)')
