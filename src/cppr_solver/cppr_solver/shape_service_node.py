@@ -91,7 +91,7 @@ class CpprShapeServiceNode(Node):
         build = self.solver.prepare()
         if p.prebuild_tip_load:
             build += self.solver.prepare(self.solver.load_structure(None, True, False)[0])
-        self.requests = self.rejected = self.failed = 0
+        self.requests = self.rejected = self.failed = self.internal_errors = 0
         self.last_message = 'no request yet'
         self._times = deque(maxlen=500)
         self._shape_pub = self.create_publisher(Path, '/cppr/shape', SHAPE_QOS)
@@ -143,7 +143,10 @@ class CpprShapeServiceNode(Node):
                 problem = str(exc)
             except Exception:              # keep serving; a bug must not stop the node
                 self.get_logger().error(f'solve failed:\n{traceback.format_exc()}')
-                problem = 'internal error while solving (see the node log)'
+                self.internal_errors += 1
+                response.success = False
+                response.message = ('internal error while solving (a bug, not the request; '
+                                    'see the node log)')
         if problem is not None:
             self.rejected += 1
             response.success = False
@@ -192,6 +195,7 @@ class CpprShapeServiceNode(Node):
     def _status(self):
         values = {'case': self.case.name, 'requests': self.requests,
                   'rejected': self.rejected, 'not_converged': self.failed,
+                  'internal_errors': self.internal_errors,
                   'last_message': self.last_message}
         if self._times:
             stats = summarize(list(self._times))
@@ -203,6 +207,9 @@ class CpprShapeServiceNode(Node):
             level, message = OK, 'serving'
         if self.requests and self.rejected == self.requests and self.requests >= 10:
             level, message = ERROR, 'every request so far was rejected'
+        if self.internal_errors:
+            level, message = ERROR, f'{self.internal_errors} internal error(s) while solving'
+
         return [make_status(f'{self.NODE_NAME}: cppr shape service', level, message, values)]
 
 

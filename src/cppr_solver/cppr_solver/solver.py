@@ -125,7 +125,7 @@ class CpprResult:
     tubes: list[TubeResult]
     q: np.ndarray
     tip_force: np.ndarray
-    force_at: float
+    force_at: float | None         # s_1 where the point force acted (m); None: no point force
     distributed_force: np.ndarray
     warm_start: WarmStart | None = None
     build_time_s: float = 0.0      # symbolic building done by this call (first use only)
@@ -186,12 +186,40 @@ def _vector3(field_name: str, value) -> np.ndarray:
     return v
 
 
+#: Largest point force (N) and distributed force (N/m) a request may carry. The paper's loads
+#: are 50 g (0.49 N) at the tip; on Case 1 0.5 N already bends the tubes past their strain
+#: limit, 5 N still converges (folded), 20 N no longer does within 40 iterations. Beyond these
+#: limits a request is refused instead of running to the iteration limit (a load of 1e3 to
+#: 1e300 N did). Both are per-solver settings (``max_force``, ``max_distributed_force``).
+MAX_FORCE_N = 10.0
+MAX_DISTRIBUTED_FORCE_N_PER_M = 100.0
+
+
+def _force_location(force: np.ndarray, force_at: float | None, robot_length: float
+                    ) -> float | None:
+    """Where the point force acted (s_1, m): None without one; the tip for None/negative."""
+    if not np.any(force != 0):
+        return None
+    return robot_length if force_at is None or force_at < 0 else float(force_at)
+
+
+def _check_magnitude(field_name: str, value: np.ndarray, limit: float, unit: str) -> None:
+    largest = float(np.max(np.abs(value)))
+    # scaled so that 1e300 N does not overflow to inf in the sum of squares
+    magnitude = largest * float(np.linalg.norm(value / largest)) if largest > 0 else 0.0
+    if magnitude > limit:
+        raise SolveRequestError(f'{field_name}: magnitude {magnitude:.6g} {unit} exceeds the '
+                                f"solver's limit of {limit:g} {unit} (max_force / "
+                                'max_distributed_force)')
+
+
 class CpprSolver:
     """Solve the CPPR kinetostatic model of one case, fast, with warm starts."""
 
     def __init__(self, case: CaseSpec, hessian: str = 'auto', max_iterations: int = 40,
                  tol_optimality: float = 1e-7, tol_feasibility: float = 1e-11,
-                 constraint_tolerance: float = 1e-8):
+                 constraint_tolerance: float = 1e-8, max_force: float = MAX_FORCE_N,
+                 max_distributed_force: float = MAX_DISTRIBUTED_FORCE_N_PER_M):
         if hessian not in ('auto', 'bfgs', 'exact'):
             raise ValueError(f"hessian: must be 'auto', 'bfgs' or 'exact', got {hessian!r}")
         if constraint_tolerance <= 0:
@@ -204,10 +232,32 @@ class CpprSolver:
                                   tol_feasibility=tol_feasibility,
                                   max_iterations=max_iterations)
         self.constraint_tolerance = constraint_tolerance
+        if not (max_force > 0 and max_distributed_force > 0):
+            raise ValueError(f'max_force and max_distributed_force must be > 0, got '
+                             f'{max_force!r}, {max_distributed_force!r}')
+        self.max_force = float(max_force)
+        self.max_distributed_force = float(max_distributed_force)
         self._last: WarmStart | None = None
         self._reference_hessian: np.ndarray | None = None
 
     # ------------------------------------------------------------------ requests
+    def _check_load_point(self, structure: LoadStructure) -> None:
+        """Refuse what the case's ``load_point`` cannot honour.
+
+        ``stiffness_center`` (eqs. 20-21) places a force at tube 1's stiffness center, which
+        is defined along the patterned sections only; on the glued, uncut tip section (the
+        tip itself included) no such point exists, and placing the force on the centerline
+        there instead would silently change the request.
+        """
+        if (self.case.load_point == 'stiffness_center' and structure.point_force
+                and structure.point_step >= self.model.steps):
+            seg = self.case.segments[structure.point_segment]
+            raise SolveRequestError(
+                "force_at: with load_point 'stiffness_center' a point force must act on the "
+                f'patterned section of segment {structure.point_segment} (s_1 < L = '
+                f'{seg.length:.6g} m from its base), not on its rigid tip section or the tip; '
+                "use load_point 'centerline' for a force at the tip")
+
     def load_structure(self, force_at: float | None, has_force: bool,
                        has_distributed: bool) -> tuple[LoadStructure, float]:
         """Map a force location (s_1 along the robot, None/negative: tip) to the structure."""
@@ -275,10 +325,13 @@ class CpprSolver:
         q = self._check_q(q)
         force = _vector3('tip_force', tip_force)
         dist = _vector3('distributed', distributed)
+        _check_magnitude('tip_force', force, self.max_force, 'N')
+        _check_magnitude('distributed', dist, self.max_distributed_force, 'N/m')
         if force_at is not None and not math.isfinite(force_at):
             raise SolveRequestError(f'force_at: must be finite, got {force_at!r}')
         structure, local_s = self.load_structure(force_at, bool(np.any(force != 0)),
                                                  bool(np.any(dist != 0)))
+        self._check_load_point(structure)
         build_time = self.prepare(structure)
         t0 = time.perf_counter()
         start = self._last if warm_start == 'auto' else warm_start
@@ -467,7 +520,7 @@ class CpprSolver:
             positions=np.concatenate(p_all), rotations=np.concatenate(r_all),
             tip_position=shape['p_tip'].ravel(),
             tip_rotation=shape['R_tip'].reshape(3, 3).T, tubes=tubes, q=q, tip_force=force,
-            force_at=float('nan') if force_at is None else float(force_at),
+            force_at=_force_location(force, force_at, self.case.robot_length),
             distributed_force=dist,
             warm_start=WarmStart(sqp.x.copy(), sqp.multipliers.copy(), sqp.hessian.copy(),
                                  sqp.structure, q.copy()))

@@ -33,6 +33,21 @@ def test_solve_json_has_the_documented_keys_and_the_closed_form(capsys):
     assert np.asarray(data['tip_rotation']).shape == (3, 3)
 
 
+def _refuse_constant(name):
+    raise ValueError(f'non-strict JSON constant {name}')
+
+
+@pytest.mark.parametrize('loads, force_at', [([], None), (['--tip-force', '0,0.01,0'], 0.033)])
+def test_solve_json_is_strict_and_names_where_the_force_acted(capsys, loads, force_at):
+    status, out, _ = run(capsys, 'solve', '--config', CASE1, '--q', '0,1e-3', *loads, '--json')
+    assert status == 0
+    data = json.loads(out, parse_constant=_refuse_constant)     # no bare NaN / Infinity
+    if force_at is None:
+        assert data['force_at'] is None                         # no point force at all
+    else:                                                       # the tip: the robot's length
+        assert data['force_at'] == pytest.approx(force_at, abs=1e-9)
+
+
 def test_both_negative_spellings_parse_the_same(capsys):
     _, a, _ = run(capsys, 'solve', '--config', CASE1, '--q', '-1e-3,0', '--tip-force',
                   '-0.1,0,0', '--json')
@@ -54,6 +69,10 @@ def test_human_output_and_relative_case_path(capsys, monkeypatch):
     (['--q', '0,-9e-3'], "tube 'tube2' pushed too far"),
     (['--q', '0,0', '--tip-force', '0.1,0,0', '--force-at', '1.0'], 'force_at: must be in'),
     (['--q', '0,0', '--max-iterations', '0'], '--max-iterations: must be >= 1'),
+    (['--q', '0,0', '--tip-force', '0,1e3,0'], "tip_force: magnitude 1000 N exceeds the "
+                                               "solver's limit of 10 N"),
+    (['--q', '0,0', '--tip-force', '0,1e300,0'], 'tip_force: magnitude 1e+300 N exceeds'),
+    (['--q', '0,0', '--distributed', '0,0,-1e6'], 'distributed: magnitude 1e+06 N/m exceeds'),
 ])
 def test_invalid_input_exits_2_with_a_message(capsys, argv, message):
     status, _, err = run(capsys, 'solve', '--config', CASE1, *argv)

@@ -116,6 +116,19 @@ def test_service_answers_refuses_bad_requests_and_keeps_serving(ros):
         values = service_statuses()[-1]
         assert values['case'] == 'case1' and values['requests'] == '7'
         assert float(values['solve_median_ms']) > 0
+
+        # A bug inside the solve is an internal error, not an invalid request; it keeps serving.
+        def broken_solve(*_args, **_kwargs):
+            raise RuntimeError('a bug')
+        real_solve, node.solver.solve = node.solver.solve, broken_solve
+        broken = call([0.0, 0.0])
+        node.solver.solve = real_solve
+        assert not broken.success and broken.message.startswith('internal error while solving')
+        assert 'invalid request' not in broken.message
+        assert node.internal_errors == 1 and node.rejected == 4
+        assert call([0.0, 0.0]).success
+        level = next(st.level for st in node._status())
+        assert level == b'\x02'
     finally:
         executor.shutdown()
         node.destroy_node()

@@ -313,3 +313,32 @@ def test_point_force_inside_a_step_matches_the_cantilever_formula(solver1_no_tip
     ei = 17.83e-4 + 20.70e-4
     assert res.tip_position[1] == pytest.approx(force * a ** 2 * (3 * L - a) / (6 * ei),
                                                 rel=1e-4)
+
+
+def test_a_stiffness_center_force_on_the_rigid_tip_section_is_refused_and_changes_nothing(case1):
+    import dataclasses
+
+    from cppr_solver.solver import CpprSolver, SolveRequestError
+
+    solver = CpprSolver(dataclasses.replace(case1, load_point='stiffness_center'))
+    before = solver.solve([0.0, 0.0])
+    assert before.success
+    length = case1.segments[0].length
+    for where in (None, length + 0.5 * case1.segments[0].tip_length):   # tip, tip section
+        with pytest.raises(SolveRequestError, match="load_point 'stiffness_center'"):
+            solver.solve([0.0, 0.0], tip_force=[0, 0.01, 0], force_at=where)
+    # on the patterned section it is honoured, and differs from the centerline placement
+    inside = solver.solve([0.0, 0.0], tip_force=[0.01, 0, 0], force_at=0.5 * length)
+    centre = CpprSolver(case1).solve([0.0, 0.0], tip_force=[0.01, 0, 0], force_at=0.5 * length)
+    assert inside.success and centre.success
+    assert inside.energy != pytest.approx(centre.energy, rel=1e-9, abs=0.0)
+
+
+def test_loads_beyond_the_solver_limits_are_refused_naming_the_limit(solver1):
+    from cppr_solver.solver import SolveRequestError
+
+    with pytest.raises(SolveRequestError, match=r'tip_force: magnitude 1e\+03 N|1000 N'):
+        solver1.solve([0.0, 0.0], tip_force=[0, 1e3, 0])
+    with pytest.raises(SolveRequestError, match='limit of 100 N/m'):
+        solver1.solve([0.0, 0.0], distributed=[0, 0, -101.0])
+    assert solver1.solve([0.0, 0.0], tip_force=[0, 1.0, 0]).success     # 1 N is fine
