@@ -76,6 +76,12 @@ class ExperimentSettings:
     # The seed adapts the position outputs only; True adapts the tip direction too (the
     # tracker's orientation, registered the same way).
     adapt_direction: bool = False
+    # The IK's caps per solve. In simulated time the result must not depend on how busy the
+    # machine is: the iteration cap (teleop's 30) governs and the wall-time cap is only a
+    # backstop (teleop's own 0.5 ms made an unreachable goal's nearest solution, and so a
+    # run's figures, depend on the machine's load).
+    ik_max_iterations: int = 30
+    ik_time_limit_s: float = 1.0
 
 
 @dataclass
@@ -204,7 +210,9 @@ class ClosedLoop:
         self.trajectory = trajectory
         self.dt = 1.0 / settings.teleop_rate_hz
         self.em_every = max(1, round(settings.teleop_rate_hz / settings.em_rate_hz))
-        self.teleop = TeleopController(model, self.dt, settings.max_velocity)
+        self.teleop = TeleopController(model, self.dt, settings.max_velocity,
+                                       ik_time_limit_s=settings.ik_time_limit_s,
+                                       ik_max_iterations=settings.ik_max_iterations)
         outputs = ('x', 'y', 'z', 'dx', 'dy', 'dz') if settings.adapt_direction \
             else ('x', 'y', 'z')
         self.estimator = FourierModelEstimator(model, outputs=outputs, sigma=settings.sigma,

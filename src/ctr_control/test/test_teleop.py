@@ -27,6 +27,9 @@ def model(tmp_path_factory):
 
 
 def _controller(model, **kwargs):
+    # a generous IK wall-time cap: these tests check the loop's logic, and a loaded machine
+    # must not cut its solves short (the iteration cap still applies)
+    kwargs.setdefault('ik_time_limit_s', 1.0)
     c = TeleopController(model, PERIOD, VMAX, **kwargs)
     c.ik.warm_up()
     return c

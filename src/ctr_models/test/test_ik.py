@@ -13,7 +13,9 @@ def model():
 
 @pytest.fixture(scope='module')
 def solver(model):
-    ik = IKSolver(model)
+    # correctness, not speed: a generous wall-time cap, so that a loaded machine cannot fail
+    # a solve (the benchmark measures the time)
+    ik = IKSolver(model, time_limit_s=1.0)
     ik.warm_up()
     return ik
 
@@ -68,7 +70,7 @@ def test_warm_start_tracks_a_1khz_path_in_few_iterations(model, solver):
 
 
 def test_unreachable_goal_returns_the_nearest_configuration(model):
-    ik = IKSolver(model)
+    ik = IKSolver(model, time_limit_s=1.0)
     jm = model.joint_map
     goal_p, goal_d = np.array([0.0, 0.0, 0.6]), np.array([0.0, 0.0, 1.0])
     result = ik.solve(goal_p, goal_d)
@@ -93,7 +95,7 @@ def test_unreachable_goal_returns_the_nearest_configuration(model):
 
 def test_solutions_are_deterministic(model):
     goal = model.evaluate(random_joints(model, np.random.default_rng(13)))
-    first, second = IKSolver(model), IKSolver(model)
+    first, second = IKSolver(model, time_limit_s=1.0), IKSolver(model, time_limit_s=1.0)
     a = first.solve(goal.position, goal.direction)
     b = second.solve(goal.position, goal.direction)
     first.reset()
@@ -116,7 +118,7 @@ def test_time_limit_is_reported(model):
 def test_set_model_swaps_coefficients(model):
     other = random_model(order=2, seed=3, joint_map=model.joint_map)
     other = type(other)(other.coefficients, 2, model.wavelengths, model.joint_map)
-    ik = IKSolver(model)
+    ik = IKSolver(model, time_limit_s=1.0)
     target = other.evaluate([0.3, 1.0, 2.0, 0.0, 0.0])
     ik.set_model(other)
     result = ik.solve(target.position, target.direction,
@@ -136,7 +138,7 @@ def test_set_model_swaps_coefficients(model):
 ])
 def test_bad_goals_name_the_field(model, goal_p, goal_d, field):
     with pytest.raises(IKInputError) as info:
-        IKSolver(model).solve(goal_p, goal_d)
+        IKSolver(model, time_limit_s=1.0).solve(goal_p, goal_d)
     assert info.value.field == field
 
 
@@ -145,7 +147,7 @@ def test_bad_settings_and_initial_guess(model):
         IKSolver(model, max_iterations=0)
     assert info.value.field == 'max_iterations'
     with pytest.raises(IKInputError) as info:
-        IKSolver(model).solve((0, 0, 0.1), (0, 0, 1), initial_joints=[0.0, 0.0])
+        IKSolver(model, time_limit_s=1.0).solve((0, 0, 0.1), (0, 0, 1), initial_joints=[0.0, 0.0])
     assert info.value.field == 'initial_joints'
 
 
