@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from ctr_control.teleop import TeleopController
-from ctr_models.fourier import FitSettings, fit_from_tubeset
+from ctr_models.fourier_fit import FitSettings, fit_from_tubeset
 from ctr_models.joints import seed002_joint_map
 from ctr_models.tubeset import load_tubeset
 

@@ -4,15 +4,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from ctr_models.fourier import (
-    FitSettings,
-    FourierModel,
-    FourierModelError,
-    basis_size,
-    design_matrix,
-    fit_fourier_model,
-    grid_variables,
-)
+from ctr_models.fourier import FourierModel, FourierModelError, basis_size, design_matrix
+from ctr_models.fourier_fit import FitSettings, fit_fourier_model, grid_variables
 from ctr_models.joints import JointMap
 
 # ---------------------------------------------------------------------------------------------
@@ -344,7 +337,7 @@ def test_fit_against_the_mechanics_model_is_consistent():
     """Whole chain on the seed tube set: joint map -> mechanics -> fit -> rigid composition."""
     from pathlib import Path
 
-    from ctr_models.fourier import fit_from_tubeset
+    from ctr_models.fourier_fit import fit_from_tubeset
     from ctr_models.joints import seed002_joint_map
     from ctr_models.mechanics import MechanicsModel
     from ctr_models.tubeset import load_tubeset

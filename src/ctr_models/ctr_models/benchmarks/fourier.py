@@ -21,13 +21,8 @@ import time
 import numpy as np
 
 from ctr_models.benchmarks import suite_tubeset
-from ctr_models.fourier import (
-    FitSettings,
-    ModelWorkspace,
-    default_cache_dir,
-    fit_from_tubeset,
-    model_outputs,
-)
+from ctr_models.fourier import ModelWorkspace, model_outputs
+from ctr_models.fourier_fit import FitSettings, default_cache_dir, fit_from_tubeset
 from ctr_models.ik import IKSolver
 from ctr_models.joints import JointMap, seed002_joint_map
 from ctr_models.rls import FourierModelEstimator

@@ -98,7 +98,7 @@ def _joint_map(args, tubeset):
 
 def run(args) -> int:
     """Fit, save and report; exit 0 on success, 1 if the fit failed, 2 on invalid input."""
-    from ctr_models.fourier import FitSettings, default_cache_dir, fit_from_tubeset
+    from ctr_models.fourier_fit import FitSettings, default_cache_dir, fit_from_tubeset
     from ctr_models.tubeset import load_tubeset
     try:
         tubeset = load_tubeset(args.tubes)
