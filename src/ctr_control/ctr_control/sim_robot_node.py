@@ -68,11 +68,13 @@ class SimRobotNode(Node):
         try:
             tubeset = load_tubeset(path)
             joint_map = seed002_joint_map(tubeset)
+        except (TubeSetError, OSError, ValueError) as exc:
+            raise ParameterError('tubeset_file', f'{path}: {exc}') from None
+        try:
             tracker = RigidTransform.from_xyz_quaternion(p.tracker_to_base_translation,
                                                          p.tracker_to_base_quaternion)
-        except (TubeSetError, OSError, ValueError) as exc:
-            raise ParameterError('tubeset_file' if 'tube' in str(exc).lower()
-                                 else 'tracker_to_base_quaternion', f'{path}: {exc}') from None
+        except ValueError as exc:
+            raise ParameterError('tracker_to_base_quaternion', str(exc)) from None
         noise = SensorNoise(em_position_std=p.em_position_std,
                             em_outlier_probability=p.em_outlier_probability,
                             ft_force_std=p.ft_force_std, ft_torque_std=p.ft_torque_std,

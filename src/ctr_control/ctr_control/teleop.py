@@ -37,6 +37,14 @@ from ctr_models.fourier import FourierModel
 from ctr_models.ik import IKInputError, IKResult, IKSolver
 
 
+class TeleopSettingsError(ValueError):
+    """A setting of the teleoperation loop that cannot be used; ``field`` names it."""
+
+    def __init__(self, field: str, reason: str):
+        super().__init__(f'{field}: {reason}')
+        self.field = field
+
+
 @dataclass
 class TeleopCommand:
     """One cycle's output: joint set points (rad, m), velocity feed-forward, and why."""
@@ -74,13 +82,18 @@ class TeleopController:
         n = model.joint_map.n_joints
         vmax = np.asarray(max_velocity, dtype=float)
         if vmax.shape != (n,) or not np.all(np.isfinite(vmax)) or np.any(vmax <= 0):
-            raise ValueError(f'max_velocity: expected {n} positive finite values, got {vmax}')
+            raise TeleopSettingsError('max_velocity',
+                                      f'expected {n} positive finite values, got {vmax}')
         if mapping not in ('absolute', 'relative'):
-            raise ValueError(f"mapping: must be 'absolute' or 'relative', got {mapping!r}")
-        if not (period_s > 0 and scale > 0 and haptic_timeout_s > 0):
-            raise ValueError('period_s, scale and haptic_timeout_s must be > 0')
+            raise TeleopSettingsError('mapping', f"must be 'absolute' or 'relative', got "
+                                                 f'{mapping!r}')
+        for name, value in (('period_s', period_s), ('scale', scale),
+                            ('haptic_timeout_s', haptic_timeout_s)):
+            if not (math.isfinite(value) and value > 0):
+                raise TeleopSettingsError(name, f'must be > 0, got {value!r}')
         if not (math.isfinite(feedforward_window_s) and feedforward_window_s > 0):
-            raise ValueError(f'feedforward_window_s: must be > 0, got {feedforward_window_s}')
+            raise TeleopSettingsError('feedforward_window_s',
+                                      f'must be > 0, got {feedforward_window_s}')
         self.model = model
         self.joint_map = model.joint_map
         self.period_s = float(period_s)

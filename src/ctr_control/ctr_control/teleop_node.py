@@ -41,7 +41,7 @@ from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime, describe_cu
 from ctr_control.ingest import quaternion_z_axis
 from ctr_control.messages import joint_positions, stamp_seconds
 from ctr_control.qos import COMMAND_QOS, MODEL_QOS
-from ctr_control.teleop import TeleopController
+from ctr_control.teleop import TeleopController, TeleopSettingsError
 from ctr_interfaces.msg import FourierModel as FourierModelMsg
 from ctr_models.fourier import FourierModel, FourierModelError
 
@@ -101,8 +101,9 @@ class TeleopNode(Node):
                 feedforward_window_s=p.feedforward_window_s)
         except FourierModelError as exc:
             raise ParameterError('model_file', str(exc)) from None
-        except ValueError as exc:
-            raise ParameterError('max_velocity' if 'max_velocity' in str(exc) else 'mapping',
+        except TeleopSettingsError as exc:
+            # the controller's 'period_s' is the node's 1 / rate_hz
+            raise ParameterError('rate_hz' if exc.field == 'period_s' else exc.field,
                                  str(exc)) from None
         self.controller.ik.warm_up()          # compile (or load) the numba kernels now
         self.joint_names = list(model.joint_map.joint_names)

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ctr_control.teleop import TeleopController
+from ctr_control.teleop import TeleopController, TeleopSettingsError
 from ctr_models.fourier_fit import FitSettings, fit_from_tubeset
 from ctr_models.joints import seed002_joint_map
 from ctr_models.tubeset import load_tubeset
@@ -145,11 +145,18 @@ def test_unreachable_goal_goes_to_nearest_within_limits(model):
     assert model.joint_map.violated_limits(c.command) == []
 
 
-def test_rejects_bad_configuration(model):
-    with pytest.raises(ValueError, match='max_velocity'):
-        TeleopController(model, PERIOD, [1.0, 1.0])
-    with pytest.raises(ValueError, match='mapping'):
-        TeleopController(model, PERIOD, VMAX, mapping='mirror')
+@pytest.mark.parametrize('args, kwargs, field', [
+    ((PERIOD, [1.0, 1.0]), {}, 'max_velocity'),
+    ((PERIOD, VMAX), {'mapping': 'mirror'}, 'mapping'),
+    ((0.0, VMAX), {}, 'period_s'),
+    ((PERIOD, VMAX), {'scale': -1.0}, 'scale'),
+    ((PERIOD, VMAX), {'haptic_timeout_s': float('nan')}, 'haptic_timeout_s'),
+    ((PERIOD, VMAX), {'feedforward_window_s': 0.0}, 'feedforward_window_s'),
+])
+def test_rejects_bad_configuration_naming_the_field(model, args, kwargs, field):
+    with pytest.raises(TeleopSettingsError, match=f'^{field}: ') as raised:
+        TeleopController(model, *args, **kwargs)
+    assert raised.value.field == field and isinstance(raised.value, ValueError)
 
 
 def test_late_cycles_move_as_far_as_the_time_that_passed_but_never_jump(model):
