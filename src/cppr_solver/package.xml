@@ -19,9 +19,14 @@
   <!-- casadi has no rosdep key: installed from PyPI (requirements-core.txt, casadi==3.8.2). -->
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
+
+  <exec_depend>python3-casadi</exec_depend>
+
+  <exec_depend>python3-numba</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+
+  <test_depend>diagnostic_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
