@@ -55,7 +55,7 @@ class TeleopNode(Node):
                       'Offline Fourier model (relative paths: the config directory).'),
         ParameterSpec('rate_hz', 1000.0, 'Loop rate (Hz); seed 002: 1 kHz.', min=1.0,
                       max=5000.0),
-        ParameterSpec('max_velocity', [1.0, 1.0, 1.0, 0.02, 0.02],
+        ParameterSpec('max_velocity', [1.5, 1.5, 1.5, 0.02, 0.02],
                       'Per-joint velocity limit (rad/s or m/s), joint order of the model.',
                       length=-1, min=1e-6),
         ParameterSpec('mapping', 'absolute', "'absolute' (goal = offset + scale p) or "
