@@ -10,7 +10,9 @@ tube 1's base, and produces what the sensors would report:
 - an EM tracker: tip pose in the tracker frame (the inverse of the registration
   ``tracker -> ctr_base``), Gaussian position noise, optional outliers;
 - an F/T sensor at tube 1's base: the wrench in the sensor frame with a constant bias
-  and Gaussian noise (unloaded robot: torque about z from the mechanics model, eq 14).
+  and Gaussian noise (unloaded robot: torque about z from the mechanics model, eq 14);
+- the torque each rotation drive holds (``drive_torques``), which the simulated amplifiers
+  report as their torque actual value (CiA 402 0x6077) with friction and noise added.
 """
 from __future__ import annotations
 
@@ -78,6 +80,21 @@ class SimulatedRobot:
     def base_torque(self) -> float:
         """Torque about z at tube 1's base (N·m), from the last solve."""
         return 0.0 if self.last is None else float(self.last.base_torques[0])
+
+    @property
+    def drive_torques(self) -> np.ndarray:
+        """Torque each rotation drive applies to its tube to hold it (N·m), from the last solve.
+
+        Sign: about +z of ``ctr_base``, positive in the direction of increasing
+        ``tubeI_rotation`` (the drive's motor torque with no friction). It is the opposite of
+        ``MechanicsResult.base_torques`` (the torque the tube exerts on its base, the
+        ``Torque`` of seed 000 eq 14). The straight transmission between drive and entry
+        point is held straight, so its torsion is constant (eq 6 with no bending) and the
+        drive holds the torque the tube carries at s = 0. Zero before the first solve.
+        """
+        if self.last is None:
+            return np.zeros(self.mechanics.n_tubes)
+        return -np.asarray(self.last.base_torques, dtype=float)
 
     def em_sample(self) -> tuple[np.ndarray, np.ndarray]:
         """One EM-tracker sample: (position, quaternion xyzw), tracker frame."""

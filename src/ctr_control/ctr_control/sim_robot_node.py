@@ -4,9 +4,12 @@ Subscribes ``/sim/true_joint_states`` (sensor_msgs/JointState from the simulated
 amplifiers: where the motors really are). At the EM rate (240 Hz, seed 002) it solves the
 mechanics model of the "true" tube set at the newest joints (warm-started) and publishes
 ``/sim/tip_pose`` (the truth, ctr_base, for evaluation only) and ``/em_tracker/raw``
-(tracker frame, noisy). At the F/T rate (1 kHz) it publishes ``/ft_sensor/raw`` from the
-newest solve (zero-order hold). Sensor streams use sensor-data QoS. The work is done by
-:class:`ctr_control.sim_robot.SimulatedRobot`.
+(tracker frame, noisy), and ``/sim/base_torques`` (sensor_msgs/JointState, the three
+rotation joints' ``effort``: the torque each drive holds, N·m, sign in
+:attr:`ctr_control.sim_robot.SimulatedRobot.drive_torques`; the simulated amplifiers
+report it as their torque actual value). At the F/T rate (``ft_rate_hz``) it publishes
+``/ft_sensor/raw`` from the newest solve (zero-order hold). Sensor streams use sensor-data
+QoS. The work is done by :class:`ctr_control.sim_robot.SimulatedRobot`.
 """
 from __future__ import annotations
 
@@ -92,6 +95,8 @@ class SimRobotNode(Node):
                                             qos_profile_sensor_data)
         self.ft_pub = self.create_publisher(WrenchStamped, '/ft_sensor/raw',
                                             qos_profile_sensor_data)
+        self.torque_pub = self.create_publisher(JointState, '/sim/base_torques',
+                                                qos_profile_sensor_data)
         self.create_subscription(JointState, '/sim/true_joint_states', self._on_joints,
                                  qos_profile_sensor_data)
         self.create_timer(1.0 / p.em_rate_hz, self._em_tick)
@@ -138,6 +143,15 @@ class SimRobotNode(Node):
         em.header.frame_id = 'em_tracker'
         _fill_pose(em, position, quaternion)
         self.em_pub.publish(em)
+        if problem is None:
+            self.torque_pub.publish(self._drive_torques_message(stamp))
+
+    def _drive_torques_message(self, stamp) -> JointState:
+        msg = JointState()
+        msg.header.stamp = stamp
+        msg.name = list(self.joint_names[:self.robot.mechanics.n_tubes])
+        msg.effort = [float(v) for v in self.robot.drive_torques]
+        return msg
 
     def _ft_tick(self) -> None:
         if self.robot.last is None:

@@ -169,6 +169,35 @@ class MechanicsModel:
         result.jacobian_tag = jacobian_tag
         return result
 
+    def integrate(self, beta, alpha, base_torques) -> MechanicsResult:
+        """Integrate eqs (4)-(7) from given base torques, unloaded, as an initial value problem.
+
+        What seed 000's fast model does with the measured torque (eq 14: u_iz(0) = tau_i /
+        GJ_i), but with the reference model's RK4 instead of the piecewise linearization:
+        the difference between the two is the linearization loss. No boundary condition is
+        enforced: ``residual`` is the largest |u_iz| left at a tube's distal end (1/m), which
+        is small only when the torques are the equilibrium's. ``success`` means the
+        integration stayed finite.
+        """
+        beta, alpha = self._check_configuration(beta, alpha)
+        torques = _vector('base_torques', base_torques, self.n_tubes)
+        x = np.ascontiguousarray(torques / self._torsional)
+        sec_ends, sec_counts, sec_curv, bending = self._tables
+        s_break, nsteps, ux, uy, kb, ratio, tube_end, tip = _kernels.build_intervals(
+            beta, sec_ends, sec_counts, sec_curv, bending, self._torsional, self.step)
+        grid = (s_break, nsteps, ux, uy, kb, ratio, tube_end)
+        present = _kernels.tube1_presence(kb)
+        y_end, out_s, out_y = _kernels.integrate_solution(
+            x, False, beta, alpha, self._torsional, grid, present, np.zeros(3), True)
+        finite = bool(np.all(np.isfinite(out_y)))
+        status = _kernels.STATUS_CONVERGED if finite else _kernels.STATUS_NOT_FINITE
+        residual = _kernels.end_residual(y_end, self.n_tubes) if finite else float('inf')
+        result = self._result(x, residual, 0, status, 1, out_s, out_y, tube_end, False)
+        if finite:
+            result.message = (f'integrated from the given base torques (initial value problem; '
+                              f'|u_z| at the tube ends up to {residual:.2e} 1/m)')
+        return result
+
     def solve_batch(self, betas, alphas, warm_chain: int = 0) -> BatchResult:
         """Solve M unloaded configurations (rows of betas, alphas) in parallel (numba threads).
 

@@ -1,0 +1,239 @@
+"""Shape and tip of a CTR from its joints and measured base torques (seed 000), no ROS.
+
+Seed 000's fast model (:class:`ctr_models.fast_model.FastModel`, eqs 8-16) needs, besides the
+joints, one initial condition per tube that no joint gives: the torsional curvature at the
+base, u_iz(0) = tau_i / k_iz (eq 14), with tau_i the torsional moment tube i carries through
+its straight transmission, which also sets the base angle theta_i3(0) = alpha_i + l_i tau_i /
+k_iz (eq 17, generalised to n tubes in ``ctr_models.fast_model``). This module turns what a
+lab can measure into those torques and runs the model.
+
+Which torques are needed: n tubes have n unknown torsions u_iz(0), but unloaded they are
+tied by the torque balance sum_i tau_i = 0 (the moment about the backbone is zero at the tip
+and, by eqs 5-6, constant along s), so n - 1 measured torques fix them:
+
+* a tube pair (seed 000's rig): one, the F/T sensor's z torque at the outer tube's base
+  (source ``ft``: tau_1 = T_z, tau_2 = -T_z);
+* seed 002's three-tube robot: two; the F/T sensor alone is not enough. Each rotation
+  drive's torque actual value (CiA 402 object 0x6077, published as ``JointState.effort``;
+  source ``joint_effort``) gives all three: one more than needed, so the balance is used to
+  average out noise (the measured torques are projected onto sum_i tau_i = 0, the least-
+  squares correction for equal noise on each drive) and its residual is reported as a check.
+
+Sign convention of drive efforts: ``effort_i`` is the torque the rotation drive applies to
+tube i about +z of ``ctr_base`` (positive in the direction of increasing ``tubeI_rotation``),
+i.e. what it must hold. The tube exerts the opposite on its drive, so tau_i = -effort_i
+(tau_i = ``MechanicsResult.base_torques[i]``: the torque about +z the tube exerts on its
+base, what an F/T sensor between tube and mount reads).
+
+Friction: an F/T sensor between the tube and its mount reads the tube's torque whatever the
+drive's friction. A drive's torque actual value is the motor's torque: the tube's torque
+plus the friction of gearbox, bearings and seals (Coulomb friction opposes the motion; at
+rest it can be anything up to the breakaway torque). An error d tau_i shifts u_iz(0) by
+d tau_i / k_iz and the base angle by l_i d tau_i / k_iz; the balance projection removes the
+part common to all drives only. ``ctr-experiment tube-pair --torque-source stage`` shows the
+effect on the tip.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+import math
+import time
+
+import numpy as np
+
+from ctr_models.fast_model import FastModel, FastResult
+from ctr_models.joints import JointMap, seed002_joint_map
+from ctr_models.tubeset import TubeSet
+
+__all__ = ['TORQUE_SOURCES', 'EstimateHistory', 'ShapeEstimate', 'ShapeEstimator',
+           'TorqueSourceError', 'base_torques_from_efforts', 'base_torques_from_ft',
+           'check_torque_source', 'default_joint_map', 'joint_efforts', 'required_torques',
+           'tube_sections']
+
+TORQUE_SOURCES = ('ft', 'joint_effort')
+
+
+class TorqueSourceError(ValueError):
+    """A torque source that cannot determine the tube set's torsions; the message says why."""
+
+
+def required_torques(n_tubes: int) -> int:
+    """Return how many independent base torques fix the torsions of n unloaded tubes."""
+    return n_tubes - 1
+
+
+def check_torque_source(source: str, n_tubes: int) -> None:
+    """Raise TorqueSourceError unless ``source`` gives the n - 1 torques n tubes need."""
+    if source not in TORQUE_SOURCES:
+        raise TorqueSourceError(f'torque_source: must be one of {list(TORQUE_SOURCES)}, got '
+                                f'{source!r}')
+    if n_tubes < 2:
+        raise TorqueSourceError(f'tube set: a single tube has no unknown torsion to measure '
+                                f'(n_tubes = {n_tubes})')
+    if source == 'ft' and n_tubes != 2:
+        raise TorqueSourceError(
+            f'torque_source: ft measures one torque (the z torque at the outer tube\'s base), '
+            f'but {n_tubes} tubes have {required_torques(n_tubes)} unknown torsions (one per '
+            f'tube, less the torque balance); use joint_effort (each rotation drive\'s torque)')
+
+
+def base_torques_from_ft(torque_z: float, n_tubes: int = 2) -> np.ndarray | str:
+    """Return the base torques of a tube pair from the F/T z torque at tube 1's base, or why not.
+
+    The sensor reads tau_1; the balance gives tau_2 = -tau_1 (seed 000's Torque, eqs 14, 17).
+    """
+    if n_tubes != 2:
+        return f'ft gives one torque, {n_tubes} tubes need {required_torques(n_tubes)}'
+    if not math.isfinite(torque_z):
+        return f'F/T z torque is not finite ({torque_z!r})'
+    return np.array([torque_z, -torque_z])
+
+
+def base_torques_from_efforts(efforts, balance: bool = True) -> tuple[np.ndarray, float] | str:
+    """Return (base torques, balance residual sum_i tau_i) from the drives' efforts, or why not.
+
+    ``efforts`` (n,) are the rotation drives' torques on their tubes (N·m); tau_i = -effort_i.
+    With ``balance`` the torques are projected onto sum_i tau_i = 0 (equal weights).
+    """
+    e = np.asarray(efforts, dtype=float)
+    bad = np.flatnonzero(~np.isfinite(e))
+    if bad.size:
+        return f'effort of rotation joint {int(bad[0]) + 1} is not finite ({float(e[bad[0]])!r})'
+    tau = -e
+    residual = float(tau.sum())
+    if balance:
+        tau = tau - residual / tau.size
+    return tau, residual
+
+
+def joint_efforts(msg, names) -> np.ndarray | str:
+    """Return the efforts of ``names`` (in order) in a sensor_msgs/JointState, or why not.
+
+    Refused: a message without one of ``names``, without efforts (a driver that maps no
+    torque actual value), with name and effort arrays of different lengths, or with a
+    non-finite effort of one of ``names`` (a drive that reports none: NaN).
+    """
+    if len(msg.effort) == 0:
+        return 'joint state without efforts (no drive torque mapped)'
+    if len(msg.effort) != len(msg.name):
+        return f'joint state with {len(msg.name)} names but {len(msg.effort)} efforts'
+    index = {name: i for i, name in enumerate(msg.name)}
+    missing = [n for n in names if n not in index]
+    if missing:
+        return f'joint state without {missing}'
+    values = np.array([msg.effort[index[n]] for n in names], dtype=float)
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        return f'joint state with a non-finite effort of {names[int(bad[0])]}'
+    return values
+
+
+def default_joint_map(tubeset: TubeSet) -> JointMap:
+    """Return seed 002's joint map for three tubes, one carriage per tube otherwise."""
+    if tubeset.n_tubes == 3:
+        return seed002_joint_map(tubeset)
+    return JointMap.from_tubeset(tubeset)
+
+
+@dataclass
+class ShapeEstimate:
+    """One estimate of the robot's backbone (``ctr_base``)."""
+
+    success: bool
+    message: str
+    stamp: float
+    tip_position: np.ndarray            # (3,) m
+    tip_rotation: np.ndarray            # (3, 3) backbone frame at the tip
+    positions: np.ndarray               # (N, 3) backbone nodes from the entry point
+    outermost: np.ndarray               # (N,) index of the outermost tube at each node
+    base_torques: np.ndarray            # (n,) torques the model was seeded with (N·m)
+    solve_time_s: float = 0.0
+    fast: FastResult | None = field(default=None, repr=False)
+
+
+def tube_sections(outermost: np.ndarray) -> list[tuple[int, int, int]]:
+    """Split backbone nodes into runs of one outermost tube: (tube, first node, last node).
+
+    Consecutive runs share their boundary node, so drawn line strips join.
+    """
+    runs = []
+    start = 0
+    for k in range(1, outermost.size + 1):
+        if k == outermost.size or outermost[k] != outermost[start]:
+            runs.append((int(outermost[start]), start, min(k, outermost.size - 1)))
+            start = k
+    return runs
+
+
+class ShapeEstimator:
+    """Run seed 000's fast model from joints and base torques; keep the last good estimate."""
+
+    def __init__(self, tubeset: TubeSet, joint_map: JointMap | None = None,
+                 segment_length: float = 0.01):
+        self.tubeset = tubeset
+        self.joint_map = joint_map if joint_map is not None else default_joint_map(tubeset)
+        if self.joint_map.n_tubes != tubeset.n_tubes:
+            raise ValueError(f'joint map has {self.joint_map.n_tubes} tubes, the tube set '
+                             f'{tubeset.n_tubes}')
+        self.model = FastModel(tubeset, segment_length=segment_length)
+        self.n_tubes = tubeset.n_tubes
+        self.last: ShapeEstimate | None = None
+        self.failures = 0
+        self.last_failure = ''
+
+    def estimate(self, joints, base_torques, stamp: float = 0.0) -> ShapeEstimate | str:
+        """Estimate the shape at ``joints`` seeded by ``base_torques``; return it, or why not.
+
+        A failure (a configuration the model refuses, the eq-11 singularity) keeps ``last``.
+        """
+        t0 = time.perf_counter()
+        try:
+            beta, alpha, insertion = self.joint_map.to_mechanics(joints)
+            fast = self.model.evaluate(beta, alpha, base_torques)
+        except ValueError as exc:
+            return self._fail(str(exc))
+        if not fast.success:
+            return self._fail(fast.message)
+        # The assembly's rigid insertion translates the model's frame along z (joints.py).
+        shift = np.array([0.0, 0.0, insertion])
+        present = ~np.isnan(fast.theta3)
+        outermost = np.argmax(present, axis=0)
+        result = ShapeEstimate(
+            success=True, message=fast.message, stamp=float(stamp),
+            tip_position=fast.tip_position + shift, tip_rotation=fast.tip_rotation,
+            positions=fast.positions + shift, outermost=outermost,
+            base_torques=np.asarray(base_torques, dtype=float).copy(),
+            solve_time_s=time.perf_counter() - t0, fast=fast)
+        self.last = result
+        return result
+
+    def _fail(self, reason: str) -> str:
+        self.failures += 1
+        self.last_failure = reason
+        return reason
+
+
+class EstimateHistory:
+    """Recent tip estimates by stamp, to compare them with a tracker sample of the same instant."""
+
+    def __init__(self, size: int = 256):
+        self._items: deque[tuple[float, np.ndarray]] = deque(maxlen=size)
+
+    def add(self, stamp: float, position: np.ndarray) -> None:
+        """Record one estimate (stamps increasing)."""
+        if self._items and stamp < self._items[-1][0]:
+            self._items.clear()
+        self._items.append((stamp, np.asarray(position, dtype=float)))
+
+    def at(self, stamp: float, max_gap_s: float) -> np.ndarray | None:
+        """Return the estimate nearest in time to ``stamp`` if within ``max_gap_s``, else None."""
+        best = None
+        gap = max_gap_s
+        for t, p in reversed(self._items):
+            d = abs(t - stamp)
+            if d <= gap:
+                best, gap = p, d
+            elif t < stamp:
+                break
+        return best

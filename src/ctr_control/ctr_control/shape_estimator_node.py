@@ -1,0 +1,345 @@
+"""Shape estimator: seed 000's fast model run from the joints and the measured base torques.
+
+At every torque sample (at most ``max_rate_hz``) it evaluates the fast Euler-angle model
+(:class:`ctr_models.fast_model.FastModel`, eqs 8-16, seeded by eq 14 u_iz(0) = tau_i / k_iz
+and eq 17's transmission correction) at the newest joints and publishes
+
+* ``/ctr/tip_estimate`` (geometry_msgs/PoseStamped, ``ctr_base``, sensor-data QoS), stamped
+  with the torque sample's time;
+* at ``shape_rate_hz`` (for RViz): ``/ctr/shape`` (nav_msgs/Path, the backbone nodes, one a
+  segment) and ``/ctr/shape_markers`` (visualization_msgs/MarkerArray: one line strip per
+  run of backbone where one tube is the outermost, as wide as that tube's outer diameter).
+
+Torque source (``torque_source``, :mod:`ctr_control.shape_estimation` explains which torques
+each configuration needs): ``ft`` = the z torque of ``/ctr/base_wrench`` (the F/T sensor at
+the outer tube's base; a tube pair only), joints from the newest ``/ctr/joint_states``;
+``joint_effort`` = the rotation joints' ``effort`` in ``/ctr/joint_states`` (each drive's
+torque actual value, CiA 402 0x6077), positions and torques from the same message.
+
+Bad input (a joint state with missing names, NaN positions or efforts; a wrench with NaN;
+joints too old for a wrench) is dropped and named in the diagnostics; the last good
+estimate stays published. ``/ctr/tip_measured`` (the registered EM tracker) is compared with
+the estimate of the same instant: the distance is reported on ``/diagnostics``.
+"""
+from __future__ import annotations
+
+from collections import deque
+import sys
+import time
+
+from geometry_msgs.msg import Point, PoseStamped, WrenchStamped
+from nav_msgs.msg import Path
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status, rate_diagnostic
+from ctr_common.loop_stats import RateWindow
+from ctr_common.node_runner import run_node
+from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
+from ctr_common.paths import resolve_config_path
+from ctr_control.ingest import matrix_to_quaternion
+from ctr_control.messages import joint_positions, stamp_seconds
+from ctr_control.shape_estimation import (
+    TORQUE_SOURCES,
+    EstimateHistory,
+    ShapeEstimate,
+    ShapeEstimator,
+    TorqueSourceError,
+    base_torques_from_efforts,
+    base_torques_from_ft,
+    check_torque_source,
+    joint_efforts,
+    tube_sections,
+)
+from ctr_models.timing import summarize
+from ctr_models.tubeset import TubeSetError, load_tubeset
+
+# RViz topics: only the newest matters, but it should arrive.
+_VIEW_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+# Line colours of tubes 1, 2, 3, ... (RGBA)
+_COLOURS = ((0.85, 0.33, 0.10, 1.0), (0.00, 0.45, 0.74, 1.0), (0.47, 0.67, 0.19, 1.0),
+            (0.49, 0.18, 0.56, 1.0))
+
+
+class ShapeEstimatorNode(Node):
+    """Estimate the CTR's backbone and tip from joints and base torques (seed 000)."""
+
+    NODE_NAME = 'shape_estimator'
+    PARAMETERS = (
+        ParameterSpec('tubeset_file', 'tubesets/seed002_three_tube.yaml',
+                      'Tube set of the model (relative paths: the config directory).'),
+        ParameterSpec('torque_source', 'joint_effort',
+                      'ft (F/T z torque at the outer tube, tube pairs) or joint_effort '
+                      '(rotation drives\' torque actual values).', choices=TORQUE_SOURCES),
+        ParameterSpec('torque_balance', True, 'joint_effort: project the drives\' torques '
+                      'onto sum = 0 (least squares; unloaded balance).'),
+        ParameterSpec('segment_length', 0.01, 'Linear segment length (m; seed 000: 10 mm).',
+                      min=1e-4, max=0.1),
+        ParameterSpec('rate_hz', 250.0, 'Rate the torque source delivers, which the '
+                      'diagnostics judge the estimates against (Hz).', min=1.0, max=10000.0),
+        ParameterSpec('max_rate_hz', 1000.0, 'Most estimates a second (faster torque '
+                      'samples are skipped).', min=1.0, max=10000.0),
+        ParameterSpec('shape_rate_hz', 20.0, 'Rate of /ctr/shape and the markers (Hz).',
+                      min=0.1, max=1000.0),
+        ParameterSpec('max_joint_age_s', 0.05, 'ft: joints older than this (by arrival) are '
+                      'not paired with a wrench (s).', min=1e-4, max=10.0),
+        ParameterSpec('torque_timeout_s', 0.1, 'Torques declared stale after (s).',
+                      min=1e-3, max=10.0),
+        ParameterSpec('tracker_max_gap_s', 0.01, 'Largest stamp gap between a tracker sample '
+                      'and the estimate it is compared with (s).', min=1e-4, max=1.0),
+        ParameterSpec('tracker_warn_distance', 0.005, 'WARN when the estimate is farther than '
+                      'this from the tracker (m; median over the window).', min=0.0),
+        ParameterSpec('balance_warn_torque', 0.01, 'joint_effort: WARN when the drives\' '
+                      'torques miss the balance by more than this (N·m; friction, a fault).',
+                      min=0.0),
+        ParameterSpec('frame_id', 'ctr_base', 'Frame of the published estimates.'),
+    )
+
+    def __init__(self, **node_kwargs):
+        super().__init__(self.NODE_NAME, **node_kwargs)
+        p = self.params = declare_parameters(self, self.PARAMETERS)
+        path = resolve_config_path(p.tubeset_file)
+        try:
+            tubeset = load_tubeset(path)
+            self.estimator = ShapeEstimator(tubeset, segment_length=p.segment_length)
+        except (TubeSetError, OSError, ValueError) as exc:
+            raise ParameterError('tubeset_file', f'{path}: {exc}') from None
+        try:
+            check_torque_source(p.torque_source, tubeset.n_tubes)
+        except TorqueSourceError as exc:
+            raise ParameterError('torque_source', f'{exc} ({path})') from None
+        self.diameters = [tube.outer_diameter for tube in tubeset.tubes]
+        self.joint_names = list(self.estimator.joint_map.joint_names)
+        self.rotation_names = self.joint_names[:tubeset.n_tubes]
+        self._warm_up()
+        self._joints: np.ndarray | None = None
+        self._joints_rx = None
+        self._torque_rx = None
+        self._last_solve = -np.inf
+        self._last_shape = -np.inf
+        self.estimates = 0
+        self.skipped = 0
+        self.dropped = 0
+        self.last_problem = ''
+        self._dropped_seen = 0
+        self.balance_residual = float('nan')
+        self._balance_window: list[float] = []
+        self._solve_times: deque[float] = deque(maxlen=4096)
+        self._tracker_distances: list[float] = []
+        self.tracker_unpaired = 0
+        self.history = EstimateHistory()
+        self._rate = RateWindow()
+        self.tip_pub = self.create_publisher(PoseStamped, '/ctr/tip_estimate',
+                                             qos_profile_sensor_data)
+        self.path_pub = self.create_publisher(Path, '/ctr/shape', _VIEW_QOS)
+        self.marker_pub = self.create_publisher(MarkerArray, '/ctr/shape_markers', _VIEW_QOS)
+        self.create_subscription(JointState, '/ctr/joint_states', self._on_joints,
+                                 qos_profile_sensor_data)
+        if p.torque_source == 'ft':
+            self.create_subscription(WrenchStamped, '/ctr/base_wrench', self._on_wrench,
+                                     qos_profile_sensor_data)
+        self.create_subscription(PoseStamped, '/ctr/tip_measured', self._on_tip, 10)
+        DiagnosticsTimer(self, self._diagnostics)
+
+    def _warm_up(self) -> None:
+        """Compile (or load from the cache) the model's kernels before the first sample."""
+        n = self.estimator.n_tubes
+        joints = np.zeros(len(self.joint_names))
+        self.estimator.estimate(joints, np.zeros(n))
+        self.estimator.last = None
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _drop(self, reason: str) -> None:
+        self.dropped += 1
+        self.last_problem = reason
+
+    # -- inputs --------------------------------------------------------------------------
+    def _on_joints(self, msg: JointState) -> None:
+        joints = joint_positions(msg, self.joint_names)
+        if isinstance(joints, str):
+            self._drop(joints)
+            return
+        self._joints = joints
+        self._joints_rx = self._now()
+        if self.params.torque_source != 'joint_effort':
+            return
+        efforts = joint_efforts(msg, self.rotation_names)
+        if isinstance(efforts, str):
+            self._drop(efforts)
+            return
+        torques, residual = base_torques_from_efforts(efforts, self.params.torque_balance)
+        self.balance_residual = residual
+        self._balance_window.append(abs(residual))
+        self._torque_rx = self._joints_rx
+        self._solve(joints, torques, msg.header.stamp)
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        f, t = msg.wrench.force, msg.wrench.torque
+        values = (f.x, f.y, f.z, t.x, t.y, t.z)
+        if not all(np.isfinite(values)):
+            self._drop('wrench with non-finite values')
+            return
+        now = self._now()
+        if self._joints is None:
+            self._drop('wrench before any joint state')
+            return
+        if now - self._joints_rx > self.params.max_joint_age_s:
+            self._drop(f'joints {now - self._joints_rx:.3f} s old for a wrench')
+            return
+        torques = base_torques_from_ft(t.z, self.estimator.n_tubes)
+        self._torque_rx = now
+        self._solve(self._joints, torques, msg.header.stamp)
+
+    def _on_tip(self, msg: PoseStamped) -> None:
+        p = msg.pose.position
+        estimate = self.history.at(stamp_seconds(msg.header.stamp),
+                                   self.params.tracker_max_gap_s)
+        if estimate is None or not np.all(np.isfinite([p.x, p.y, p.z])):
+            self.tracker_unpaired += 1
+            return
+        self._tracker_distances.append(float(np.linalg.norm(estimate - [p.x, p.y, p.z])))
+
+    # -- the estimate --------------------------------------------------------------------
+    def _solve(self, joints, torques, stamp) -> None:
+        start = time.monotonic()
+        if start - self._last_solve < 1.0 / self.params.max_rate_hz:
+            self.skipped += 1
+            return
+        self._last_solve = start
+        estimate = self.estimator.estimate(joints, torques, stamp_seconds(stamp))
+        if isinstance(estimate, str):
+            self._drop(f'model: {estimate}')
+            return
+        self._solve_times.append(estimate.solve_time_s)
+        self.estimates += 1
+        self.history.add(estimate.stamp, estimate.tip_position)
+        msg = PoseStamped()
+        msg.header.stamp = stamp
+        msg.header.frame_id = self.params.frame_id
+        _fill_pose(msg.pose, estimate.tip_position, matrix_to_quaternion(estimate.tip_rotation))
+        self.tip_pub.publish(msg)
+        if start - self._last_shape >= 1.0 / self.params.shape_rate_hz:
+            self._last_shape = start
+            self._publish_shape(estimate, stamp)
+
+    def _publish_shape(self, estimate: ShapeEstimate, stamp) -> None:
+        frame = self.params.frame_id
+        path = Path()
+        path.header.stamp = stamp
+        path.header.frame_id = frame
+        rotations = estimate.fast.rotations
+        for k, position in enumerate(estimate.positions):
+            pose = PoseStamped()
+            pose.header = path.header
+            _fill_pose(pose.pose, position, matrix_to_quaternion(rotations[k]))
+            path.poses.append(pose)
+        self.path_pub.publish(path)
+        markers = MarkerArray()
+        clear = Marker()
+        clear.header = path.header
+        clear.action = Marker.DELETEALL
+        markers.markers.append(clear)
+        for index, (tube, first, last) in enumerate(tube_sections(estimate.outermost)):
+            marker = Marker()
+            marker.header = path.header
+            marker.ns = 'ctr_tubes'
+            marker.id = index
+            marker.type = Marker.LINE_STRIP
+            marker.action = Marker.ADD
+            marker.pose.orientation.w = 1.0
+            marker.scale.x = float(self.diameters[tube])      # line width = outer diameter
+            c = _COLOURS[tube % len(_COLOURS)]
+            marker.color.r, marker.color.g, marker.color.b, marker.color.a = c
+            marker.points = [Point(x=float(x), y=float(y), z=float(z))
+                             for x, y, z in estimate.positions[first:last + 1]]
+            markers.markers.append(marker)
+        self.marker_pub.publish(markers)
+
+    # -- diagnostics ---------------------------------------------------------------------
+    def _diagnostics(self):
+        p = self.params
+        rate = self._rate.update(self.estimates, time.monotonic())
+        values = {'torque_source': p.torque_source, 'estimates': self.estimates,
+                  'skipped_above_max_rate': self.skipped, 'dropped_inputs': self.dropped,
+                  'model_failures': self.estimator.failures, 'last_problem': self.last_problem,
+                  'rate_configured_hz': p.rate_hz, 'rate_in_window_hz': rate}
+        if self._solve_times:
+            s = summarize(list(self._solve_times))
+            values.update(solve_median_s=s.median, solve_p99_s=s.p99, solve_max_s=s.max)
+        last = self.estimator.last
+        if last is not None:
+            values.update(tip_estimate_mm=np.round(last.tip_position * 1e3, 3).tolist(),
+                          base_torques_nm=np.round(last.base_torques, 6).tolist())
+        if p.torque_source == 'joint_effort':
+            window = self._balance_window
+            values.update(balance_residual_nm=self.balance_residual,
+                          balance_residual_max_in_window_nm=max(window) if window else 0.0)
+        statuses = [self._estimates_status(rate, values), self._tracker_status()]
+        self._balance_window = []
+        self._dropped_seen = self.dropped
+        return statuses
+
+    def _estimates_status(self, rate, values):
+        p = self.params
+        name = 'shape_estimator: estimates'
+        if self._torque_rx is None:
+            source = ('/ctr/base_wrench' if p.torque_source == 'ft'
+                      else 'efforts in /ctr/joint_states')
+            message = f'waiting for torques ({source})'
+            if self.last_problem:
+                message += f'; last input dropped: {self.last_problem}'
+            return make_status(name, WARN, message, values)
+        age = self._now() - self._torque_rx
+        if age > p.torque_timeout_s:
+            return make_status(name, ERROR, f'torques stale for {age:.2f} s; last estimate '
+                               'kept', values)
+        level, text = rate_diagnostic(rate, min(p.rate_hz, p.max_rate_hz))
+        new_drops = self.dropped - self._dropped_seen
+        if new_drops:
+            level = max(level, WARN)
+            text += f'; {new_drops} inputs dropped in the window: {self.last_problem}'
+        window = values.get('balance_residual_max_in_window_nm', 0.0)
+        if p.torque_source == 'joint_effort' and window > p.balance_warn_torque:
+            level = max(level, WARN)
+            text += (f'; drive torques miss the balance by up to {window:.4f} N·m '
+                     '(friction or a drive fault biases the estimate)')
+        if 'solve_p99_s' in values:
+            text += f'; solve p99 {values["solve_p99_s"] * 1e3:.3f} ms'
+        return make_status(name, level, text, values)
+
+    def _tracker_status(self):
+        name = 'shape_estimator: vs tracker'
+        distances = self._tracker_distances
+        self._tracker_distances = []
+        values = {'tracker_samples_in_window': len(distances),
+                  'tracker_unpaired': self.tracker_unpaired,
+                  'warn_distance_m': self.params.tracker_warn_distance}
+        if not distances:
+            return make_status(name, WARN, 'no tracker sample paired with an estimate in the '
+                               'window', values)
+        median = float(np.median(distances))
+        values.update(distance_median_m=median, distance_max_m=max(distances))
+        text = f'estimate {median * 1e3:.2f} mm from the tracker (median, max ' \
+               f'{max(distances) * 1e3:.2f} mm)'
+        level = WARN if median > self.params.tracker_warn_distance else OK
+        return make_status(name, level, text, values)
+
+
+def _fill_pose(pose, position, quaternion) -> None:
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in position)
+    o = pose.orientation
+    o.x, o.y, o.z, o.w = (float(v) for v in quaternion)
+
+
+def main(args=None) -> int:
+    """Entry point of the ``shape_estimator`` executable."""
+    return run_node(ShapeEstimatorNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
