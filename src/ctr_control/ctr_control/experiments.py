@@ -489,6 +489,11 @@ def main(argv=None) -> int:
         'circle': "seed 002's circle with tool insertion (section III-B)",
         'report': 'both experiments, figures like the seed\'s Figs. 4-7 and a Markdown report',
     }
+    sub.add_parser('tube-pair', add_help=False,
+                   help="seed 000's tube-pair experiment (ctr_control.tube_pair_experiment)")
+    if list(sys.argv[1:] if argv is None else argv)[:1] == ['tube-pair']:
+        from ctr_control.tube_pair_experiment import main as tube_pair_main
+        return tube_pair_main(list(sys.argv[1:] if argv is None else argv)[1:])
     for name, text in commands.items():
         p = sub.add_parser(name, help=text)
         p.add_argument('--model', type=resolve_config_path,
