@@ -155,13 +155,14 @@ class ShapeEstimate:
 def tube_sections(outermost: np.ndarray) -> list[tuple[int, int, int]]:
     """Split backbone nodes into runs of one outermost tube: (tube, first node, last node).
 
-    Consecutive runs share their boundary node, so drawn line strips join.
+    A tube is present at the node at its own distal end, so a run ends there; the next run
+    (the thinner tube emerging) starts at that same node, and drawn line strips join.
     """
     runs = []
     start = 0
     for k in range(1, outermost.size + 1):
         if k == outermost.size or outermost[k] != outermost[start]:
-            runs.append((int(outermost[start]), start, min(k, outermost.size - 1)))
+            runs.append((int(outermost[start]), max(start - 1, 0), k - 1))
             start = k
     return runs
 

@@ -294,15 +294,17 @@ class ShapeEstimatorNode(Node):
             if self.last_problem:
                 message += f'; last input dropped: {self.last_problem}'
             return make_status(name, WARN, message, values)
+        new_drops = self.dropped - self._dropped_seen
+        drops = (f'; {new_drops} inputs dropped in the window: {self.last_problem}'
+                 if new_drops else '')
         age = self._now() - self._torque_rx
         if age > p.torque_timeout_s:
             return make_status(name, ERROR, f'torques stale for {age:.2f} s; last estimate '
-                               'kept', values)
+                               f'kept{drops}', values)
         level, text = rate_diagnostic(rate, min(p.rate_hz, p.max_rate_hz))
-        new_drops = self.dropped - self._dropped_seen
         if new_drops:
             level = max(level, WARN)
-            text += f'; {new_drops} inputs dropped in the window: {self.last_problem}'
+            text += drops
         window = values.get('balance_residual_max_in_window_nm', 0.0)
         if p.torque_source == 'joint_effort' and window > p.balance_warn_torque:
             level = max(level, WARN)

@@ -1,0 +1,137 @@
+"""Shape estimation library: torque sources, signs, the chain from the simulated drives."""
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from ctr_control.ingest import RigidTransform
+from ctr_control.shape_estimation import (
+    EstimateHistory,
+    ShapeEstimator,
+    TorqueSourceError,
+    base_torques_from_efforts,
+    base_torques_from_ft,
+    check_torque_source,
+    joint_efforts,
+    required_torques,
+    tube_sections,
+)
+from ctr_control.sim_robot import SensorNoise, SimulatedRobot
+from ctr_models.joints import seed002_joint_map
+from ctr_models.mechanics import MechanicsModel
+from ctr_models.tubeset import load_tubeset
+
+CONFIG_DIR = Path(__file__).resolve().parents[3] / 'config'
+TRUTH = CONFIG_DIR / 'tubesets' / 'seed002_three_tube_simulated_truth.yaml'
+# Inside the revised robot's operating workspace (alpha_2 in [1.6, 2 pi - 1.6], l_3 >= 15 mm).
+JOINTS = ([0.1, 0.1 + np.pi, -0.4, 0.03, 0.06], [0.0, 2.0, 1.0, 0.0, 0.02],
+          [0.5, 4.0, 3.0, 0.01, 0.05])
+
+
+@pytest.fixture(scope='module')
+def truth_robot():
+    tubeset = load_tubeset(TRUTH)
+    robot = SimulatedRobot(MechanicsModel(tubeset, step=2e-3), seed002_joint_map(tubeset),
+                           RigidTransform(), SensorNoise(), seed=0)
+    return tubeset, robot
+
+
+def test_torques_needed_and_sources_refused_when_short():
+    assert required_torques(2) == 1 and required_torques(3) == 2
+    check_torque_source('ft', 2)
+    check_torque_source('joint_effort', 3)
+    with pytest.raises(TorqueSourceError, match='3 tubes have 2 unknown torsions'):
+        check_torque_source('ft', 3)
+    with pytest.raises(TorqueSourceError, match='torque_source: must be one of'):
+        check_torque_source('motor_current', 2)
+
+
+def test_ft_gives_the_pair_its_balanced_torques():
+    assert base_torques_from_ft(0.012) == pytest.approx([0.012, -0.012])
+    assert 'not finite' in base_torques_from_ft(float('nan'))
+    assert 'need 2' in base_torques_from_ft(0.01, n_tubes=3)
+
+
+def test_efforts_are_the_opposite_of_the_tube_torques_and_projected_onto_the_balance():
+    efforts = [0.020, -0.015, -0.004]           # the drives' torques on the tubes
+    tau, residual = base_torques_from_efforts(efforts, balance=False)
+    assert tau == pytest.approx([-0.020, 0.015, 0.004])
+    assert residual == pytest.approx(-0.001)
+    tau, residual = base_torques_from_efforts(efforts)
+    assert sum(tau) == pytest.approx(0.0, abs=1e-15)
+    assert tau == pytest.approx(np.array([-0.020, 0.015, 0.004]) + 0.001 / 3)
+    assert 'rotation joint 2' in base_torques_from_efforts([0.0, np.nan, 0.0])
+
+
+def test_joint_efforts_by_name_and_bad_messages_named():
+    names = ['tube1_rotation', 'tube2_rotation', 'tube3_rotation']
+    msg = SimpleNamespace(name=['tube3_rotation', 'outer_translation', 'tube1_rotation',
+                                'tube2_rotation'], effort=[3.0, float('nan'), 1.0, 2.0])
+    assert joint_efforts(msg, names) == pytest.approx([1.0, 2.0, 3.0])   # translation NaN ok
+    msg.effort = []
+    assert 'without efforts' in joint_efforts(msg, names)
+    msg.effort = [1.0, 2.0]
+    assert '4 names but 2 efforts' in joint_efforts(msg, names)
+    msg.effort = [float('nan'), 0.0, 1.0, 2.0]
+    assert 'non-finite effort of tube3_rotation' in joint_efforts(msg, names)
+    msg.name, msg.effort = ['tube1_rotation', 'tube2_rotation'], [0.0, 0.0]
+    assert "without ['tube3_rotation']" in joint_efforts(msg, names)
+
+
+def test_drive_torques_through_the_estimator_give_the_true_tip(truth_robot):
+    # The chain of the stack: sim_robot's drive torques (what the simulated amplifiers report
+    # as effort) -> tau = -effort -> fast model of the same tubes. What is left is the fast
+    # model's linearization (10 mm segments) and the truth's 2 mm RK4 step; the opposite sign
+    # puts the tip millimetres off, so a sign slip anywhere in the chain fails here.
+    tubeset, robot = truth_robot
+    estimator = ShapeEstimator(tubeset)
+    for joints in JOINTS:
+        assert robot.update(np.array(joints)) is None
+        efforts = robot.drive_torques
+        assert efforts == pytest.approx(-robot.last.base_torques)
+        tau, residual = base_torques_from_efforts(efforts)
+        assert abs(residual) < 1e-9              # unloaded: the tubes' torques balance
+        good = estimator.estimate(joints, tau, stamp=1.0)
+        assert good.success, good.message
+        assert np.linalg.norm(good.tip_position - robot.tip_position) < 3e-4
+        assert good.positions[-1] == pytest.approx(good.tip_position)
+        assert good.positions[0] == pytest.approx([0.0, 0.0, joints[3]])  # insertion
+        wrong = estimator.estimate(joints, -tau)
+        assert np.linalg.norm(wrong.tip_position - robot.tip_position) > 3e-3
+
+
+def test_failure_keeps_the_last_estimate(truth_robot):
+    tubeset, _ = truth_robot
+    estimator = ShapeEstimator(tubeset)
+    good = estimator.estimate(JOINTS[1], [0.01, -0.008, -0.002])
+    assert good.success
+    reason = estimator.estimate([0.0, 2.0, 1.0, 0.0, 0.5], [0.01, -0.008, -0.002])
+    assert isinstance(reason, str) and 'beta' in reason     # tube 3 past the entry point
+    reason = estimator.estimate(JOINTS[1], [np.nan, 0.0, 0.0])
+    assert 'base_torques[0]' in reason
+    assert estimator.last is good and estimator.failures == 2
+
+
+def test_tube_sections_join_at_the_tube_ends(truth_robot):
+    assert tube_sections(np.array([0, 0, 0, 1, 1, 2, 2])) == [(0, 0, 2), (1, 2, 4), (2, 4, 6)]
+    tubeset, _ = truth_robot
+    estimate = ShapeEstimator(tubeset).estimate(JOINTS[0], [0.01, -0.008, -0.002])
+    runs = tube_sections(estimate.outermost)
+    assert [tube for tube, _, _ in runs] == [0, 2]     # tubes 1 and 2 end together
+    ends = estimate.fast.s[[last for _, _, last in runs]]
+    beta, _, _ = seed002_joint_map(tubeset).to_mechanics(JOINTS[0])
+    assert ends[0] == pytest.approx(beta[0] + tubeset.tubes[0].length)
+    assert ends[1] == pytest.approx(beta[2] + tubeset.tubes[2].length)
+
+
+def test_history_pairs_by_stamp_within_the_gap():
+    history = EstimateHistory(size=8)
+    for k in range(5):
+        history.add(1.0 + 0.004 * k, np.array([k, 0.0, 0.0]))
+    assert history.at(1.0081, 0.002)[0] == 2
+    assert history.at(1.05, 0.01) is None
+    history.add(0.5, np.zeros(3))                 # clock jumped back: history restarts
+    assert history.at(1.0, 0.01) is None

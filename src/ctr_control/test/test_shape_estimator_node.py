@@ -1,0 +1,225 @@
+"""shape_estimator node in-process: both torque sources, RViz outputs, bad input, diagnostics."""
+from __future__ import annotations
+
+from pathlib import Path
+import time
+
+import numpy as np
+import pytest
+
+from ctr_control.ingest import RigidTransform
+from ctr_control.shape_estimation import default_joint_map
+from ctr_control.sim_robot import SimulatedRobot
+from ctr_models.mechanics import MechanicsModel
+from ctr_models.tubeset import load_tubeset
+
+pytestmark = pytest.mark.ros
+
+CONFIG_DIR = Path(__file__).resolve().parents[3] / 'config'
+TRUTH = CONFIG_DIR / 'tubesets' / 'seed002_three_tube_simulated_truth.yaml'
+PAIR = CONFIG_DIR / 'tubesets' / 'seed000_pair1.yaml'
+
+
+def _values(status):
+    return {kv.key: kv.value for kv in status.values}
+
+
+def _level(level_or_status):
+    level = getattr(level_or_status, 'level', level_or_status)
+    return level[0] if isinstance(level, bytes) else level
+
+
+class _Harness:
+    """The node, a probe node with publishers and subscriptions, and one executor."""
+
+    def __init__(self, ros, parameters):
+        from geometry_msgs.msg import PoseStamped, WrenchStamped
+        from nav_msgs.msg import Path as PathMsg
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter import Parameter
+        from rclpy.qos import qos_profile_sensor_data
+        from sensor_msgs.msg import JointState
+        from visualization_msgs.msg import MarkerArray
+
+        from ctr_control.shape_estimator_node import ShapeEstimatorNode
+
+        self.node = ShapeEstimatorNode(context=ros, parameter_overrides=[
+            Parameter(k, value=v) for k, v in parameters.items()])
+        self.probe = rclpy.create_node('probe', context=ros)
+        self.executor = SingleThreadedExecutor(context=ros)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.probe)
+        self.tips, self.paths, self.markers = [], [], []
+        self.probe.create_subscription(PoseStamped, '/ctr/tip_estimate', self.tips.append,
+                                       qos_profile_sensor_data)
+        self.probe.create_subscription(PathMsg, '/ctr/shape', self.paths.append, 10)
+        self.probe.create_subscription(MarkerArray, '/ctr/shape_markers', self.markers.append,
+                                       10)
+        self.joints = self.probe.create_publisher(JointState, '/ctr/joint_states',
+                                                  qos_profile_sensor_data)
+        self.wrench = self.probe.create_publisher(WrenchStamped, '/ctr/base_wrench', 10)
+        self.tracker = self.probe.create_publisher(PoseStamped, '/ctr/tip_measured', 10)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.probe.destroy_node()
+
+    def handled(self):
+        return self.node.estimates + self.node.dropped + self.node.skipped
+
+    def send(self, publisher, msg, spin):
+        # Sensor-data QoS keeps only the newest sample: wait until each one is handled.
+        before = self.handled()
+        publisher.publish(msg)
+        assert spin(self.executor, lambda: self.handled() > before)
+
+
+def _joint_state(names, positions, efforts, stamp_ns):
+    from sensor_msgs.msg import JointState
+
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 10**9)
+    msg.name = list(names)
+    msg.position = [float(v) for v in positions]
+    msg.effort = [float(v) for v in efforts]
+    return msg
+
+
+def test_joint_effort_source_estimates_the_true_tip_and_refuses_bad_states(rclpy_context,
+                                                                          spin_until):
+    from geometry_msgs.msg import PoseStamped
+    from visualization_msgs.msg import Marker
+
+    from ctr_common.diagnostics import ERROR, OK, WARN
+
+    tubeset = load_tubeset(TRUTH)
+    joint_map = default_joint_map(tubeset)
+    robot = SimulatedRobot(MechanicsModel(tubeset, step=2e-3), joint_map, RigidTransform())
+    joints = np.array([0.1, 0.1 + np.pi, -0.4, 0.03, 0.06])
+    assert robot.update(joints) is None
+    names = list(joint_map.joint_names)
+    # efforts as the driver will publish them: rotation drives' torques, NaN for the
+    # translation drives (no torque to report); names in another order than the node's
+    order = [4, 2, 0, 3, 1]
+    efforts = np.concatenate([robot.drive_torques, [np.nan, np.nan]])
+    h = _Harness(rclpy_context, {'tubeset_file': str(TRUTH), 'shape_rate_hz': 1000.0,
+                                 'max_rate_hz': 10000.0, 'torque_timeout_s': 10.0})
+    try:
+        assert spin_until(h.executor, lambda: h.joints.get_subscription_count() > 0)
+        good = _joint_state([names[i] for i in order], joints[order], efforts[order],
+                            5 * 10**9)
+        h.send(h.joints, good, spin_until)
+        assert spin_until(h.executor, lambda: h.tips and h.paths and h.markers)
+        tip = h.tips[-1]
+        assert tip.header.frame_id == 'ctr_base'
+        assert (tip.header.stamp.sec, tip.header.stamp.nanosec) == (5, 0)
+        p = tip.pose.position
+        assert np.linalg.norm([p.x, p.y, p.z] - robot.tip_position) < 3e-4
+        path = h.paths[-1]
+        last = path.poses[-1].pose.position
+        assert [last.x, last.y, last.z] == pytest.approx([p.x, p.y, p.z], abs=1e-12)
+        assert path.poses[0].pose.position.z == pytest.approx(0.03)     # insertion
+        markers = h.markers[-1].markers
+        assert markers[0].action == Marker.DELETEALL
+        strips = markers[1:]
+        # tubes 1-2 end together at 150 mm, then tube 3: two strips, as wide as the tubes
+        assert [m.scale.x for m in strips] == pytest.approx(
+            [tubeset.tubes[0].outer_diameter, tubeset.tubes[2].outer_diameter])
+        assert strips[0].points[-1] == strips[1].points[0]
+
+        first_tip = h.node.estimator.last
+        published = len(h.tips)
+        bad = [
+            (_joint_state(names, joints, [0.01, np.nan, 0.0, 0.0, 0.0], 6 * 10**9),
+             'non-finite effort of tube2_rotation'),
+            (_joint_state(names[:4], joints[:4], efforts[:4], 7 * 10**9),
+             "without ['tube3_translation']"),
+            (_joint_state(names, [np.nan, 0, 0, 0, 0], efforts, 8 * 10**9), 'non-finite'),
+            (_joint_state(names, joints, [], 9 * 10**9), 'without efforts'),
+        ]
+        for msg, reason in bad:
+            dropped = h.node.dropped
+            h.send(h.joints, msg, spin_until)
+            assert h.node.dropped == dropped + 1
+            assert reason in h.node.last_problem
+        time.sleep(0.05)
+        h.executor.spin_once(timeout_sec=0.05)
+        assert len(h.tips) == published             # nothing published for bad input
+        assert h.node.estimator.last is first_tip   # and the last good estimate kept
+
+        # diagnostics: the drops are named; the tracker comparison pairs by stamp
+        track = PoseStamped()
+        track.header.stamp.sec = 5
+        track.pose.position.x, track.pose.position.y, track.pose.position.z = \
+            first_tip.tip_position + [0.002, 0.0, 0.0]
+        h.tracker.publish(track)
+        assert spin_until(h.executor, lambda: len(h.node._tracker_distances) == 1)
+        estimates, tracker = h.node._diagnostics()
+        # (the rate in this short window is an ERROR of its own: no OK either way)
+        assert _level(estimates) >= _level(WARN)
+        assert '4 inputs dropped in the window' in estimates.message
+        assert 'without efforts' in estimates.message
+        values = _values(estimates)
+        assert float(values['solve_p99_s']) > 0 and values['torque_source'] == 'joint_effort'
+        assert _level(tracker) == _level(OK)
+        assert float(_values(tracker)['distance_median_m']) == pytest.approx(0.002, abs=1e-9)
+        track.pose.position.x += 0.006                # 8 mm off: above the 5 mm threshold
+        h.tracker.publish(track)
+        assert spin_until(h.executor, lambda: len(h.node._tracker_distances) == 1)
+        _, tracker = h.node._diagnostics()
+        assert _level(tracker) == _level(WARN) and '8.00 mm' in tracker.message
+        h.node._torque_rx -= 20.0                     # no torque for 20 s: stale is an error
+        estimates, _ = h.node._diagnostics()
+        assert _level(estimates) == _level(ERROR) and 'torques stale' in estimates.message
+    finally:
+        h.close()
+
+
+def test_ft_source_on_a_tube_pair_and_a_nan_wrench_dropped(rclpy_context, spin_until):
+    from geometry_msgs.msg import WrenchStamped
+
+    tubeset = load_tubeset(PAIR)
+    joint_map = default_joint_map(tubeset)
+    mechanics = MechanicsModel(tubeset, step=1e-3)
+    joints = np.array([0.0, 2.0, 0.0, 0.0])          # inner tube at 115 deg
+    beta, alpha, _ = joint_map.to_mechanics(joints)
+    truth = mechanics.solve(beta, alpha)
+    assert truth.success
+    h = _Harness(rclpy_context, {'tubeset_file': str(PAIR), 'torque_source': 'ft',
+                                 'max_rate_hz': 10000.0})
+    try:
+        assert spin_until(h.executor, lambda: h.wrench.get_subscription_count() > 0)
+        wrench = WrenchStamped()
+        wrench.header.stamp.sec = 3
+        wrench.wrench.torque.z = float(truth.base_torques[0])    # the sensor at tube 1's base
+        h.send(h.wrench, wrench, spin_until)
+        assert 'before any joint state' in h.node.last_problem     # joints not there yet
+        h.joints.publish(_joint_state(joint_map.joint_names, joints, [], 2 * 10**9))
+        assert spin_until(h.executor, lambda: h.node._joints is not None)
+        h.send(h.wrench, wrench, spin_until)
+        assert spin_until(h.executor, lambda: len(h.tips) == 1)
+        p = h.tips[-1].pose.position
+        assert np.linalg.norm([p.x, p.y, p.z] - truth.tip_position) < 2e-4
+        assert h.node.estimator.last.base_torques == pytest.approx(
+            [truth.base_torques[0], -truth.base_torques[0]])
+        kept = h.node.estimator.last
+        wrench.wrench.force.y = float('nan')
+        h.send(h.wrench, wrench, spin_until)
+        assert h.node.last_problem == 'wrench with non-finite values'
+        assert h.node.estimator.last is kept and len(h.tips) == 1
+    finally:
+        h.close()
+
+
+def test_ft_source_refused_for_three_tubes(rclpy_context):
+    from rclpy.parameter import Parameter
+
+    from ctr_common.params import ParameterError
+    from ctr_control.shape_estimator_node import ShapeEstimatorNode
+
+    with pytest.raises(ParameterError, match='2 unknown torsions'):
+        ShapeEstimatorNode(context=rclpy_context, parameter_overrides=[
+            Parameter('tubeset_file', value=str(TRUTH)),
+            Parameter('torque_source', value='ft')])
