@@ -1,0 +1,21 @@
+# Seed 000's shape estimator (ctr_control/shape_estimator): the fast Euler-angle model run from
+# the joints and the measured base torques (docs/architecture.md; torques each configuration
+# needs: ctr_control/shape_estimation.py).
+shape_estimator:
+  ros__parameters:
+    tubeset_file: tubesets/seed002_three_tube.yaml   # the nominal tubes (relative: config/)
+    # Seed 002's robot has 3 tubes: 2 unknown torsions, so the F/T sensor (one torque) is not
+    # enough; the rotation drives' torque actual values (CiA 402 0x6077, JointState.effort)
+    # give all three. ft is for a tube pair (seed 000's rig).
+    torque_source: joint_effort
+    torque_balance: true           # project the three drive torques onto sum = 0
+    segment_length: 0.01           # m, seed 000: 10 mm
+    rate_hz: 250.0                 # the motor loop's rate in simulation (the torque rate)
+    max_rate_hz: 1000.0
+    shape_rate_hz: 20.0            # /ctr/shape and the markers, for RViz
+    max_joint_age_s: 0.05
+    torque_timeout_s: 0.1
+    tracker_max_gap_s: 0.01
+    tracker_warn_distance: 0.005   # m
+    balance_warn_torque: 0.01      # N*m
+    frame_id: ctr_base
