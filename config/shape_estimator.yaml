@@ -9,7 +9,10 @@ shape_estimator:
     # give all three. ft is for a tube pair (seed 000's rig).
     torque_source: joint_effort
     torque_balance: true           # project the three drive torques onto sum = 0
-    segment_length: 0.01           # m, seed 000: 10 mm
+    # 5 mm, not the seed's 10: tube 3 is curved at 18/m, and 10 mm segments alone cost 0.19 mm
+    # (median, max 0.34) against the true tip; 5 mm: 0.05 / 0.11 mm at the same solve time
+    # (`python -m ctr_control.shape_estimator_bench --offline`)
+    segment_length: 0.005          # m
     rate_hz: 250.0                 # the motor loop's rate in simulation (the torque rate)
     max_rate_hz: 1000.0
     shape_rate_hz: 20.0            # /ctr/shape and the markers, for RViz

@@ -16,6 +16,10 @@ settle, and measures over ``--seconds``:
 - the estimate against the true tip of the same stamp (median, p99, max, mm).
 
 It needs a ROS domain of its own (``ROS_DOMAIN_ID``): it publishes the stack's topic names.
+
+``--offline`` runs no ROS: the same path through the library only
+(:class:`ctr_control.shape_estimation.ShapeEstimator`), for segment lengths, torque noise and
+drive friction, the estimator's tubes nominal or true: what each costs in accuracy.
 """
 from __future__ import annotations
 
@@ -59,6 +63,67 @@ def workspace_path(count: int) -> tuple[np.ndarray, np.ndarray]:
     return joints, velocity
 
 
+def offline_sweep(truth_file: str, nominal_file: str, count: int = 200,
+                  segments=(0.01, 0.005), noises=(0.0, 2e-4, 1e-3),
+                  frictions=(0.0, 1e-3, 2e-3, 5e-3), seed: int = 0) -> list[dict]:
+    """Estimate along :func:`workspace_path` from noisy, rubbing drive torques; no ROS.
+
+    Returns one row per (segment length, estimator tubes, noise, friction) with the tip
+    error's median/p99/max (mm) against the true robot and the solve-time median (ms).
+    """
+    from ctr_control.shape_estimation import ShapeEstimator, base_torques_from_efforts
+
+    truth = load_tubeset(resolve_config_path(truth_file))
+    nominal = load_tubeset(resolve_config_path(nominal_file))
+    robot = SimulatedRobot(MechanicsModel(truth, step=1e-3), seed002_joint_map(truth),
+                           RigidTransform())
+    joints, velocity = workspace_path(count)
+    truths = []
+    for q in joints:
+        problem = robot.update(q)
+        if problem is not None:
+            raise RuntimeError(f'true robot at {q}: {problem}')
+        truths.append((robot.tip_position.copy(), robot.drive_torques.copy()))
+    rows = []
+    for segment in segments:
+        for label, tubes in (('true', truth), ('nominal', nominal)):
+            estimator = ShapeEstimator(tubes, segment_length=segment)
+            for noise in noises:
+                for friction in frictions:
+                    rng = np.random.default_rng(seed)
+                    errors, times = [], []
+                    for q, v, (tip, effort) in zip(joints, velocity, truths, strict=True):
+                        measured = (effort + friction * np.sign(v[:3])
+                                    + rng.normal(scale=noise, size=3))
+                        torques, _ = base_torques_from_efforts(measured)
+                        estimate = estimator.estimate(q, torques)
+                        if isinstance(estimate, str):
+                            raise RuntimeError(f'estimate at {q}: {estimate}')
+                        errors.append(np.linalg.norm(estimate.tip_position - tip))
+                        times.append(estimate.solve_time_s)
+                    e = np.array(errors) * 1e3
+                    rows.append({'segment_mm': segment * 1e3, 'tubes': label,
+                                 'noise_nm': noise, 'friction_nm': friction,
+                                 'median_mm': float(np.median(e)),
+                                 'p99_mm': float(np.percentile(e, 99)),
+                                 'max_mm': float(e.max()),
+                                 'solve_median_ms': float(np.median(times)) * 1e3})
+    return rows
+
+
+def _print_offline(rows: list[dict]) -> None:
+    print('estimate vs true tip along the workspace path (seed-002 robot, drive torques with '
+          'noise and Coulomb friction)')
+    print(f'  {"segment":>8s} {"tubes":>8s} {"noise":>9s} {"friction":>9s} {"median":>7s} '
+          f'{"p99":>7s} {"max":>7s}  {"solve":>9s}')
+    for r in rows:
+        print(f'  {r["segment_mm"]:6.1f}mm {r["tubes"]:>8s} {r["noise_nm"] * 1e3:6.2f}mNm '
+              f'{r["friction_nm"] * 1e3:6.2f}mNm {r["median_mm"]:7.3f} {r["p99_mm"]:7.3f} '
+              f'{r["max_mm"]:7.3f}  {r["solve_median_ms"]:7.4f}ms')
+    print('  (mm; noise 1 sigma and friction per rotation drive; solve = one estimate, median)')
+    print(f'  machine: {machine_description()}')
+
+
 def main(argv=None) -> int:
     """Run the benchmark; print the figures (and ``--json`` one object)."""
     parser = argparse.ArgumentParser(prog='python -m ctr_control.shape_estimator_bench',
@@ -79,7 +144,14 @@ def main(argv=None) -> int:
     parser.add_argument('--param', action='append', default=[], metavar='NAME=VALUE',
                         help='extra shape_estimator parameter (YAML value), repeatable')
     parser.add_argument('--json', action='store_true', help='print one JSON object at the end')
+    parser.add_argument('--offline', action='store_true',
+                        help='no ROS: accuracy of the library against noise, friction and '
+                             'segment length')
     args = parser.parse_args(argv)
+    if args.offline:
+        rows = offline_sweep(args.true_tubes, args.tubes, count=args.configurations)
+        print(json.dumps(rows)) if args.json else _print_offline(rows)
+        return 0
     if shutil.which('shape_estimator') is None:
         print('shape_estimator_bench: error: shape_estimator not on PATH (source env.sh)',
               file=sys.stderr)
