@@ -1,0 +1,81 @@
+# The simulated stack of bringup.yaml plus seed 000's shape estimator (ctr_control/shape_estimator):
+#   ctr-bringup --config config/bringup_shape_estimator.yaml [--smoke | --bench SECONDS]
+# The estimator takes the three rotation drives' torques from /ctr/joint_states `effort`
+# (torque_source: joint_effort; the F/T sensor alone cannot fix a three-tube robot's two
+# unknown torsions). The CAN driver publishes efforts once it maps CiA 402 0x6077 (issue 13);
+# until then the estimator reports 'waiting for torques' and this smoke run fails on
+# /ctr/tip_estimate. Once it passes, the entry and the topic can move into bringup.yaml.
+# Nodes that `ctr-bringup` starts (each with --ros-args -r __node:=NAME --params-file FILE),
+# and what `ctr-bringup --smoke` checks. Paths are relative to this file.
+#
+# The simulated loop of seed 002: haptic master -> teleop (1 kHz IK) -> CAN driver (500 Hz
+# motor loop, simulated CiA 402 amplifiers on python-can's virtual bus, in-process) -> true
+# joints -> simulated robot (mechanics model of the "true" tubes) -> EM tracker and F/T sensor
+# -> ingest -> adaptive estimator (240 Hz RLS) -> model back to teleop.
+nodes:
+  - name: haptic_sim
+    executable: haptic_sim
+    params_file: haptic_sim.yaml
+  - name: sim_robot
+    executable: sim_robot
+    params_file: sim_robot.yaml
+  - name: sensor_ingest
+    executable: sensor_ingest
+    params_file: sensor_ingest.yaml
+  - name: adaptive_estimator
+    executable: adaptive_estimator
+    params_file: adaptive_estimator.yaml
+  - name: teleop
+    executable: teleop
+    params_file: teleop.yaml
+  # Seed 000: shape and tip from the joints and the drives' torques (own process: it costs
+  # rclpy's per-message work at the torque rate, which no other node's loop should carry).
+  - name: shape_estimator
+    executable: shape_estimator
+    params_file: shape_estimator.yaml
+  # Seed 001: the CPPR kinetostatic model as a service (Case 1 of the paper).
+  - name: cppr_shape_service
+    executable: cppr_shape_service
+    params_file: cppr_shape_service.yaml
+  # The hardware driver starts last, once every controller is up: the heavy start-ups above
+  # (numba kernels, casadi models) would otherwise stall its motor loop, and a stalled motor
+  # loop faults the drives (as it should). Until it runs, teleop and sim_robot wait (WARN).
+  # It also stops last (stop_last): once every other node has exited, so that teleop's final
+  # zero-velocity set point reaches it before it ramps to zero and disables the drives.
+  - name: can_motor_driver
+    executable: can_motor_driver
+    params_file: can_motor_driver.yaml
+    stop_last: true
+smoke:
+  topics:
+    - {name: /haptic/measured_cp, type: geometry_msgs/msg/PoseStamped, count: 100}
+    - {name: /ctr/joint_command, type: sensor_msgs/msg/JointState, count: 100}
+    - {name: /ctr/joint_states, type: sensor_msgs/msg/JointState, count: 50}
+    - {name: /em_tracker/raw, type: geometry_msgs/msg/PoseStamped, count: 24}
+    - {name: /ctr/tip_measured, type: geometry_msgs/msg/PoseStamped, count: 24}
+    - {name: /ctr/base_wrench, type: geometry_msgs/msg/WrenchStamped, count: 10}
+    - {name: /ctr/kinematic_model, type: ctr_interfaces/msg/FourierModel, count: 5}
+    - {name: /ctr/tip_estimate, type: geometry_msgs/msg/PoseStamped, count: 50}
+    - {name: /ctr/shape, type: nav_msgs/msg/Path, count: 5}
+  services:
+    - {name: /haptic_sim/restart, type: std_srvs/srv/Trigger}
+    - {name: /sensor_ingest/tare, type: std_srvs/srv/Trigger}
+    # Case 1 bent by 2 mm of push-pull: a real solve of the seed-001 model.
+    - name: /cppr/solve_shape
+      type: ctr_interfaces/srv/SolveCpprShape
+      request: {actuation: [0.002, -0.002]}
+  # The loops' rates over their last diagnostics window, against the configured rates.
+  # Not enforced yet: with every node its own process the stack does not keep these rates on
+  # a 2-core machine (docs/architecture.md, "Open problems"); the smoke prints them.
+  rates:
+    enforce: false
+    min_fraction: 0.95
+    statuses: ['haptic_sim: stylus', 'teleop: loop', 'can_motor_driver: motor loop',
+               'sim_robot: tracker', 'adaptive_estimator: updates',
+               'shape_estimator: estimates']
+  # No status of these nodes may be in error at the end (a faulted driver fails the smoke).
+  diagnostics_ok: [can_motor_driver, teleop, sim_robot, sensor_ingest, adaptive_estimator,
+                   cppr_shape_service, shape_estimator]
+  # The robot's true tip must follow the master's square within 5 mm for 3 s (the first lap
+  # from the start pose is 4-5 mm off at worst, later laps within about 1 mm).
+  tracking: {actual: /sim/tip_pose, goal: /haptic/measured_cp, within_m: 0.005, hold_s: 3.0}
