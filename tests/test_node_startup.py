@@ -79,7 +79,7 @@ def test_config_parameter_files_are_valid_for_their_nodes():
     from ctr_common.params import load_parameter_file
     for path in sorted((REPO_ROOT / 'config').glob('*.yaml')):
         data = yaml.safe_load(path.read_text())
-        if path.name == 'bringup.yaml':
+        if path.name.startswith('bringup'):       # bring-up files, not parameter files
             continue
         assert isinstance(data, dict) and data, path
         for node_name in data:
