@@ -146,10 +146,14 @@ class ShapeEstimate:
     tip_position: np.ndarray            # (3,) m
     tip_rotation: np.ndarray            # (3, 3) backbone frame at the tip
     positions: np.ndarray               # (N, 3) backbone nodes from the entry point
-    outermost: np.ndarray               # (N,) index of the outermost tube at each node
     base_torques: np.ndarray            # (n,) torques the model was seeded with (N·m)
     solve_time_s: float = 0.0
     fast: FastResult | None = field(default=None, repr=False)
+
+    @property
+    def outermost(self) -> np.ndarray:
+        """Index of the outermost tube at each backbone node (computed when asked)."""
+        return np.argmax(~np.isnan(self.fast.theta3), axis=0)
 
 
 def tube_sections(outermost: np.ndarray) -> list[tuple[int, int, int]]:
@@ -198,13 +202,11 @@ class ShapeEstimator:
             return self._fail(fast.message)
         # The assembly's rigid insertion translates the model's frame along z (joints.py).
         shift = np.array([0.0, 0.0, insertion])
-        present = ~np.isnan(fast.theta3)
-        outermost = np.argmax(present, axis=0)
         result = ShapeEstimate(
             success=True, message=fast.message, stamp=float(stamp),
             tip_position=fast.tip_position + shift, tip_rotation=fast.tip_rotation,
-            positions=fast.positions + shift, outermost=outermost,
-            base_torques=np.asarray(base_torques, dtype=float).copy(),
+            positions=fast.positions + shift,
+            base_torques=np.array(base_torques, dtype=float),
             solve_time_s=time.perf_counter() - t0, fast=fast)
         self.last = result
         return result
