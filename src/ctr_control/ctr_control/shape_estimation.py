@@ -48,7 +48,8 @@ from ctr_models.tubeset import TubeSet
 
 __all__ = ['TORQUE_SOURCES', 'EstimateHistory', 'ShapeEstimate', 'ShapeEstimator',
            'TorqueSourceError', 'base_torques_from_efforts', 'base_torques_from_ft',
-           'check_torque_source', 'default_joint_map', 'joint_efforts', 'required_torques',
+           'check_torque_source', 'default_joint_map', 'joint_efforts', 'joint_velocities',
+           'required_torques',
            'tube_sections']
 
 TORQUE_SOURCES = ('ft', 'joint_effort')
@@ -90,16 +91,25 @@ def base_torques_from_ft(torque_z: float, n_tubes: int = 2) -> np.ndarray | str:
     return np.array([torque_z, -torque_z])
 
 
-def base_torques_from_efforts(efforts, balance: bool = True) -> tuple[np.ndarray, float] | str:
+def base_torques_from_efforts(efforts, balance: bool = True, friction=None, velocities=None,
+                              moving_speed: float = 0.0) -> tuple[np.ndarray, float] | str:
     """Return (base torques, balance residual sum_i tau_i) from the drives' efforts, or why not.
 
     ``efforts`` (n,) are the rotation drives' torques on their tubes (N·m); tau_i = -effort_i.
-    With ``balance`` the torques are projected onto sum_i tau_i = 0 (equal weights).
+    ``friction`` (n,): each drive's identified Coulomb friction (N·m); where ``velocities``
+    (rad/s) are given and a joint turns faster than ``moving_speed``, the friction opposing
+    its motion, friction_i sign(v_i), is taken off its effort first (at rest friction is
+    unknown and stays in the estimate). With ``balance`` the torques are then projected onto
+    sum_i tau_i = 0 (equal weights).
     """
     e = np.asarray(efforts, dtype=float)
     bad = np.flatnonzero(~np.isfinite(e))
     if bad.size:
         return f'effort of rotation joint {int(bad[0]) + 1} is not finite ({float(e[bad[0]])!r})'
+    if friction is not None and velocities is not None:
+        v = np.asarray(velocities, dtype=float)
+        moving = np.isfinite(v) & (np.abs(v) > moving_speed)
+        e = e - np.where(moving, np.asarray(friction, dtype=float) * np.sign(v), 0.0)
     tau = -e
     residual = float(tau.sum())
     if balance:
@@ -127,6 +137,14 @@ def joint_efforts(msg, names) -> np.ndarray | str:
     if bad.size:
         return f'joint state with a non-finite effort of {names[int(bad[0])]}'
     return values
+
+
+def joint_velocities(msg, names) -> np.ndarray | None:
+    """Return the velocities of ``names`` in a sensor_msgs/JointState, or None if it has none."""
+    if len(msg.velocity) != len(msg.name) or len(msg.velocity) == 0:
+        return None
+    index = {name: i for i, name in enumerate(msg.name)}
+    return np.array([msg.velocity[index[n]] for n in names], dtype=float)
 
 
 def default_joint_map(tubeset: TubeSet) -> JointMap:

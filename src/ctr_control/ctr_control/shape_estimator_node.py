@@ -52,6 +52,7 @@ from ctr_control.shape_estimation import (
     base_torques_from_ft,
     check_torque_source,
     joint_efforts,
+    joint_velocities,
     tube_sections,
 )
 from ctr_models.timing import summarize
@@ -82,6 +83,12 @@ class ShapeEstimatorNode(Node):
                       'diagnostics judge the estimates against (Hz).', min=1.0, max=10000.0),
         ParameterSpec('max_rate_hz', 1000.0, 'Most estimates a second (faster torque '
                       'samples are skipped).', min=1.0, max=10000.0),
+        ParameterSpec('drive_friction', [0.0],
+                      'joint_effort: identified Coulomb friction of each rotation drive (N·m, '
+                      'one per tube, or one value for all), taken off its effort while it '
+                      'turns; 0: none.', min=0.0),
+        ParameterSpec('moving_speed', 0.01, 'joint_effort: a rotation joint turns (its friction '
+                      'is known) above this speed (rad/s).', min=0.0),
         ParameterSpec('shape_rate_hz', 20.0, 'Rate of /ctr/shape and the markers (Hz).',
                       min=0.1, max=1000.0),
         ParameterSpec('max_joint_age_s', 0.05, 'ft: joints older than this (by arrival) are '
@@ -114,6 +121,11 @@ class ShapeEstimatorNode(Node):
         self.diameters = [tube.outer_diameter for tube in tubeset.tubes]
         self.joint_names = list(self.estimator.joint_map.joint_names)
         self.rotation_names = self.joint_names[:tubeset.n_tubes]
+        if len(p.drive_friction) not in (1, tubeset.n_tubes):
+            raise ParameterError('drive_friction', f'expected 1 or {tubeset.n_tubes} values, got '
+                                 f'{len(p.drive_friction)}')
+        self.friction = np.broadcast_to(np.asarray(p.drive_friction, dtype=float),
+                                        (tubeset.n_tubes,)).copy()
         self._warm_up()
         self._joints: np.ndarray | None = None
         self._joints_rx = None
@@ -172,7 +184,11 @@ class ShapeEstimatorNode(Node):
         if isinstance(efforts, str):
             self._drop(efforts)
             return
-        torques, residual = base_torques_from_efforts(efforts, self.params.torque_balance)
+        velocities = (joint_velocities(msg, self.rotation_names) if self.friction.any()
+                      else None)
+        torques, residual = base_torques_from_efforts(
+            efforts, self.params.torque_balance, self.friction, velocities,
+            self.params.moving_speed)
         self.balance_residual = residual
         self._balance_window.append(abs(residual))
         self._torque_rx = self._joints_rx

@@ -16,6 +16,7 @@ from ctr_control.shape_estimation import (
     base_torques_from_ft,
     check_torque_source,
     joint_efforts,
+    joint_velocities,
     required_torques,
     tube_sections,
 )
@@ -79,6 +80,10 @@ def test_joint_efforts_by_name_and_bad_messages_named():
     assert 'non-finite effort of tube3_rotation' in joint_efforts(msg, names)
     msg.name, msg.effort = ['tube1_rotation', 'tube2_rotation'], [0.0, 0.0]
     assert "without ['tube3_rotation']" in joint_efforts(msg, names)
+    msg.velocity = []
+    assert joint_velocities(msg, names[:2]) is None            # no velocities: none used
+    msg.velocity = [0.5, -0.25]
+    assert joint_velocities(msg, names[:2]) == pytest.approx([0.5, -0.25])
 
 
 def test_drive_torques_through_the_estimator_give_the_true_tip(truth_robot):
@@ -135,3 +140,28 @@ def test_history_pairs_by_stamp_within_the_gap():
     assert history.at(1.05, 0.01) is None
     history.add(0.5, np.zeros(3))                 # clock jumped back: history restarts
     assert history.at(1.0, 0.01) is None
+
+
+def test_identified_friction_is_taken_off_while_the_joint_turns(truth_robot):
+    friction = [0.002, 0.002, 0.002]
+    tau, _ = base_torques_from_efforts([0.010, -0.006, -0.004], balance=False,
+                                       friction=friction, velocities=[0.5, -0.5, 0.0],
+                                       moving_speed=0.01)
+    # turning +: the motor holds the load plus the friction; turning -: minus; at rest: kept
+    assert tau == pytest.approx([-0.008, 0.004, 0.004])
+    tubeset, robot = truth_robot
+    estimator = ShapeEstimator(tubeset)
+    gains = []
+    for joints in JOINTS:
+        assert robot.update(np.array(joints)) is None
+        velocity = np.array([0.3, -0.4, 0.5])
+        efforts = robot.drive_torques + 0.002 * np.sign(velocity)     # rubbing drives
+        raw, _ = base_torques_from_efforts(efforts)
+        fixed, _ = base_torques_from_efforts(efforts, friction=friction, velocities=velocity)
+        err_raw = np.linalg.norm(estimator.estimate(joints, raw).tip_position
+                                 - robot.tip_position)
+        err_fixed = np.linalg.norm(estimator.estimate(joints, fixed).tip_position
+                                   - robot.tip_position)
+        assert err_fixed < 3e-4
+        gains.append(err_raw - err_fixed)
+    assert max(gains) > 3e-4          # friction cost that much somewhere before

@@ -213,6 +213,31 @@ def test_ft_source_on_a_tube_pair_and_a_nan_wrench_dropped(rclpy_context, spin_u
         h.close()
 
 
+def test_identified_drive_friction_is_taken_off_turning_joints(rclpy_context, spin_until):
+    tubeset = load_tubeset(TRUTH)
+    joint_map = default_joint_map(tubeset)
+    robot = SimulatedRobot(MechanicsModel(tubeset, step=2e-3), joint_map, RigidTransform())
+    joints = np.array([0.5, 4.0, 3.0, 0.01, 0.05])
+    assert robot.update(joints) is None
+    velocity = np.array([0.3, -0.4, 0.5, 0.0, 0.0])
+    efforts = np.concatenate([robot.drive_torques + 0.002 * np.sign(velocity[:3]),
+                              [np.nan, np.nan]])
+    h = _Harness(rclpy_context, {'tubeset_file': str(TRUTH), 'drive_friction': [0.002],
+                                 'max_rate_hz': 10000.0})
+    try:
+        assert spin_until(h.executor, lambda: h.joints.get_subscription_count() > 0)
+        msg = _joint_state(joint_map.joint_names, joints, efforts, 10**9)
+        msg.velocity = [float(v) for v in velocity]
+        h.send(h.joints, msg, spin_until)
+        assert spin_until(h.executor, lambda: h.tips)
+        p = h.tips[-1].pose.position
+        assert np.linalg.norm([p.x, p.y, p.z] - robot.tip_position) < 3e-4
+        assert h.node.estimator.last.base_torques == pytest.approx(
+            robot.last.base_torques, abs=1e-12)
+    finally:
+        h.close()
+
+
 def test_ft_source_refused_for_three_tubes(rclpy_context):
     from rclpy.parameter import Parameter
 
