@@ -12,12 +12,14 @@ teleop:
     haptic_timeout_s: 0.05
     ik_time_limit_s: 0.0005
     ik_max_iterations: 30
+    feedforward_window_s: 0.02  # velocity feed-forward: mean set-point velocity over 20 ms
     auto_engage: true
     cycle_trigger: haptic       # a cycle per stylus sample (the master's 1 kHz is the clock)
     command_rate_hz: 500.0      # set points at the motor loop's rate (IK at rate_hz)
     hold_rate_hz: 100.0         # hold set points while the stylus stream is silent
     tracking_tolerance: 0.002   # m: measured tip this far from the goal is off the goal
     tracking_warn_after_s: 10.0 # off the goal longer than one lap of the square: WARN
+    tracking_error_limit: 0.01  # m: a tip this far from the goal is WARN at once
     tip_timeout_s: 0.5
     # Real-time settings of the 1 kHz loop (docs/architecture.md, "Real-time settings"):
     # SCHED_FIFO priority (0: normal scheduler), CPUs ([-1]: all), mlockall. Refused settings
