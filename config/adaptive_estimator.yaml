@@ -9,6 +9,7 @@ adaptive_estimator:
     # tracker outliers are already rejected by sensor_ingest's chi-square gate.
     innovation_gate: 0.05
     trace_limit: 0.0            # 0: library default
+    update_rate_hz: 240.0        # the EM tracker's rate: the 'updates' status judges against it
     publish_rate_hz: 300.0       # average cap (token bucket): every update of the 240 Hz tracker passes
     adapt: true
     # A tip sample may be newer than the newest joint state by up to this much: joint states

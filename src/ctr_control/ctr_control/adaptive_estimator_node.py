@@ -51,6 +51,9 @@ class AdaptiveEstimatorNode(Node):
                       'this (m); 0 disables the gate.', min=0.0, max=1.0),
         ParameterSpec('trace_limit', 0.0, 'Bound on trace(M) against wind-up when kappa < 1; '
                       '0: the library default (100 sigma P when kappa < 1).', min=0.0),
+        ParameterSpec('update_rate_hz', 240.0, 'The rate RLS updates should come at: the EM '
+                      "tracker's (Hz; the 'updates' status judges against it).", min=0.1,
+                      max=10000.0),
         ParameterSpec('publish_rate_hz', 300.0,
                       'Highest average rate of model publications (Hz; bursts of 2 pass).',
                       min=0.1, max=1000.0),
@@ -169,12 +172,12 @@ class AdaptiveEstimatorNode(Node):
         # RLS updates per second against the tracker's rate (each update is one published
         # model): seed 002 adapts at the EM tracker's 240 Hz
         rate = self._update_rate.update(stats.updates, time.monotonic())
-        updates = {'rate_configured_hz': self.params.publish_rate_hz,
+        updates = {'rate_configured_hz': self.params.update_rate_hz,
                    'rate_in_window_hz': rate, 'updates': stats.updates}
         if not self.adapting:
             return [make_status('adaptive_estimator', WARN, 'adaptation paused', values),
                     make_status('adaptive_estimator: updates', OK, 'paused', updates)]
-        level, rate_text = rate_diagnostic(rate, self.params.publish_rate_hz)
+        level, rate_text = rate_diagnostic(rate, self.params.update_rate_hz)
         return [make_status('adaptive_estimator', OK, 'adapting', values),
                 make_status('adaptive_estimator: updates', level, rate_text, updates)]
 
