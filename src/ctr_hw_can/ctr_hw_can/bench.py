@@ -121,8 +121,11 @@ def run_realtime(rate_hz: float = 500.0, duration_s: float = 5.0, n_drives: int 
     try:
         bank.power_on()
         bank.start()
-        driver.start()
         runner.start()
+        ok, message = driver.configure()
+        if not ok:
+            raise RuntimeError(message)
+        driver.start()
         if not _wait(lambda: driver.phase is not Phase.STARTING, 10.0) or \
                 driver.phase is not Phase.RUNNING:
             raise RuntimeError(f'start-up failed: {driver.startup_error or driver.phase}')

@@ -16,6 +16,7 @@ ramp to zero and the drives are disabled before the process exits.
 from __future__ import annotations
 
 import sys
+import threading
 import time
 
 import can
@@ -117,11 +118,22 @@ class CanMotorDriverNode(Node):
         if self.bank is not None:
             self.bank.power_on()
             self.bank.start()
-        self.driver.start()
         self.runner.start()
+        # configuration by SDO blocks on each response: on a thread of its own, while the
+        # motor-loop thread receives (and the executor publishes 'configuring')
+        self._bring_up_thread = threading.Thread(target=self._bring_up, name='drive-config',
+                                                 daemon=True)
+        self._bring_up_thread.start()
         self.get_logger().info(f'{self.driver.bus_load.format()}; interface '
                                f'{self.config.interface} channel {self.config.channel}'
                                + (' with simulated amplifiers' if self.bank else ''))
+
+    def _bring_up(self) -> None:
+        ok, message = self.driver.configure()
+        if ok:
+            self.driver.start()
+        else:
+            self.get_logger().error(message)
 
     # --- topics -----------------------------------------------------------------------------
 

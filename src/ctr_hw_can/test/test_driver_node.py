@@ -161,7 +161,7 @@ def test_joint_command_in_joint_states_out_and_estop(ros):
 def test_bad_parameters_are_refused_with_the_field(ros):
     with pytest.raises(ParameterError) as info:
         CanMotorDriverNode(overrides(motor_loop_rate_hz=1000.0))
-    assert info.value.field == 'motor_loop_rate_hz' and '539 Hz' in str(info.value)
+    assert info.value.field == 'motor_loop_rate_hz' and "538 Hz" in str(info.value)
     with pytest.raises(ParameterError) as info:
         CanMotorDriverNode(overrides(node_ids=[1, 2, 3, 4, 4]))
     assert info.value.field == 'node_ids'

@@ -52,8 +52,9 @@ def exercise(driver_bus, sim_bus, config):
     runner = MotorLoopRunner(driver, on_sample=samples.append)
     bank.power_on()
     bank.start()
-    driver.start()
     runner.start()
+    assert driver.configure()[0], driver.startup_error     # blocking SDO while the loop runs
+    driver.start()
     try:
         assert wait_for(lambda: driver.phase is Phase.RUNNING, 5.0), driver.startup_error
         assert driver.enable()[0]
