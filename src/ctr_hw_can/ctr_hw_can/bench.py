@@ -60,7 +60,8 @@ def _bench_config(rate_hz: float, n_drives: int) -> DriverConfig:
                          f'asked for {n_drives}')
     return DriverConfig(joints=joints, motor_loop_rate_hz=rate_hz, channel=unique_channel(),
                         heartbeat_timeout_s=10.0, feedback_timeout_s=5.0,
-                        enable_timeout_s=5.0, shutdown_timeout_s=5.0)
+                        enable_timeout_s=5.0, shutdown_timeout_s=5.0, sdo_timeout_s=3.0,
+                        startup_timeout_s=5.0, master_heartbeat_timeout_s=10.0)
 
 
 def _dynamics(config: DriverConfig) -> list[AmplifierDynamics]:

@@ -366,6 +366,7 @@ JOINT_ARRAY_PARAMETERS = {
     'acceleration_max': 'acceleration_max',
     'position_gains': 'position_gain',
     'position_offsets': 'position_offset',
+    'following_error_windows': 'following_error_window',
 }
 SCALAR_PARAMETERS = tuple(f.name for f in fields(DriverConfig)
                           if f.name not in ('joints', 'drives'))
@@ -396,7 +397,7 @@ def joints_from_parameters(values: Mapping[str, Any]) -> tuple[JointConfig, ...]
     for key, attr in JOINT_ARRAY_PARAMETERS.items():
         if key in values:
             columns[attr] = _per_joint(values, key, n)
-        elif attr == 'position_offset':
+        elif attr in ('position_offset', 'following_error_window'):
             columns[attr] = [0.0] * n
         elif defaults is not None:
             columns[attr] = [getattr(j, attr) for j in defaults]

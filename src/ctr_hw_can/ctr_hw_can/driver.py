@@ -127,6 +127,7 @@ class DriveChannel:
     sample_time: float | None = None
     last_feedback: float | None = None      # when the last TPDO1 arrived
     unanswered_syncs: int = 0               # SYNCs sent since the last TPDO1
+    answered_sync: int = 0                  # number of the SYNC the last TPDO1 answered
     command: float = 0.0                    # last velocity command, joint units / s
     controlword: int = 0
     target_velocity: int = 0                # counts / s
@@ -259,6 +260,8 @@ class MotorDriver:
         self._sent_seq = 0
         self._last_step = None
         self._last_sync = None
+        self._syncs_sent = 0
+        self._sync_times: collections.deque[float] = collections.deque(maxlen=8)
         self._last_send_ok = -math.inf
         self._targets_follow = False
         self._moving = False
@@ -616,7 +619,7 @@ class MotorDriver:
         return False
 
     def _on_feedback(self, drive: DriveChannel, frame: codec.FeedbackPdo, now: float) -> None:
-        stamp = self._last_sync if self._last_sync is not None else now
+        stamp = self._sample_stamp(drive, now)
         position = frame.position / drive.counts_per_unit + drive.joint.position_offset
         if drive.sample_time is not None and stamp > drive.sample_time:
             drive.velocity = (position - drive.position) / (stamp - drive.sample_time)
@@ -633,6 +636,23 @@ class MotorDriver:
             drive.hold_position = position
         if drive.commands and previous_time is not None and stamp > previous_time:
             self._check_runaway(drive, stamp - previous_time, now)
+
+    def _sample_stamp(self, drive: DriveChannel, now: float) -> float:
+        """Return the time of the SYNC this TPDO1 answers (its sampling instant).
+
+        TPDOs answer SYNCs in order, so this one answers the SYNC after the previous one's,
+        even when it arrives after a later SYNC was sent (a late drive, a stalled receiver).
+        A drive further behind than the SYNC times kept (lost TPDOs) is taken to answer the
+        newest SYNC.
+        """
+        if not self._sync_times:
+            return now
+        number = drive.answered_sync + 1
+        behind = self._syncs_sent - number
+        if not 0 <= behind < len(self._sync_times):
+            number, behind = self._syncs_sent, 0
+        drive.answered_sync = number
+        return self._sync_times[-1 - behind]
 
     def _check_runaway(self, drive: DriveChannel, dt: float, now: float) -> None:
         """Fault when the measured motion does not follow the commanded velocities.
@@ -778,6 +798,7 @@ class MotorDriver:
         drive = self.drives[bringup.queue[0]]
         bringup.deadline = now + self.config.startup_timeout_s
         self._set_bringup_step('NMT start', now)
+        drive.answered_sync = self._syncs_sent    # it answers the SYNCs from the next one on
         self._send(codec.encode_nmt(co.NmtCommand.START, drive.joint.node_id), now)
 
     def _set_bringup_step(self, step: str, now: float,
@@ -842,6 +863,8 @@ class MotorDriver:
             sent_new_command = True
         self._send(codec.encode_sync(), now)
         self._last_sync = self.clock()
+        self._syncs_sent += 1
+        self._sync_times.append(self._last_sync)
         for drive in self.drives:
             drive.unanswered_syncs += drive.started
         if sent_new_command and self._command_seq != self._sent_seq and self._targets_follow:

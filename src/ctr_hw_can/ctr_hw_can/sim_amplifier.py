@@ -718,15 +718,15 @@ class SimulatedAmplifierBank:
                 msg = None
                 time.sleep(0.001)
             with self._lock:
+                now = self.clock()
                 if msg is not None:
-                    now = self.clock()
-                    # a drive samples at the SYNC's arrival on the wire: use the frame's
-                    # send time (python-can stamps it with time.time()), not the moment
-                    # this thread got to it
+                    # a drive acts at a frame's arrival on the wire (it samples at the SYNC):
+                    # take the frame's send time (python-can stamps it with time.time()),
+                    # not the moment this thread got to it, for the frame and what is due
                     if msg.timestamp:
-                        now = min(now, max(now - (time.time() - msg.timestamp), now - 0.05))
+                        now = min(now, max(now - (time.time() - msg.timestamp), now - 1.0))
                     self._handle(msg, now)
-                self._tick(self.clock())
+                self._tick(now)
 
     def _handle(self, msg: can.Message, now: float) -> None:
         if msg.is_error_frame:

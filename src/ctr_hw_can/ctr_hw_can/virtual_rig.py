@@ -56,7 +56,12 @@ class VirtualRig:
                  factory_defaults: bool = True, **bank_options):
         config = config or DriverConfig(joints=seed002_joints())
         self.channel = unique_channel()
-        self.config = replace(config, interface='virtual', channel=self.channel)
+        # SDO responses and boot-up are waited for in wall time while the rig runs in
+        # simulated time: generous wall-time limits, so that a loaded machine does not fail
+        # the configuration (simulated time does not pass while the pump is descheduled)
+        self.config = replace(config, interface='virtual', channel=self.channel,
+                              sdo_timeout_s=max(config.sdo_timeout_s, 2.0),
+                              startup_timeout_s=max(config.startup_timeout_s, 2.0))
         self.clock = clock or ManualClock()
         self.driver_bus = can.Bus(interface='virtual', channel=self.channel)
         self.sim_bus = can.Bus(interface='virtual', channel=self.channel)

@@ -18,7 +18,8 @@ JOINTS = seed002_joints()
 # Functional test on a shared machine: timeouts generous enough that a process stall of a few
 # hundred ms (load from other jobs) is not taken for a drive failure.
 RELAXED = {'heartbeat_timeout_s': 10.0, 'feedback_timeout_s': 5.0, 'enable_timeout_s': 5.0,
-           'shutdown_timeout_s': 5.0}
+           'shutdown_timeout_s': 5.0, 'sdo_timeout_s': 3.0, 'startup_timeout_s': 5.0,
+           'master_heartbeat_timeout_s': 10.0, 'runaway_window_s': 0.5}
 
 
 def vcan0_missing_reason():
