@@ -201,7 +201,7 @@ class DriverConfig:
     abort_connection_option: int = 1      # 0x6007: 0 none, 1 fault, 2 disable, 3 quick stop
     sdo_timeout_s: float = 0.3            # per SDO response during configuration
     runaway_window_s: float = 0.02        # implausible motion faults within this
-    runaway_relative_tolerance: float = 0.5   # of the commanded velocity (see driver)
+    runaway_relative_tolerance: float = 0.3   # of the commanded velocity (see driver)
     runaway_absolute_tolerance: float = 0.02  # of velocity_max (see driver)
 
     @property

@@ -237,7 +237,7 @@ class MotorDriver:
         self.network = canopen.Network(bus)
         self._remote: dict[int, canopen.RemoteNode] = {}
         self._next_master_heartbeat = -math.inf
-        self._strikes = max(1, math.floor(config.runaway_window_s / config.period_s / 2))
+        self._strikes = max(2, math.floor(config.runaway_window_s / config.period_s / 4))
         self.frame_errors = codec.FrameErrorCounts()
         self.counters = DriverCounters()
         self.traffic = TrafficMeter(config.bitrate)
@@ -660,12 +660,12 @@ class MotorDriver:
         The sample just read spans the last two SYNCs, during which the drive followed the
         command sent with the earlier one (``commands[-2]``; ``commands[-1]`` acts from the
         later SYNC on). Two checks, with a = ``runaway_absolute_tolerance`` x velocity_max
-        (at least 2 counts per sample) and r = ``runaway_relative_tolerance``:
+        (at least 1.5 counts per sample) and r = ``runaway_relative_tolerance``:
 
         * velocity plausibility: the measured velocity (counts of two SYNCs) is a lagged
           mixture of the earlier commands, so it lies in [c_min, c_max] of the last cycles'
           commands (5 drive lags + 3 periods); outside [c_min - r|c_min| - a, c_max +
-          r|c_max| + a] for ``runaway_window_s`` / 2T samples running faults (a wrong unit
+          r|c_max| + a] for max(2, ``runaway_window_s`` / 4T) samples running faults (a wrong unit
           or scaling: too fast; a broken encoder or a stalled axle: standing while
           commanded);
         * following error: the measured travel against a model of the drive (the commands
@@ -686,7 +686,7 @@ class MotorDriver:
         drive.following_error = (drive.following_error + measured - travel) * math.exp(-dt)
         c_min, c_max = min(history), max(history)
         a = max(cfg.runaway_absolute_tolerance * joint.velocity_max,
-                2.0 / (dt * drive.counts_per_unit))
+                1.5 / (dt * drive.counts_per_unit))
         r = cfg.runaway_relative_tolerance
         v = drive.velocity
         if v > c_max + r * abs(c_max) + a or v < c_min - r * abs(c_min) - a:

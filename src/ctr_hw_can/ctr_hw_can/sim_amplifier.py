@@ -88,6 +88,7 @@ class InjectedFaults:
     drop_heartbeat: bool = False     # keep working, send no heartbeat
     silent: bool = False             # stop answering: ignore every frame, send nothing
     persistent_fault: bool = False   # fault reset is refused until clear_fault()
+    frozen_encoder: int | None = None   # position actual stuck at this count (broken encoder)
 
 
 @dataclass(frozen=True)
@@ -113,7 +114,8 @@ class SimulatedAmplifier:
                  eds_path: str | Path | None = None, counts_per_motor_rev: float = 4096.0,
                  factory_defaults: bool = False,
                  presets: Mapping[tuple[int, int], int | bytes] | None = None,
-                 torque: TorqueModel | None = None):
+                 torque: TorqueModel | None = None,
+                 firmware_velocity_unit: int = co.SI_UNIT_INC_PER_S):
         dynamics.validate(f'sim[node {node_id}]')
         self.node_id = node_id
         self.counts_per_unit = counts_per_unit
@@ -125,6 +127,7 @@ class SimulatedAmplifier:
         self.quick_stop_deceleration = dynamics.quick_stop_deceleration * counts_per_unit
         self.sync_timeout_s = sync_timeout_s
         self.factory_defaults = factory_defaults
+        self.firmware_velocity_unit = firmware_velocity_unit   # when the EDS has no 0x60A9
         stored = {} if factory_defaults else project_presets(node_id)
         stored.update(presets or {})
         self.od = ObjectStore(eds_path or default_eds_path(), node_id, stored)
@@ -175,6 +178,10 @@ class SimulatedAmplifier:
     def stop_answering(self, silent: bool = True) -> None:
         """Ignore every frame and send nothing (or come back)."""
         self.faults.silent = silent
+
+    def break_encoder(self, broken: bool = True) -> None:
+        """Freeze the reported position at its present count (or repair the encoder)."""
+        self.faults.frozen_encoder = codec.saturate_int32(self.position) if broken else None
 
     def set_load(self, effort: float) -> None:
         """Set the load torque (or force) at the joint that the drive's torque measures."""
@@ -386,7 +393,9 @@ class SimulatedAmplifier:
     def _refresh_actual_values(self) -> None:
         od = self.od
         od.set(co.OD_STATUSWORD, 0, co.statusword_for(self.state, self._target_reached()))
-        od.set(co.OD_POSITION_ACTUAL, 0, codec.saturate_int32(self.position))
+        frozen = self.faults.frozen_encoder
+        od.set(co.OD_POSITION_ACTUAL, 0,
+               codec.saturate_int32(self.position) if frozen is None else frozen)
         od.set(co.OD_VELOCITY_ACTUAL, 0,
                codec.saturate_int32(self.velocity / self._velocity_factor))
         od.set(co.OD_MODES_OF_OPERATION_DISPLAY, 0, self.mode)
@@ -527,8 +536,11 @@ class SimulatedAmplifier:
             self._apply_units()
 
     def _apply_units(self) -> None:
-        self._velocity_factor = co.counts_per_s_per_velocity_unit(
-            self.od[(co.OD_SI_UNIT_VELOCITY, 0)], self.counts_per_motor_rev)
+        unit = (self.od[(co.OD_SI_UNIT_VELOCITY, 0)]
+                if (co.OD_SI_UNIT_VELOCITY, 0) in self.od.entries
+                else self.firmware_velocity_unit)
+        self._velocity_factor = co.counts_per_s_per_velocity_unit(unit,
+                                                                  self.counts_per_motor_rev)
         profile = self.od[(co.OD_PROFILE_ACCELERATION, 0)] * self._velocity_factor
         self.acceleration_limit = min(self.motor_acceleration_limit, profile) if profile > 0 \
             else self.motor_acceleration_limit
@@ -641,7 +653,9 @@ class SimulatedAmplifierBank:
                    sync_timeout_s: float = 0.1, factory_defaults: bool = False,
                    torque: Sequence[TorqueModel] | None = None,
                    presets: Sequence[Mapping] | None = None,
-                   eds_path: str | Path | None = None) -> SimulatedAmplifierBank:
+                   eds_path: str | Path | None = None,
+                   firmware_velocity_unit: int = co.SI_UNIT_INC_PER_S
+                   ) -> SimulatedAmplifierBank:
         """Return a bank with one amplifier per joint (same node ids and scaling)."""
         torque = torque or [TorqueModel(motor_torque_per_effort=j.motor_torque_per_effort)
                             for j in joints]
@@ -649,7 +663,8 @@ class SimulatedAmplifierBank:
         amps = [SimulatedAmplifier(j.node_id, j.counts_per_unit, d, j.position_offset,
                                    sync_timeout_s, eds_path=eds_path,
                                    counts_per_motor_rev=j.encoder_counts_per_rev,
-                                   factory_defaults=factory_defaults, presets=p, torque=t)
+                                   factory_defaults=factory_defaults, presets=p, torque=t,
+                                   firmware_velocity_unit=firmware_velocity_unit)
                 for j, d, t, p in zip(joints, dynamics, torque, presets, strict=True)]
         return cls(bus, amps, clock)
 
