@@ -43,6 +43,26 @@ can_motor_driver:
     enable_timeout_s: 0.5
     shutdown_timeout_s: 0.5
     drive_lag_s: 0.004
+    # The master's heartbeat (0x700 + master_node_id), watched by every drive (0x1016) with the
+    # reaction of 0x6007 (1: fault, which quick-stops): a dead master stops the drives.
+    # Robot: master_heartbeat_timeout_s 0.3; simulation 1.0 (process stalls, see above).
+    master_node_id: 127
+    master_heartbeat_period_s: 0.05
+    master_heartbeat_timeout_s: 1.0
+    abort_connection_option: 1
+    # configuration: per SDO response (canopen's client). Robot: 0.3. Simulation: 2.0 (the
+    # simulated drives answer from a thread of this process; 30 ms a response was the mean
+    # and over 0.5 s the worst seen at load 10-27 on this machine)
+    sdo_timeout_s: 2.0
+    # Runaway protection (docs/ctr_hw_can.md): measured motion against the commanded
+    # velocities; a wrong velocity unit or a broken encoder faults all drives within 20 ms.
+    runaway_window_s: 0.02
+    runaway_relative_tolerance: 0.3
+    runaway_absolute_tolerance: 0.02
+    # Following error that faults (rad, m; 0: 2 % of velocity_max x 1 s = 0.06 rad, 0.4 mm,
+    # the robot's values). Simulation: wider, since the simulated drives share this process
+    # and the machine (stalls of tens of ms showed following errors of 0.066 rad, 0.55 mm).
+    following_error_windows: [0.2, 0.2, 0.2, 0.002, 0.002]
     auto_enable: true              # simulation: enable once started (a robot: use ~/enable)
     fault_on_error_frame: true
     simulate_amplifiers: true
@@ -53,6 +73,7 @@ can_motor_driver:
     # l_3 = tube3_translation - outer_translation >= 15 mm; docs/ctr_models_mechanics.md).
     sim_initial_positions: [0.0, 3.141592653589793, 0.0, 0.0, 0.015]
     sim_sync_timeout_s: 1.0        # simulated drives fault after this long without SYNC/RPDO
+    sim_factory_defaults: true     # simulated drives start in factory settings: configured by SDO
     true_state_rate_hz: 250.0
     diagnostics_period_s: 1.0
     # Real-time settings of the motor-loop thread (docs/architecture.md, "Real-time settings"):

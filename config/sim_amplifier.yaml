@@ -22,5 +22,6 @@ sim_amplifier:
     sim_initial_positions: [0.0, 3.141592653589793, 0.0, 0.0, 0.015]
     sim_sync_timeout_s: 0.25       # drives fault when enabled without SYNC this long (shared
                                    # machines stall processes for 100+ ms under load)
+    sim_factory_defaults: true     # factory settings of the EDS: the driver configures them
     true_state_rate_hz: 250.0
     diagnostics_period_s: 1.0

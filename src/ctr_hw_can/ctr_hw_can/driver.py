@@ -38,7 +38,13 @@ from ctr_hw_can import cia402 as co
 from ctr_hw_can import codec
 from ctr_hw_can.busload import BusLoadReport, TrafficMeter, check_bus_load
 from ctr_hw_can.config import DriveDescription, DriverConfig, JointConfig, default_eds_path
-from ctr_hw_can.configure import ConfigurationError, DriveSetup, configure_drive, load_od
+from ctr_hw_can.configure import (
+    ACCELERATION_FACTOR,
+    ConfigurationError,
+    DriveSetup,
+    configure_drive,
+    load_od,
+)
 from ctr_hw_can.joint_command import CommandError, order_command
 from ctr_hw_can.position_loop import (
     clip_setpoint,
@@ -189,6 +195,9 @@ class DriveStatus:
     velocity: float
     command: float
     heartbeat_age_s: float
+    configured: bool = False
+    effort: float = math.nan
+    following_error: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -534,7 +543,8 @@ class MotorDriver:
                 drive_state=d.state.value, position=d.position, velocity=d.velocity,
                 command=d.command,
                 heartbeat_age_s=(now - d.last_heartbeat) if d.last_heartbeat is not None
-                else math.inf)
+                else math.inf, configured=d.setup is not None, effort=d.effort,
+                following_error=d.following_error)
                 for d in self.drives)
             return DriverStatus(
                 phase=self.phase, enabled_requested=self.enabled_requested,
@@ -669,7 +679,8 @@ class MotorDriver:
           or scaling: too fast; a broken encoder or a stalled axle: standing while
           commanded);
         * following error: the measured travel against a model of the drive (the commands
-          through a first-order lag of ``drive_lag_s``, exact per interval), forgetting with
+          through a first-order lag of ``drive_lag_s``, exact per interval, at most at the
+          profile acceleration the configuration wrote to 0x6083), forgetting with
           a 1 s time constant; beyond the joint's following-error window it faults. Being
           linear in the samples, it is immune to jitter of the sampling instants.
         """
@@ -680,8 +691,15 @@ class MotorDriver:
         c = history[-1]
         tau = cfg.drive_lag_s
         decay = math.exp(-dt / tau) if tau > 0 else 0.0
-        travel = c * dt + (drive.model_velocity - c) * tau * (1.0 - decay)
-        drive.model_velocity = c + (drive.model_velocity - c) * decay
+        v0 = drive.model_velocity
+        v1 = c + (v0 - c) * decay
+        reach = ACCELERATION_FACTOR * joint.acceleration_max * dt   # the drive's 0x6083
+        if abs(v1 - v0) <= reach:
+            travel = c * dt + (v0 - c) * tau * (1.0 - decay)
+        else:                         # a command jump (after a stall): the drive's ramp
+            v1 = v0 + math.copysign(reach, v1 - v0)
+            travel = 0.5 * (v0 + v1) * dt
+        drive.model_velocity = v1
         measured = drive.velocity * dt
         drive.following_error = (drive.following_error + measured - travel) * math.exp(-dt)
         c_min, c_max = min(history), max(history)

@@ -90,7 +90,8 @@ class CanMotorDriverNode(Node):
             self.sim_bus = open_bus(self.config.interface, self.config.channel,
                                     self.config.bitrate)
             self.bank = SimulatedAmplifierBank.for_joints(
-                self.sim_bus, self.config.joints, dynamics, sync_timeout_s=p.sim_sync_timeout_s)
+                self.sim_bus, self.config.joints, dynamics, sync_timeout_s=p.sim_sync_timeout_s,
+                factory_defaults=p.sim_factory_defaults)
         self.commands_rejected_text = ''
         self._last_command: JointState | None = None    # the newest accepted set point
         self._loop_rate = RateWindow()
@@ -259,9 +260,16 @@ class CanMotorDriverNode(Node):
                   'drive_state': drive.drive_state, 'position': drive.position,
                   'velocity': drive.velocity, 'velocity_command': drive.command,
                   'heartbeat_age_s': drive.heartbeat_age_s}
+        values.update({'configured': drive.configured, 'effort': drive.effort,
+                       'following_error': drive.following_error})
         message = '; '.join(f'{f.kind}: {f.detail}' for f in faults) or drive.drive_state
-        return make_status(f'{self.NODE_NAME}: drive {drive.name}', ERROR if faults else OK,
-                           message, values, hardware_id=f'canopen node {drive.node_id}')
+        level = ERROR if faults else OK
+        if not faults and (not drive.configured or drive.nmt_state != 'operational'):
+            level = WARN
+            message = ('not configured' if not drive.configured
+                       else f'NMT {drive.nmt_state}') + f' ({drive.drive_state})'
+        return make_status(f'{self.NODE_NAME}: drive {drive.name}', level, message, values,
+                           hardware_id=f'canopen node {drive.node_id}')
 
     # --- shutdown ---------------------------------------------------------------------------
 

@@ -85,6 +85,9 @@ def _sim_specs() -> tuple[ParameterSpec, ...]:
                       'simulated drives: joint positions at power-on (rad or m)', length=-1),
         ParameterSpec('sim_sync_timeout_s', 0.1, 'simulated drives fault (EMCY 0x8250) when '
                       'enabled without SYNC for this long; 0 disables', min=0.0, max=10.0),
+        ParameterSpec('sim_factory_defaults', True, 'simulated drives power on in the factory '
+                      'settings of the generic EDS (rpm, event-driven TPDO, RPDO1 = '
+                      'controlword only): the driver must configure them'),
         ParameterSpec('true_state_rate_hz', 250.0, 'rate of /sim/true_joint_states, Hz',
                       min=1.0, max=2000.0),
     )

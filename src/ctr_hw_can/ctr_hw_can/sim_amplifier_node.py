@@ -43,7 +43,8 @@ class SimAmplifierNode(Node):
         self.names = [j.name for j in self.joints]
         self.bus = open_bus(p.interface, p.channel, p.bitrate)
         self.bank = SimulatedAmplifierBank.for_joints(self.bus, self.joints, dynamics,
-                                                      sync_timeout_s=p.sim_sync_timeout_s)
+                                                      sync_timeout_s=p.sim_sync_timeout_s,
+                                                      factory_defaults=p.sim_factory_defaults)
         self.interface = p.interface
         if p.interface == 'virtual':
             self.get_logger().warning(

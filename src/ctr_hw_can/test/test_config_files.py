@@ -26,16 +26,20 @@ def test_driver_file_matches_library_defaults():
                                           'can_motor_driver', DRIVER_PARAMETERS)
     config = driver_config_from_parameters(values)
     # Rotations: +-1000 rad (no cable wrap; a path around the axis winds the rotation).
-    joints = tuple(replace(j, position_min=-1000.0, position_max=1000.0)
-                   if j.kind == 'rotation' else j for j in seed002_joints())
+    joints = tuple(replace(j, position_min=-1000.0, position_max=1000.0,
+                           following_error_window=0.2)
+                   if j.kind == 'rotation' else replace(j, following_error_window=0.002)
+                   for j in seed002_joints())
     assert config.joints == joints
     # Simulation on a shared 2-core machine: 250 Hz loop and relaxed timeouts.
     assert config == DriverConfig(joints=joints, auto_enable=True, motor_loop_rate_hz=250.0,
                                   command_timeout_s=0.1, heartbeat_timeout_s=1.0,
-                                  feedback_timeout_s=0.2)
+                                  feedback_timeout_s=0.2, master_heartbeat_timeout_s=1.0,
+                                  sdo_timeout_s=2.0)
     assert dynamics_from_parameters(values, config.joints) == seed002_dynamics(
         config.joints, SEED002_SIM_START)
     assert values['simulate_amplifiers'] is True
+    assert values['sim_factory_defaults'] is True      # the stack exercises the configuration
 
 
 def test_sim_file_matches_driver_scaling():
