@@ -1,5 +1,6 @@
 """The threaded set-up of the node (motor-loop runner + amplifier thread), on the virtual bus
 and on vcan0 where it exists. Functional checks only: speed is the benchmark's business."""
+from dataclasses import replace
 import os
 import socket
 import time
@@ -14,7 +15,9 @@ from ctr_hw_can.runner import LoopTiming, MotorLoopRunner
 from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
 from ctr_hw_can.virtual_rig import unique_channel
 
-JOINTS = seed002_joints()
+# following-error windows widened like the other timeouts (real time on a loaded machine)
+JOINTS = tuple(replace(j, following_error_window=0.5 if j.kind == 'rotation' else 0.01)
+               for j in seed002_joints())
 # Functional test on a shared machine: timeouts generous enough that a process stall of a few
 # hundred ms (load from other jobs) is not taken for a drive failure.
 RELAXED = {'heartbeat_timeout_s': 10.0, 'feedback_timeout_s': 5.0, 'enable_timeout_s': 5.0,

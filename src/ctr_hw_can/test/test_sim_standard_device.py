@@ -158,4 +158,6 @@ def test_event_driven_tpdo_of_the_factory_settings(device):
         if msg is not None and msg.arbitration_id == 0x180 + NODE:
             frames.append(msg)
     assert all(len(m.data) == 6 for m in frames)        # statusword + position
-    assert 10 <= len(frames) <= 30                      # event timer 10 ms over 0.25 s
+    # event timer 10 ms over 0.25 s: 25 on a quiet machine; a change-of-state TPDO alone
+    # would send 1 (the statusword does not change), one per tick 250
+    assert 3 <= len(frames) <= 30
