@@ -27,6 +27,17 @@ def _bus_specs() -> tuple[ParameterSpec, ...]:
     )
 
 
+def _description_specs() -> tuple[ParameterSpec, ...]:
+    return (
+        ParameterSpec('robot_description', '', 'robot description file (relative: config/): '
+                      'joints, limits, scaling; when given, the per-joint arrays below must '
+                      'be left at their defaults'),
+        ParameterSpec('bus_description', '', 'bus description file (relative: config/): node '
+                      'ids, device descriptions, identity, feedback PDO, velocity units; '
+                      'needed with robot_description'),
+    )
+
+
 def _joint_specs() -> tuple[ParameterSpec, ...]:
     d = _DEFAULTS
     return (
@@ -85,6 +96,15 @@ def _sim_specs() -> tuple[ParameterSpec, ...]:
                       'simulated drives: joint positions at power-on (rad or m)', length=-1),
         ParameterSpec('sim_sync_timeout_s', 0.1, 'simulated drives fault (EMCY 0x8250) when '
                       'enabled without SYNC for this long; 0 disables', min=0.0, max=10.0),
+        ParameterSpec('sim_coulomb_friction', [0.002, 0.002, 0.002, 1.0, 1.0],
+                      'simulated drives: Coulomb friction in the torque measurement (N m at a '
+                      'rotation, N at a carriage)', min=0.0, length=-1),
+        ParameterSpec('sim_viscous_friction', [0.001, 0.001, 0.001, 5.0, 5.0],
+                      'simulated drives: viscous friction (N m s/rad, N s/m)', min=0.0,
+                      length=-1),
+        ParameterSpec('sim_torque_noise', [0.0005, 0.0005, 0.0005, 0.2, 0.2],
+                      'simulated drives: standard deviation of the torque measurement noise '
+                      '(N m, N)', min=0.0, length=-1),
         ParameterSpec('sim_factory_defaults', True, 'simulated drives power on in the factory '
                       'settings of the generic EDS (rpm, event-driven TPDO, RPDO1 = '
                       'controlword only): the driver must configure them'),
@@ -145,8 +165,12 @@ def _timing_specs() -> tuple[ParameterSpec, ...]:
 
 
 # thread_priority, cpu_affinity, lock_memory: for the motor-loop thread
-DRIVER_PARAMETERS = (_bus_specs() + _joint_specs() + _driver_joint_specs() + _timing_specs()
-                     + _sim_specs() + REALTIME_PARAMETERS)
-SIM_AMPLIFIER_PARAMETERS = _bus_specs() + _joint_specs() + _sim_specs() + (
+DRIVER_PARAMETERS = (_bus_specs() + _description_specs() + _joint_specs()
+                     + _driver_joint_specs() + _timing_specs() + _sim_specs()
+                     + REALTIME_PARAMETERS)
+SIM_AMPLIFIER_PARAMETERS = (_bus_specs() + _description_specs() + _joint_specs()
+                            + _sim_specs()) + (
     ParameterSpec('diagnostics_period_s', 1.0, 'period of /diagnostics, s', min=0.1, max=60.0),
 )
+
+DRIVER_DEFAULTS = {spec.name: spec.default for spec in DRIVER_PARAMETERS}

@@ -158,6 +158,7 @@ class SimulatedAmplifier:
         self.emcy_sent: list[int] = []
         self._pending_heartbeat = False
         self._after_write = False
+        self._sample_offset = 0.0
         self._apply_units()
 
     # --- fault injection ------------------------------------------------------------------------
@@ -356,6 +357,10 @@ class SimulatedAmplifier:
         self._sync_count += 1
         self._last_sync = now
         self.advance(now)
+        # a SYNC handled after the motor was already advanced past its send time (this
+        # thread was late): sample where the motor was then, back along its velocity
+        behind = (self._last_time - now) if self._last_time is not None else 0.0
+        self._sample_offset = -self.velocity * min(max(behind, 0.0), 0.05)
         if self._pending_rpdo is not None:
             data, self._pending_rpdo = self._pending_rpdo, None
             self._apply_rpdo(data)
@@ -368,6 +373,7 @@ class SimulatedAmplifier:
             if 1 <= kind <= 240 and self._sync_count % kind == 0:
                 out.append(codec.encode_pdo(self.od[(comm, 1)] & 0x7FF,
                                             self._pdo_bytes(mapping)))
+        self._sample_offset = 0.0
         return out
 
     def _event_tpdos(self, now: float) -> list[can.Message]:
@@ -394,8 +400,8 @@ class SimulatedAmplifier:
         od = self.od
         od.set(co.OD_STATUSWORD, 0, co.statusword_for(self.state, self._target_reached()))
         frozen = self.faults.frozen_encoder
-        od.set(co.OD_POSITION_ACTUAL, 0,
-               codec.saturate_int32(self.position) if frozen is None else frozen)
+        od.set(co.OD_POSITION_ACTUAL, 0, codec.saturate_int32(
+            self.position + self._sample_offset) if frozen is None else frozen)
         od.set(co.OD_VELOCITY_ACTUAL, 0,
                codec.saturate_int32(self.velocity / self._velocity_factor))
         od.set(co.OD_MODES_OF_OPERATION_DISPLAY, 0, self.mode)

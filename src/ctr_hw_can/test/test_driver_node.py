@@ -128,6 +128,10 @@ def test_joint_command_in_joint_states_out_and_estop(ros):
             driver.driver.faults, driver.driver.counters, probe.states[-1:])
         last = probe.states[-1]
         assert list(last.name) == NAMES
+        # torque actual (0x6077) of every drive as effort: friction and noise of the
+        # simulated drives, no load torque (no /sim/base_torques here), N m and N
+        assert len(last.effort) == 5 and all(abs(e) < 5.0 for e in last.effort)
+        assert 'no /sim/base_torques' in driver.torques.status_note()
         stamp = last.header.stamp.sec + 1e-9 * last.header.stamp.nanosec
         now = driver.get_clock().now().nanoseconds * 1e-9
         assert 0.0 <= now - stamp < 0.5
