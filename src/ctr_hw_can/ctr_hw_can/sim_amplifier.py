@@ -159,6 +159,7 @@ class SimulatedAmplifier:
         self._pending_heartbeat = False
         self._after_write = False
         self._sample_offset = 0.0
+        self._map_cache: dict[int, tuple] = {}
         self._apply_units()
 
     # --- fault injection ------------------------------------------------------------------------
@@ -297,7 +298,10 @@ class SimulatedAmplifier:
 
     # --- PDOs -----------------------------------------------------------------------------------
 
-    def _mapping(self, map_index: int) -> list[tuple[int, str]]:
+    def _mapping(self, map_index: int) -> tuple[list[tuple[int, str]], struct.Struct]:
+        cached = self._map_cache.get(map_index)
+        if cached is not None:
+            return cached
         count = self.od[(map_index, 0)]
         result = []
         for sub in range(1, count + 1):
@@ -305,13 +309,29 @@ class SimulatedAmplifier:
             entry = self.od.entries[(index, subindex)]
             code = {8: 'b', 16: 'h', 32: 'i'}[bits]
             result.append((index, code if entry.signed else code.upper()))
-        return result
+        cached = (result, struct.Struct('<' + ''.join(code for _, code in result)))
+        self._map_cache[map_index] = cached
+        return cached
 
     def _pdo_bytes(self, map_index: int) -> bytes:
-        self._refresh_actual_values()
-        mapping = self._mapping(map_index)
-        fmt = '<' + ''.join(code for _, code in mapping)
-        return struct.pack(fmt, *(self.od[(index, 0)] for index, _ in mapping))
+        mapping, packer = self._mapping(map_index)
+        live = self._live_value
+        return packer.pack(*(live(index) for index, _ in mapping))
+
+    def _live_value(self, index: int) -> int:
+        """Return a mapped object's value now (actual values computed, others stored)."""
+        if index == co.OD_STATUSWORD:
+            return co.statusword_for(self.state, self._target_reached())
+        if index == co.OD_POSITION_ACTUAL:
+            frozen = self.faults.frozen_encoder
+            return (codec.saturate_int32(self.position + self._sample_offset)
+                    if frozen is None else frozen)
+        if index == co.OD_TORQUE_ACTUAL:
+            return self._torque_per_mille()
+        if index in (co.OD_VELOCITY_ACTUAL, co.OD_MODES_OF_OPERATION_DISPLAY,
+                     co.OD_CURRENT_ACTUAL):
+            self._refresh_actual_values()
+        return self.od[(index, 0)]
 
     def _pdo_valid(self, comm_index: int) -> bool:
         return not self.od[(comm_index, 1)] & co.PDO_INVALID
@@ -321,8 +341,8 @@ class SimulatedAmplifier:
             return []
         if not self._pdo_valid(co.OD_RPDO_COMM):
             return []
-        mapping = self._mapping(co.OD_RPDO_MAP)
-        expected = struct.calcsize('<' + ''.join(code for _, code in mapping))
+        _, packer = self._mapping(co.OD_RPDO_MAP)
+        expected = packer.size
         if len(frame.data) != expected:
             code = EMCY_PDO_SHORT if len(frame.data) < expected else EMCY_PDO_LONG
             return [self._emcy(code, 0x11)]      # generic + communication error
@@ -334,8 +354,8 @@ class SimulatedAmplifier:
         return []
 
     def _apply_rpdo(self, data: bytes) -> None:
-        mapping = self._mapping(co.OD_RPDO_MAP)
-        values = struct.unpack('<' + ''.join(code for _, code in mapping), data)
+        mapping, packer = self._mapping(co.OD_RPDO_MAP)
+        values = packer.unpack(data)
         for (index, _), value in zip(mapping, values):
             self.od.set(index, 0, value)
         controlword = self.od[(co.OD_CONTROLWORD, 0)]
@@ -441,12 +461,14 @@ class SimulatedAmplifier:
             if self.nmt is co.NmtState.OPERATIONAL:
                 self._lose_connection(None)
             self.od.reset_communication()
+            self._map_cache.clear()
             self._apply_units()
             return self.boot(now)
         elif command == co.NmtCommand.RESET_NODE:
             # the application restarts: power stage off, every object back to power-on
             self.advance(now)
             self.od.reset_all()
+            self._map_cache.clear()
             self._apply_units()
             self.state = co.DriveState.SWITCH_ON_DISABLED
             self.controlword = 0
@@ -475,6 +497,7 @@ class SimulatedAmplifier:
         index, sub = entry.index, entry.subindex
         if index in (co.OD_RPDO_MAP, co.OD_TPDO_MAP, co.OD_TPDO_MAP + 1):
             self._check_mapping_write(index, sub, value)
+            self._map_cache.clear()           # the value is stored after this hook
         elif index in (co.OD_RPDO_COMM, co.OD_TPDO_COMM, co.OD_TPDO_COMM + 1):
             self._check_comm_write(index, sub, value)
         elif index == co.OD_MODES_OF_OPERATION:
