@@ -270,7 +270,7 @@ class MotorDriver:
         self._last_step = None
         self._last_sync = None
         self._syncs_sent = 0
-        self._sync_times: collections.deque[float] = collections.deque(maxlen=8)
+        self._sync_times: collections.deque[float] = collections.deque(maxlen=1024)
         self._last_send_ok = -math.inf
         self._targets_follow = False
         self._moving = False
@@ -644,8 +644,14 @@ class MotorDriver:
                         else math.nan)
         if math.isnan(drive.hold_position):
             drive.hold_position = position
-        if drive.commands and previous_time is not None and stamp > previous_time:
-            self._check_runaway(drive, stamp - previous_time, now)
+        if drive.commands and previous_time is not None:
+            if stamp > previous_time:
+                self._check_runaway(drive, stamp - previous_time, now)
+            else:                     # no sampling interval to judge: restart the window
+                drive.commands.clear()
+                drive.runaway_strikes = 0
+                drive.model_velocity = drive.velocity
+                drive.following_error = 0.0
 
     def _sample_stamp(self, drive: DriveChannel, now: float) -> float:
         """Return the time of the SYNC this TPDO1 answers (its sampling instant).

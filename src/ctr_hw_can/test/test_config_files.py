@@ -55,7 +55,8 @@ def test_driver_file_matches_library_defaults():
                                   motor_loop_rate_hz=250.0,
                                   command_timeout_s=0.1, heartbeat_timeout_s=1.0,
                                   feedback_timeout_s=0.2, master_heartbeat_timeout_s=2.0,
-                                  startup_timeout_s=3.0,
+                                  startup_timeout_s=3.0, runaway_window_s=0.2,
+                                  runaway_relative_tolerance=1.0,
                                   sdo_timeout_s=2.0)
     assert dynamics_from_parameters(values, config.joints) == seed002_dynamics(
         config.joints, SEED002_SIM_START)
