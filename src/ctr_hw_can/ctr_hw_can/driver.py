@@ -118,7 +118,7 @@ class DriveChannel:
     setup: DriveSetup | None = None         # what configuration found; None: not configured
     effort_per_per_mille: float = math.nan  # joint effort of one per mille of 0x6076
     effort: float = math.nan
-    commands: collections.deque = None      # velocity commands of the last cycles (runaway)
+    commands: collections.deque = None      # (SYNC number, velocity command) of the last cycles
     runaway_strikes: int = 0
     model_velocity: float = 0.0             # the drive model's velocity (following error)
     following_error: float = 0.0            # measured travel - modelled travel, joint units
@@ -232,9 +232,9 @@ class MotorDriver:
             config.master_heartbeat_period_s)
         self.bus = bus
         self.clock = clock
-        window = max(3, math.ceil(5 * config.drive_lag_s / config.period_s) + 3)
+        self._window = max(3, math.ceil(5 * config.drive_lag_s / config.period_s) + 3)
         self.drives = [DriveChannel(j, j.counts_per_unit, d,
-                                    commands=collections.deque(maxlen=window))
+                                    commands=collections.deque(maxlen=1024))
                        for j, d in zip(config.joints, config.drive_descriptions)]
         self._by_node = {d.joint.node_id: d for d in self.drives}
         self.decoder = codec.FrameDecoder(
@@ -646,7 +646,7 @@ class MotorDriver:
             drive.hold_position = position
         if drive.commands and previous_time is not None:
             if stamp > previous_time:
-                self._check_runaway(drive, stamp - previous_time, now)
+                self._check_runaway(drive, stamp - previous_time, now, drive.answered_sync)
             else:                     # no sampling interval to judge: restart the window
                 drive.commands.clear()
                 drive.runaway_strikes = 0
@@ -670,13 +670,15 @@ class MotorDriver:
         drive.answered_sync = number
         return self._sync_times[-1 - behind]
 
-    def _check_runaway(self, drive: DriveChannel, dt: float, now: float) -> None:
+    def _check_runaway(self, drive: DriveChannel, dt: float, now: float, sync: int) -> None:
         """Fault when the measured motion does not follow the commanded velocities.
 
-        The sample just read spans the last two SYNCs, during which the drive followed the
-        command sent with the earlier one (``commands[-2]``; ``commands[-1]`` acts from the
-        later SYNC on). Two checks, with a = ``runaway_absolute_tolerance`` x velocity_max
-        (at least 1.5 counts per sample) and r = ``runaway_relative_tolerance``:
+        The sample answers SYNC number ``sync`` and spans the interval from the SYNC before,
+        during which the drive followed the command applied at that earlier SYNC; the
+        commands are kept by the SYNC that applied them, so that a sample that arrives late
+        (a drive answering a backlog) is judged against the commands of its own time. Two
+        checks, with a = ``runaway_absolute_tolerance`` x velocity_max (at least 1.5 counts
+        per sample) and r = ``runaway_relative_tolerance``:
 
         * velocity plausibility: the measured velocity (counts of two SYNCs) is a lagged
           mixture of the earlier commands, so it lies in [c_min, c_max] of the last cycles'
@@ -691,9 +693,16 @@ class MotorDriver:
           linear in the samples, it is immune to jitter of the sampling instants.
         """
         joint, cfg = drive.joint, self.config
-        history = list(drive.commands)[:-1]
+        history = []
+        for number, command in reversed(drive.commands):
+            if number >= sync:
+                continue
+            if number < sync - self._window:
+                break
+            history.append(command)
         if not history:
             return
+        history.reverse()
         c = history[-1]
         tau = cfg.drive_lag_s
         decay = math.exp(-dt / tau) if tau > 0 else 0.0
@@ -873,7 +882,7 @@ class MotorDriver:
             drive.command = velocity
             drive.controlword = controlword
             if self._moving:
-                drive.commands.append(velocity)
+                drive.commands.append((self._syncs_sent + 1, velocity))
             elif drive.commands:
                 drive.commands.clear()
                 drive.runaway_strikes = 0
