@@ -11,9 +11,9 @@ Two measurements, both with the simulated amplifiers on python-can's virtual bus
 Command-to-frame latency is the time from ``set_command`` (set point received) to the SYNC
 that makes the RPDO1 frames computed from it take effect (sent right after them).
 
-Supervision timeouts are relaxed (and the simulated drives' SYNC-loss fault is off) so that a
-stall of the process on a shared machine does not end the measurement with a fault; stalls
-show in the period maximum and the overrun count.
+Supervision timeouts and the runaway checks are relaxed (and the simulated drives' SYNC-loss
+fault is off) so that a stall of the process on a shared machine does not end the measurement
+with a fault; stalls show in the period maximum and the overrun count.
 """
 from __future__ import annotations
 
@@ -61,7 +61,8 @@ def _bench_config(rate_hz: float, n_drives: int) -> DriverConfig:
     return DriverConfig(joints=joints, motor_loop_rate_hz=rate_hz, channel=unique_channel(),
                         heartbeat_timeout_s=10.0, feedback_timeout_s=5.0,
                         enable_timeout_s=5.0, shutdown_timeout_s=5.0, sdo_timeout_s=3.0,
-                        startup_timeout_s=5.0, master_heartbeat_timeout_s=10.0)
+                        startup_timeout_s=5.0, master_heartbeat_timeout_s=10.0,
+                        runaway_window_s=0.2, runaway_relative_tolerance=1.0)
 
 
 def _dynamics(config: DriverConfig) -> list[AmplifierDynamics]:

@@ -27,6 +27,7 @@ import collections
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 import enum
+import itertools
 import math
 import threading
 import time
@@ -118,9 +119,14 @@ class DriveChannel:
     setup: DriveSetup | None = None         # what configuration found; None: not configured
     effort_per_per_mille: float = math.nan  # joint effort of one per mille of 0x6076
     effort: float = math.nan
-    commands: collections.deque = None      # (SYNC number, velocity command) of the last cycles
+    commands: collections.deque = None      # velocity commands of consecutive SYNCs (runaway)
+    commands_last_sync: int = 0             # number of the SYNC that applied commands[-1]
     runaway_strikes: int = 0
     model_velocity: float = 0.0             # the drive model's velocity (following error)
+    last_dt: float = -1.0                   # the runaway check's cached per-interval terms
+    decay: float = 0.0
+    forget: float = 1.0
+    tolerance: float = 0.0
     following_error: float = 0.0            # measured travel - modelled travel, joint units
     nmt_state: co.NmtState | None = None
     last_heartbeat: float | None = None
@@ -693,19 +699,19 @@ class MotorDriver:
           linear in the samples, it is immune to jitter of the sampling instants.
         """
         joint, cfg = drive.joint, self.config
-        history = []
-        for number, command in reversed(drive.commands):
-            if number >= sync:
-                continue
-            if number < sync - self._window:
-                break
-            history.append(command)
-        if not history:
+        newer = drive.commands_last_sync - (sync - 1)     # commands applied after SYNC sync-1
+        if newer < 0 or newer >= len(drive.commands):
             return
-        history.reverse()
-        c = history[-1]
+        history = list(itertools.islice(reversed(drive.commands), newer, newer + self._window))
+        c = history[0]                # applied at SYNC sync - 1: in effect over the interval
         tau = cfg.drive_lag_s
-        decay = math.exp(-dt / tau) if tau > 0 else 0.0
+        if dt != drive.last_dt:       # the interval repeats: exponentials computed once
+            drive.last_dt = dt
+            drive.decay = math.exp(-dt / tau) if tau > 0 else 0.0
+            drive.forget = math.exp(-dt)
+            drive.tolerance = max(cfg.runaway_absolute_tolerance * joint.velocity_max,
+                                  1.5 / (dt * drive.counts_per_unit))
+        decay = drive.decay
         v0 = drive.model_velocity
         v1 = c + (v0 - c) * decay
         reach = ACCELERATION_FACTOR * joint.acceleration_max * dt   # the drive's 0x6083
@@ -715,17 +721,18 @@ class MotorDriver:
             v1 = v0 + math.copysign(reach, v1 - v0)
             travel = 0.5 * (v0 + v1) * dt
         drive.model_velocity = v1
-        measured = drive.velocity * dt
-        drive.following_error = (drive.following_error + measured - travel) * math.exp(-dt)
-        c_min, c_max = min(history), max(history)
-        a = max(cfg.runaway_absolute_tolerance * joint.velocity_max,
-                1.5 / (dt * drive.counts_per_unit))
-        r = cfg.runaway_relative_tolerance
         v = drive.velocity
+        drive.following_error = (drive.following_error + v * dt - travel) * drive.forget
+        c_min, c_max = min(history), max(history)
+        a = drive.tolerance
+        r = cfg.runaway_relative_tolerance
         if v > c_max + r * abs(c_max) + a or v < c_min - r * abs(c_min) - a:
             drive.runaway_strikes += 1
-        else:
+        elif drive.runaway_strikes:
             drive.runaway_strikes = 0
+        if drive.runaway_strikes < self._strikes and (
+                abs(drive.following_error) <= joint.following_error_limit):
+            return
         unit = 'rad' if joint.kind == 'rotation' else 'm'
         if drive.runaway_strikes >= self._strikes:
             self._fault(drive, 'runaway', f'velocity {v:.4g} {unit}/s for {self._strikes} '
@@ -882,7 +889,8 @@ class MotorDriver:
             drive.command = velocity
             drive.controlword = controlword
             if self._moving:
-                drive.commands.append((self._syncs_sent + 1, velocity))
+                drive.commands.append(velocity)
+                drive.commands_last_sync = self._syncs_sent + 1
             elif drive.commands:
                 drive.commands.clear()
                 drive.runaway_strikes = 0
@@ -894,8 +902,11 @@ class MotorDriver:
             self._send(codec.encode_command(drive.joint.node_id, controlword,
                                             drive.target_velocity), now)
             sent_new_command = True
-        self._send(codec.encode_sync(), now)
+        # the SYNC's time is read just before it is sent: a preemption between the send and
+        # the clock would otherwise stamp the samples late (and a velocity from two SYNCs
+        # with one late stamp is wrong by the ratio of the intervals)
         self._last_sync = self.clock()
+        self._send(codec.encode_sync(), now)
         self._syncs_sent += 1
         self._sync_times.append(self._last_sync)
         for drive in self.drives:
