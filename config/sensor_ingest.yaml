@@ -15,3 +15,6 @@ sensor_ingest:
     ft_saturation: [100.0, 100.0, 200.0, 2.0, 2.0, 2.0]
     ft_timeout_s: 0.05
     frame_id: ctr_base
+    # The registration node's file (seed 002's circle fit) replaces em_to_base_* at start when
+    # set; '' keeps the parameters (the shipped simulated tracker is the identity).
+    registration_file: ''

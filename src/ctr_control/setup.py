@@ -25,6 +25,7 @@ setup(
             'sim_robot = ctr_control.entry_points:sim_robot',
             'teleop = ctr_control.entry_points:teleop',
             'adaptive_estimator = ctr_control.entry_points:adaptive_estimator',
+            'registration = ctr_control.entry_points:registration',
             'ctr-bringup = ctr_control.bringup:main',
             'ctr-experiment = ctr_control.experiments:main',
         ],

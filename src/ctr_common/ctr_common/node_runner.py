@@ -128,16 +128,18 @@ def ros_arguments(argv: Sequence[str]) -> tuple[list[str], str | None, str]:
     return files, name, namespace
 
 
-def make_executor():
+def make_executor(kind: str | None = None):
     """Return the executor the nodes spin in: rclpy's EventsExecutor by default.
 
     Measured here with one empty 1 kHz timer: the SingleThreadedExecutor used 43 % of a
     core, the EventsExecutor 9 %; with seven nodes on two cores that difference decides
     whether the 1 kHz and motor loops keep their periods. ``CTR_EXECUTOR=single`` selects
-    the SingleThreadedExecutor.
+    the SingleThreadedExecutor, and so does ``kind='single'`` (a node class's ``EXECUTOR``:
+    the EventsExecutor does not run coroutine callbacks, which a service that waits for
+    messages needs; such a node has no fast loop).
     """
     from rclpy.executors import SingleThreadedExecutor
-    if os.environ.get('CTR_EXECUTOR', 'events') == 'single':
+    if (kind or os.environ.get('CTR_EXECUTOR', 'events')) == 'single':
         return SingleThreadedExecutor()
     try:
         from rclpy.experimental import EventsExecutor
@@ -183,7 +185,7 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
         if stop.is_set():               # stopped while importing or initialising
             return EXIT_OK
         node = node_class()
-        executor = make_executor()
+        executor = make_executor(getattr(node_class, 'EXECUTOR', None))
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)

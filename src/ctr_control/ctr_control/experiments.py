@@ -482,7 +482,20 @@ def _print_circle(report: dict) -> None:
 
 def main(argv=None) -> int:
     """Entry point of ``ctr-experiment``."""
-    parser = argparse.ArgumentParser(prog='ctr-experiment', description=__doc__.split('\n')[0])
+    given = list(sys.argv[1:] if argv is None else argv)
+    # Through the ROS stack (ctr_control.stack_experiment / stack_report): `stack square|circle
+    # --output DIR`, and `report DIR` (a positional directory) for the report from its bag.
+    if given[:1] == ['stack']:
+        from ctr_control.stack_experiment import main as stack_main
+        return stack_main(given[1:])
+    if given[:1] == ['report'] and len(given) > 1 and not given[1].startswith('-'):
+        from ctr_control.stack_report import main as stack_report_main
+        return stack_report_main(given[1:])
+    parser = argparse.ArgumentParser(
+        prog='ctr-experiment', description=__doc__.split('\n')[0],
+        epilog='Through the ROS stack: `ctr-experiment stack square|circle --output DIR` (bring '
+               'up, register, run the protocol by service calls, record an MCAP bag) and '
+               '`ctr-experiment report DIR [--json]` (the report from that bag).')
     sub = parser.add_subparsers(dest='command', required=True)
     commands = {
         'square': "seed 002's square, with and without adaptation (section III-A)",
@@ -517,8 +530,7 @@ def main(argv=None) -> int:
                            help='directory for report.md and the figures')
         else:
             p.add_argument('--json', action='store_true', help='print one JSON object')
-    args = parser.parse_args(join_negative_values(
-        list(sys.argv[1:] if argv is None else argv), ['--registration-error-mm']))
+    args = parser.parse_args(join_negative_values(given, ['--registration-error-mm']))
     if any(abs(v) > 50.0 for v in args.registration_error_mm):
         print('ctr-experiment: error: --registration-error-mm: each value must be within '
               f'+-50 mm, got {args.registration_error_mm}', file=sys.stderr)

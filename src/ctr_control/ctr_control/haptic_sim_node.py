@@ -4,7 +4,9 @@ Stands in for the Phantom Omni of seed 002 so the teleoperation loop runs with
 no hardware. The stylus traces the seed's square (40 mm side, 16 mm/s, centred
 at (0, 0, 210) mm, tip direction +z) expressed directly as a tip goal in the
 robot base frame (the teleoperation node applies its own master-to-slave
-mapping on top).
+mapping on top). ``trajectory: circle`` traces seed 002's circle instead (section III-B:
+``circle_center``, ``circle_radius``; set ``speed`` 0.014 and ``direction``
+(-sin 60, 0, cos 60) for the seed's), from ``ctr_models.trajectories``.
 
 Topics: ``/haptic/measured_cp`` (geometry_msgs/PoseStamped, sensor-data QoS:
 best effort, keep last 1 — a late stylus sample is worthless, the newest one is
@@ -25,9 +27,9 @@ from std_srvs.srv import SetBool, Trigger
 from ctr_common.diagnostics import DiagnosticsTimer, make_status, rate_diagnostic
 from ctr_common.loop_stats import LoopStatistics, RateWindow
 from ctr_common.node_runner import run_node
-from ctr_common.params import ParameterSpec, declare_parameters
+from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime, describe_current_thread
-from ctr_models.trajectories import SquareTrajectory
+from ctr_models.trajectories import CircleTrajectory, SquareTrajectory
 
 
 def quaternion_from_z_axis(direction: np.ndarray) -> tuple[float, float, float, float]:
@@ -48,11 +50,14 @@ class HapticSimNode(Node):
     PARAMETERS = (
         ParameterSpec('rate_hz', 1000.0, 'Publication rate of the stylus pose (Hz).',
                       min=1.0, max=5000.0),
-        ParameterSpec('trajectory', 'square', "'square' (seed 002's experiment) or 'hold'.",
-                      choices=('square', 'hold')),
+        ParameterSpec('trajectory', 'square', "'square' or 'circle' (seed 002's experiments) "
+                      "or 'hold'.", choices=('square', 'circle', 'hold')),
         ParameterSpec('square_center', [0.0, 0.0, 0.210], 'Centre of the square (m).',
                       length=3),
         ParameterSpec('square_side', 0.040, 'Side of the square (m).', min=1e-4, max=1.0),
+        ParameterSpec('circle_center', [-0.035, 0.0, 0.180], 'Centre of the circle (m); it '
+                      'lies in the plane x = const.', length=3),
+        ParameterSpec('circle_radius', 0.020, 'Radius of the circle (m).', min=1e-4, max=1.0),
         ParameterSpec('speed', 0.016, 'Tracing speed (m/s).', min=1e-5, max=1.0),
         ParameterSpec('direction', [0.0, 0.0, 1.0], 'Goal tip direction (unit vector).',
                       length=3),
@@ -63,8 +68,17 @@ class HapticSimNode(Node):
         super().__init__(self.NODE_NAME, **node_kwargs)
         self.params = declare_parameters(self, self.PARAMETERS)
         p = self.params
-        self.trajectory = SquareTrajectory(center=tuple(p.square_center), side=p.square_side,
-                                           speed=p.speed, direction=tuple(p.direction))
+        try:
+            if p.trajectory == 'circle':
+                self.trajectory = CircleTrajectory(center=tuple(p.circle_center),
+                                                   radius=p.circle_radius, speed=p.speed,
+                                                   direction=tuple(p.direction))
+            else:
+                self.trajectory = SquareTrajectory(center=tuple(p.square_center),
+                                                   side=p.square_side, speed=p.speed,
+                                                   direction=tuple(p.direction))
+        except ValueError as exc:
+            raise ParameterError('direction', str(exc)) from None
         self._orientation = quaternion_from_z_axis(self.trajectory.unit_direction())
         self._t0 = time.monotonic()
         self._held_at: float | None = 0.0 if p.trajectory == 'hold' else None

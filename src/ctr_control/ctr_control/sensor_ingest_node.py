@@ -6,13 +6,17 @@ sensor-data QoS (best effort, newest sample only). Publishes ``/ctr/tip_measured
 (PoseStamped in ``ctr_base``: registered, Kalman-filtered position, registered
 orientation) and ``/ctr/base_wrench`` (WrenchStamped in ``ctr_base``, bias removed), with
 the sensor's own time stamps. Service ``~/tare`` (std_srvs/Trigger) re-estimates the F/T
-bias over the next ``ft_tare_samples`` samples. Bad samples (non-finite, out of order,
-outliers beyond the gate) are dropped and counted; a stream that stops for longer than
-its timeout is reported on /diagnostics as an error. The work is done by
+bias over the next ``ft_tare_samples`` samples. ``registration_file`` (written by the
+registration node, :mod:`ctr_control.registration_node`) replaces the ``em_to_base_*``
+parameters at start when it names a file; ``~/reload_registration`` (std_srvs/Trigger) reads
+it again (a missing or invalid file is refused and changes nothing). Bad samples
+(non-finite, out of order, outliers beyond the gate) are dropped and counted; a stream
+that stops for longer than its timeout is reported on /diagnostics as an error. The work is done by
 :mod:`ctr_control.ingest`.
 """
 from __future__ import annotations
 
+from pathlib import Path
 import sys
 
 from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -24,6 +28,7 @@ from std_srvs.srv import Trigger
 from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
+from ctr_control.em_registration import load_registration
 from ctr_control.ingest import (
     RigidTransform,
     TipPositionFilter,
@@ -61,6 +66,8 @@ class SensorIngestNode(Node):
         ParameterSpec('ft_timeout_s', 0.05, 'F/T stream declared stale after this gap (s).',
                       min=1e-3, max=10.0),
         ParameterSpec('frame_id', 'ctr_base', 'Frame of the published data.'),
+        ParameterSpec('registration_file', '', "Registration file (the registration node's); "
+                      "'' : the em_to_base_* parameters."),
     )
 
     def __init__(self, **node_kwargs):
@@ -73,6 +80,16 @@ class SensorIngestNode(Node):
         except (ValueError, ZeroDivisionError) as exc:
             raise ParameterError('em_to_base_quaternion/ft_to_base_quaternion', str(exc)) \
                 from None
+        self.registration_source = 'parameters em_to_base_*'
+        if p.registration_file:
+            try:
+                self.registration, _ = load_registration(p.registration_file)
+                self.registration_source = p.registration_file
+            except ValueError as exc:
+                if Path(p.registration_file).expanduser().exists():
+                    raise ParameterError('registration_file', str(exc)) from None
+                self.registration_source = (f'parameters em_to_base_* ({p.registration_file} '
+                                            'does not exist yet: not registered)')
         self.tip_filter = TipPositionFilter(p.em_measurement_std, p.em_acceleration_std,
                                             p.em_gate_chi2)
         self.wrench = WrenchBias(ft_rotation, saturation=p.ft_saturation)
@@ -89,6 +106,7 @@ class SensorIngestNode(Node):
         self.create_subscription(WrenchStamped, '/ft_sensor/raw', self._on_ft,
                                  qos_profile_sensor_data)
         self.create_service(Trigger, '~/tare', self._on_tare)
+        self.create_service(Trigger, '~/reload_registration', self._on_reload_registration)
         DiagnosticsTimer(self, self._diagnostics)
 
     def _now(self) -> float:
@@ -144,6 +162,25 @@ class SensorIngestNode(Node):
         response.message = f'taring over the next {self.params.ft_tare_samples} samples'
         return response
 
+    def _on_reload_registration(self, _request, response):
+        path = self.params.registration_file
+        if not path:
+            response.success = False
+            response.message = 'no registration_file configured: nothing to reload'
+            return response
+        try:
+            self.registration, _ = load_registration(path)
+        except ValueError as exc:
+            response.success, response.message = False, f'kept the old transform: {exc}'
+            return response
+        self.registration_source = path
+        # the filter's state is in the old frame: start afresh with the next sample
+        self.tip_filter = TipPositionFilter(self.params.em_measurement_std,
+                                            self.params.em_acceleration_std,
+                                            self.params.em_gate_chi2)
+        response.success, response.message = True, f'registration loaded from {path}'
+        return response
+
     def _stream_status(self, name, last_rx, timeout, values):
         now = self._now()
         if last_rx is None:
@@ -166,7 +203,15 @@ class SensorIngestNode(Node):
             'taring': self.wrench.taring, 'bias': np.round(self.wrench.bias, 6).tolist(),
             'saturated_samples': self.saturated_samples,
             'non_finite': self.wrench.rejected_nonfinite})
-        return [em, ft]
+        level = WARN if 'not registered' in self.registration_source else OK
+        t = self.registration
+        registration = make_status('sensor_ingest: registration', level,
+                                   f'tracker -> {self.params.frame_id} from '
+                                   f'{self.registration_source}', {
+                                       'translation': np.round(t.translation, 6).tolist(),
+                                       'quaternion': np.round(matrix_to_quaternion(
+                                           t.rotation), 6).tolist()})
+        return [em, ft, registration]
 
 
 def main(args=None) -> int:

@@ -5,7 +5,10 @@ amplifiers: where the motors really are). At the EM rate (240 Hz, seed 002) it s
 mechanics model of the "true" tube set at the newest joints (warm-started) and publishes
 ``/sim/tip_pose`` (the truth, ctr_base, for evaluation only) and ``/em_tracker/raw``
 (tracker frame, noisy). At the F/T rate (1 kHz) it publishes ``/ft_sensor/raw`` from the
-newest solve (zero-order hold). Sensor streams use sensor-data QoS. The work is done by
+newest solve (zero-order hold). Sensor streams use sensor-data QoS. Service ``~/tool``
+(std_srvs/SetBool): true inserts seed 002's mock tool (section III-B; the model of
+:class:`ctr_control.experiments.MockTool`) into tube 3's lumen, false removes it; the robot
+then bends as the tube set with (or without) the tool does. The work is done by
 :class:`ctr_control.sim_robot.SimulatedRobot`.
 """
 from __future__ import annotations
@@ -18,6 +21,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
 
 from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status, rate_diagnostic
 from ctr_common.loop_stats import RateWindow
@@ -79,6 +83,10 @@ class SimRobotNode(Node):
         self.robot = SimulatedRobot(MechanicsModel(tubeset, step=p.integration_step),
                                     joint_map, tracker, noise, seed=p.seed)
         self.joint_names = joint_map.joint_names
+        self._plain_mechanics = self.robot.mechanics
+        self._tool_mechanics = None      # built on the first insertion (a few ms)
+        self.tool_inserted = False
+        self.create_service(SetBool, '~/tool', self._on_tool)
         self._joints: np.ndarray | None = None
         self._joints_stamp = None         # when the true joints were where they are
         self._sampled_stamp = None        # the joints' stamp of the last tracker sample
@@ -112,6 +120,22 @@ class SimRobotNode(Node):
         self._joints = joints
         self._joints_stamp = msg.header.stamp
         self._joints_rx = self._now()
+
+    def _on_tool(self, request, response):
+        if request.data and self._tool_mechanics is None:
+            from ctr_control.experiments import MockTool
+            try:
+                tubes = MockTool().insert(self._plain_mechanics.tubeset)
+            except ValueError as exc:
+                response.success, response.message = False, f'tool not inserted: {exc}'
+                return response
+            self._tool_mechanics = MechanicsModel(tubes, step=self.params.integration_step)
+        self.robot.mechanics = self._tool_mechanics if request.data else self._plain_mechanics
+        self.tool_inserted = bool(request.data)
+        response.success = True
+        response.message = 'mock tool inserted in tube 3' if request.data else 'mock tool removed'
+        self.get_logger().info(response.message)
+        return response
 
     def _em_tick(self) -> None:
         # A tracker sample shows the tip where the robot was when it was taken: stamp it with
@@ -151,7 +175,7 @@ class SimRobotNode(Node):
         self.ft_pub.publish(msg)
 
     def _diagnostics(self):
-        values = {'failed_solves': self.robot.failed_solves,
+        values = {'failed_solves': self.robot.failed_solves, 'tool_inserted': self.tool_inserted,
                   'bad_joint_messages': self.bad_joint_messages,
                   'last_problem': self.last_problem,
                   'tip_position_mm': np.round(self.robot.tip_position * 1e3, 3).tolist()}

@@ -130,9 +130,43 @@ class TeleopController:
         self.engaged = False
 
     @property
+    def measured(self) -> np.ndarray | None:
+        """The newest measured joints."""
+        return None if self._measured is None else self._measured.copy()
+
+    @property
     def command(self) -> np.ndarray | None:
         """The last commanded joint set points."""
         return None if self._command is None else self._command.copy()
+
+    def step_joints(self, now_s: float, target) -> TeleopCommand:
+        """Run one cycle of joint-space motion towards ``target`` (rad, m; joint order).
+
+        Used for procedures that move the joints themselves (seed 002's registration turns
+        the whole tube set about z): the same velocity limit as the haptic path, so one
+        rate-limited source of set points drives the motors. The haptic path is left
+        disengaged (engage again to follow the master from where the robot then is).
+        """
+        self.counters.cycles += 1
+        self.engaged = False
+        goal = np.asarray(target, dtype=float)
+        if goal.shape != self._zero.shape or not np.all(np.isfinite(goal)):
+            self.counters.invalid_goals += 1
+            return self._hold(f'invalid joint goal: expected {self._zero.size} finite values')
+        if self._command is None:
+            if self._measured is None:
+                return self._hold('no measured joint state yet')
+            self._command = self._measured.copy()
+        dt = self.period_s if self._last_step_time is None else min(
+            max(now_s - self._last_step_time, 0.5 * self.period_s), self.max_dt_s)
+        self._last_step_time = now_s
+        step = goal - self._command
+        max_step = self.max_velocity * dt
+        limited = np.clip(step, -max_step, max_step)
+        if np.any(limited != step):
+            self.counters.velocity_limited += 1
+        self._command = self._command + limited
+        return TeleopCommand(self._command.copy(), limited / dt, False, 'joint motion')
 
     # -- one cycle ----------------------------------------------------------------------------
     def goal_from_haptic(self, haptic_position) -> np.ndarray:

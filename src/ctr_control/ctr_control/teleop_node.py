@@ -6,7 +6,11 @@ engage from where the robot is) and ``/ctr/kinematic_model`` (ctr_interfaces/Fou
 transient-local: the estimator's newest model). Publishes ``/ctr/joint_command``
 (sensor_msgs/JointState: position set points and velocity feed-forward, reliable, depth 1)
 at ``command_rate_hz`` (the motor loop's rate) while the IK runs every cycle. Services:
-``~/engage`` (std_srvs/SetBool).
+``~/engage`` (std_srvs/SetBool). ``~/joint_goal`` (sensor_msgs/JointState, positions by joint
+name): while such goals keep arriving (newer than ``joint_goal_timeout_s``) the loop moves the
+joints towards the newest one under the same velocity limits instead of following the master
+(seed 002's registration turns the whole tube set; :mod:`ctr_control.registration_node`);
+when they stop it holds, and follows the master again once engaged (``auto_engage``).
 
 A cycle runs on each stylus sample (``cycle_trigger: haptic``, the default: the haptic
 device's 1 kHz servo loop is the clock, as with seed 002's Phantom Omni, and no 1 kHz timer
@@ -83,6 +87,8 @@ class TeleopNode(Node):
                       max=5000.0),
         ParameterSpec('hold_rate_hz', 100.0, "With cycle_trigger 'haptic': hold set points "
                       'per second while the stylus stream is silent.', min=10.0, max=1000.0),
+        ParameterSpec('joint_goal_timeout_s', 0.2, 'A ~/joint_goal older than this (s) ends '
+                      'the joint-space motion.', min=1e-3, max=5.0),
     ) + REALTIME_PARAMETERS     # for the thread that spins the executor: the loop's thread
 
     def __init__(self, **node_kwargs):
@@ -126,6 +132,10 @@ class TeleopNode(Node):
         self._rate = RateWindow()
         self._ik_failures_seen = 0
         self.create_service(SetBool, '~/engage', self._on_engage)
+        self._joint_goal: np.ndarray | None = None
+        self._joint_goal_time = -float('inf')
+        self.joint_goals = 0
+        self.create_subscription(JointState, '~/joint_goal', self._on_joint_goal, 10)
         self._last_cycle = -float('inf')
         self._last_publish = -float('inf')
         if p.cycle_trigger == 'timer':
@@ -182,6 +192,16 @@ class TeleopNode(Node):
             return
         self.controller.set_measured_joints(joints)
 
+    def _on_joint_goal(self, msg: JointState) -> None:
+        goal = joint_positions(msg, self.joint_names)
+        if isinstance(goal, str):
+            self.controller.counters.invalid_goals += 1
+            self.controller.counters.last_problem = f'joint goal dropped: {goal}'
+            return
+        self._joint_goal = goal
+        self._joint_goal_time = self._now()
+        self.joint_goals += 1
+
     def _on_model(self, msg: FourierModelMsg) -> None:
         fields = {k: getattr(msg, k) for k in (
             'version', 'order', 'variable_names', 'wavelengths', 'output_names',
@@ -220,13 +240,23 @@ class TeleopNode(Node):
     def _cycle(self) -> None:
         start = self._last_cycle = time.perf_counter()
         c = self.controller
-        if not c.engaged and self.params.auto_engage and self._haptic_position is not None:
-            c.engage(self._haptic_position)
-        if c.command is None:          # nothing measured yet: command nothing
-            self.stats.record(start, time.perf_counter())
-            return
         now = self._now()
-        cmd = c.step(now, self._haptic_position, self._haptic_direction, self._haptic_time)
+        joint_motion = (self._joint_goal is not None
+                        and now - self._joint_goal_time <= self.params.joint_goal_timeout_s)
+        if not joint_motion and self._joint_goal is not None:     # the goal stream ended
+            self._joint_goal = None
+            c.disengage()
+        if not joint_motion and not c.engaged and self.params.auto_engage \
+                and self._haptic_position is not None:
+            c.engage(self._haptic_position)
+        if c.command is None and (not joint_motion or c.measured is None):
+            self.stats.record(start, time.perf_counter())     # nothing measured yet:
+            return                                             # command nothing
+        if joint_motion:
+            cmd = c.step_joints(now, self._joint_goal)
+        else:
+            cmd = c.step(now, self._haptic_position, self._haptic_direction,
+                         self._haptic_time)
         if cmd.goal is not None:
             self._goals.append((now, cmd.goal))
         # The IK runs every cycle; set points go out at the rate the motor loop consumes them
@@ -264,7 +294,8 @@ class TeleopNode(Node):
         self._ik_failures_seen = c.ik_failures
         off_for = 0.0 if self._off_goal_since is None else now - self._off_goal_since
         tip_stale = self._tip_time is None or now - self._tip_time > p.tip_timeout_s
-        values = {'engaged': self.controller.engaged, 'holds': c.holds,
+        values = {'engaged': self.controller.engaged, 'joint_goals': self.joint_goals,
+                  'holds': c.holds,
                   'ik_failures': c.ik_failures, 'ik_failures_in_window': failures,
                   'ik_time_max_s': c.ik_time_max_s, 'ik_iterations_max': c.ik_iterations_max,
                   'velocity_limited_cycles': c.velocity_limited,
@@ -285,6 +316,8 @@ class TeleopNode(Node):
         p = self.params
         if self.controller.command is None:
             return WARN, 'waiting for /ctr/joint_states'
+        if self._joint_goal is not None:
+            return WARN, 'joint-space motion (~/joint_goal): not following the master'
         if not self.controller.engaged:
             return WARN, 'not engaged: holding'
         if self._haptic_time is None or self._now() - self._haptic_time > p.haptic_timeout_s:

@@ -135,3 +135,24 @@ def test_late_cycles_move_as_far_as_the_time_that_passed_but_never_jump(model):
     assert np.all(np.abs(late.velocities) <= VMAX + 1e-9)
     stalled = c.step(1.0, goal.position, goal.direction, 1.0)    # a 1 s stall
     assert np.all(np.abs(stalled.positions - late.positions) <= VMAX * 10 * PERIOD + 1e-15)
+
+
+def test_joint_motion_reaches_the_goal_within_velocity_limits_and_disengages(model):
+    c = _controller(model)
+    assert c.step_joints(0.0, Q0).holding           # nothing measured: hold, command nothing
+    c.set_measured_joints(Q0)
+    c.engage()
+    target = Q0 + np.array([0.5, 0.5, 0.5, 0.0, 0.0])   # the tube set turned by 0.5 rad
+    previous, t = c.command, 0.0
+    for _ in range(400):                            # 0.5 rad at 1.5 rad/s: 334 cycles
+        t += PERIOD
+        cmd = c.step_joints(t, target)
+        assert not cmd.holding and not c.engaged
+        assert np.all(np.abs(cmd.positions - previous) <= VMAX * PERIOD + 1e-15)
+        previous = cmd.positions
+    assert c.command == pytest.approx(target, abs=1e-12)
+    # the relative rotations never changed on the way (the whole set turns together)
+    assert np.ptp(c.command[:3] - Q0[:3]) == pytest.approx(0.0, abs=1e-12)
+    bad = c.step_joints(t + PERIOD, [np.nan] * 5)
+    assert bad.holding and 'invalid joint goal' in bad.reason
+    assert c.command == pytest.approx(target, abs=1e-12)     # a bad goal moves nothing

@@ -1,0 +1,457 @@
+"""Seed 002's experiments through the ROS stack: ``ctr-experiment stack square|circle``.
+
+The runner brings the simulated stack up with :class:`ctr_control.bringup.Supervisor` (the
+nodes of ``config/bringup.yaml`` without the CPPR service, plus the registration node), with
+a tracker frame that is rotated and offset against ``ctr_base`` (so the stack must register
+before it can adapt), records the relevant topics into an MCAP bag (:mod:`ctr_control.bag_io`)
+and runs the protocol by service calls only:
+
+1. ``/adaptive_estimator/enable`` false, ``/registration/register`` (seed 002's circle fit:
+   the tube set turned about z through teleop and the driver; ingest reloads the result);
+2. square (section III-A): for each run (without, then with adaptation)
+   ``/adaptive_estimator/reset``, ``/adaptive_estimator/enable``, ``/haptic_sim/restart``
+   and ``/haptic_sim/hold`` true (the master waits at the start corner while the robot gets
+   there), then ``/haptic_sim/hold`` false and ``laps`` laps;
+   circle (section III-B): one closed loop through the phases (model error; adaptation on;
+   ``/sim_robot/tool`` true with adaptation off; adaptation on), as the library runs it;
+3. after the stack has stopped, the library experiment (:mod:`ctr_control.experiments`) with
+   the same laps and the registration error that the stack's registration really had (its
+   rotation about z and its offset), written to ``library.json`` beside the bag, and the
+   report (:mod:`ctr_control.stack_report`).
+
+Experiment events (run settings, phase starts and ends, the registration's answer) are
+written into the bag on ``/experiment/events`` so that the report needs nothing but the bag
+for the stack's numbers. A progress bar per phase goes to stderr.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+import json
+import math
+from pathlib import Path
+import signal
+import sys
+import threading
+import time
+
+import numpy as np
+
+from ctr_control.bringup import CONFIG_DIR, NodeEntry, Supervisor, load_bringup
+
+# What the bag records: the loop's streams at their rates except the 1 kHz set points (the
+# 500 Hz /ctr/joint_command is what the driver got; /ctr/joint_states what it measured).
+RECORDED = (
+    ('/haptic/measured_cp', 'geometry_msgs/msg/PoseStamped', 'sensor'),
+    ('/ctr/joint_command', 'sensor_msgs/msg/JointState', 'reliable'),
+    ('/ctr/joint_states', 'sensor_msgs/msg/JointState', 'sensor'),
+    ('/em_tracker/raw', 'geometry_msgs/msg/PoseStamped', 'sensor'),
+    ('/ctr/tip_measured', 'geometry_msgs/msg/PoseStamped', 'reliable'),
+    ('/sim/tip_pose', 'geometry_msgs/msg/PoseStamped', 'reliable'),
+    ('/ctr/kinematic_model', 'ctr_interfaces/msg/FourierModel', 'latched'),
+    ('/registration/transform', 'geometry_msgs/msg/TransformStamped', 'latched'),
+    ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'reliable'),
+)
+LEFT_OUT = ('cppr_shape_service',)     # seed 001's service plays no part here
+
+
+@dataclass
+class StackOptions:
+    """Settings of one stack experiment."""
+
+    experiment: str = 'square'                 # 'square' | 'circle'
+    laps: int = 5                              # square: laps per run
+    adaptive_laps: int = 2                     # circle: laps per adaptive phase
+    runs: tuple = ('fixed', 'adaptive')        # square: which runs
+    settle_s: float = 5.0                      # robot to the start of the path
+    # Where the simulated tracker sits: p_base = R p_tracker + t (sim_robot's truth).
+    tracker_quaternion: tuple = (0.1830127, 0.1830127, 0.6830127, 0.6830127)  # 90 deg z, 30 x
+    tracker_translation: tuple = (0.12, -0.08, 0.05)
+    em_position_std: float = 5e-4
+    registration_stations: int = 12
+    registration_dwell_s: float = 0.8
+    library: bool = True
+    progress: bool = True
+    bootstrap_timeout_s: float = 90.0
+    extra: dict = field(default_factory=dict)
+
+
+def _yaml(node: str, params: dict) -> str:
+    import yaml
+    return yaml.safe_dump({node: {'ros__parameters': params}}, sort_keys=False)
+
+
+def experiment_nodes(directory: Path, options: StackOptions) -> list[NodeEntry]:
+    """Bring-up entries of the experiment: the shipped files plus overlays in ``directory``."""
+    nodes, *_ = load_bringup(CONFIG_DIR / 'bringup.yaml')
+    params = directory / 'params'
+    params.mkdir(parents=True, exist_ok=True)
+    registration_file = directory / 'registration.yaml'
+    overlays = {
+        'sim_robot': {'tracker_to_base_quaternion': list(options.tracker_quaternion),
+                      'tracker_to_base_translation': list(options.tracker_translation),
+                      'em_position_std': options.em_position_std},
+        # unregistered at start: the identity until the registration file exists
+        'sensor_ingest': {'registration_file': str(registration_file)},
+        'adaptive_estimator': {'adapt': False},
+        'registration': {'registration_file': str(registration_file),
+                         'stations': options.registration_stations,
+                         'dwell_s': options.registration_dwell_s},
+    }
+    if options.experiment == 'circle':
+        overlays['haptic_sim'] = {'trajectory': 'circle', 'speed': 0.014,
+                                  'direction': [-math.sin(math.radians(60.0)), 0.0,
+                                                math.cos(math.radians(60.0))]}
+    out = []
+    for entry in nodes:
+        if entry.name in LEFT_OUT:
+            continue
+        files = list(entry.params_files)
+        if entry.name == 'can_motor_driver':
+            files.append(CONFIG_DIR / 'can_motor_driver_seed002_workspace.yaml')
+            out.append(NodeEntry('registration', 'registration',
+                                 (CONFIG_DIR / 'registration.yaml',
+                                  _write(params / 'registration.yaml',
+                                         _yaml('registration', overlays['registration'])))))
+        if entry.name in overlays:
+            files.append(_write(params / f'{entry.name}.yaml',
+                                _yaml(entry.name, overlays[entry.name])))
+        out.append(NodeEntry(entry.name, entry.executable, tuple(files), entry.stop_last))
+    return out
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text, encoding='utf-8')
+    return path
+
+
+class ExperimentAbort(RuntimeError):
+    """A step of the protocol failed; the message says which."""
+
+
+class StackSession:
+    """The probe's side of a running stack: service calls, waiting, events into the bag."""
+
+    def __init__(self, supervisor: Supervisor, probe, recorder):
+        self.supervisor = supervisor
+        self.probe = probe
+        self.recorder = recorder
+        self._clients = {}
+
+    def spin_for(self, seconds: float, bar=None) -> None:
+        """Spin the probe for ``seconds`` (the bag records meanwhile); stop if a node died."""
+        end = time.monotonic() + seconds
+        last = time.monotonic()
+        while time.monotonic() < end:
+            self._check()
+            self.probe.spin_once(0.01)
+            now = time.monotonic()
+            if bar is not None and now - last >= 0.2:
+                bar.update(now - last)
+                last = now
+        if bar is not None:
+            bar.update(max(0.0, time.monotonic() - last))
+
+    def _check(self) -> None:
+        if self.supervisor.stop_requested.is_set():
+            raise ExperimentAbort('stop requested')
+        dead = self.supervisor.exited()
+        if dead:
+            raise ExperimentAbort(f'node {dead[0][0]} exited with status {dead[0][1]}')
+
+    def call(self, name: str, srv_type, timeout_s: float = 10.0, **request):
+        """Call a service; return the response, raise ExperimentAbort if none comes."""
+        client = self._clients.get(name)
+        if client is None:
+            client = self._clients[name] = self.probe.node.create_client(srv_type, name)
+        deadline = time.monotonic() + timeout_s
+        while not client.service_is_ready():
+            self._check()
+            if time.monotonic() > deadline:
+                raise ExperimentAbort(f'service {name} is not available')
+            self.probe.spin_once(0.05)
+        future = client.call_async(srv_type.Request(**request))
+        while not future.done():
+            self._check()
+            if time.monotonic() > deadline:
+                raise ExperimentAbort(f'service {name} did not answer within {timeout_s} s')
+            self.probe.spin_once(0.01)
+        response = future.result()
+        if hasattr(response, 'success') and not response.success:
+            raise ExperimentAbort(f'{name} refused: {response.message}')
+        return response
+
+    def wait_status(self, name: str, level: int, timeout_s: float) -> None:
+        """Wait until /diagnostics status ``name`` is at ``level`` (0 OK)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            self._check()
+            status = self.probe.latest.get(name)
+            if status is not None and _level(status) == level:
+                return
+            self.probe.spin_once(0.05)
+        status = self.probe.latest.get(name)
+        raise ExperimentAbort(f'status {name!r} not at level {level} within {timeout_s} s '
+                              f'(last: {getattr(status, "message", "none")})')
+
+    def event(self, **event) -> None:
+        """Write an experiment event into the bag now."""
+        self.recorder.write_event(event)
+
+
+def _level(status) -> int:
+    return status.level[0] if isinstance(status.level, bytes) else int(status.level)
+
+
+def _bar(total: float, desc: str, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=round(total, 1), desc=desc, unit='s', file=sys.stderr, leave=True,
+                bar_format='{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} s')
+
+
+def _trajectory(options: StackOptions):
+    from ctr_models.trajectories import CircleTrajectory, SquareTrajectory
+    return CircleTrajectory() if options.experiment == 'circle' else SquareTrajectory()
+
+
+def run_protocol(session: StackSession, options: StackOptions) -> None:
+    """Register, then run the experiment's phases by service calls."""
+    from std_srvs.srv import SetBool, Trigger
+
+    trajectory = _trajectory(options)
+    period = trajectory.period
+    session.event(event='run', experiment=options.experiment, settings=_settings(options),
+                  period_s=period, trajectory=asdict(trajectory))
+    session.call('/adaptive_estimator/enable', SetBool, data=False)
+    bar = _bar(options.registration_stations * (options.registration_dwell_s + 1.0),
+               'registration', options.progress)
+    session.event(event='registration_start')
+    response = None
+    try:
+        client_thread_done = threading.Event()
+        response = _call_with_progress(session, '/registration/register', Trigger, bar,
+                                       client_thread_done)
+    finally:
+        if bar is not None:
+            bar.close()
+        session.event(event='registration_end', success=bool(response and response.success),
+                      message=getattr(response, 'message', 'no answer'))
+    print(f'[experiment] registration: {response.message}', file=sys.stderr, flush=True)
+    if options.experiment == 'square':
+        for run in options.runs:
+            adapt = run == 'adaptive'
+            session.call('/adaptive_estimator/reset', Trigger)
+            session.call('/adaptive_estimator/enable', SetBool, data=adapt)
+            _start_path(session, options)
+            name = 'with adaptation' if adapt else 'without adaptation'
+            bar = _bar(options.laps * period, f'square, {name}', options.progress)
+            session.event(event='phase_start', run=run, name=name, adapt=adapt, tool=False,
+                          laps=options.laps, run_start=True)
+            session.spin_for(options.laps * period, bar)
+            session.event(event='phase_end', run=run, name=name)
+            if bar is not None:
+                bar.close()
+    else:
+        from ctr_control.experiments import circle_protocol
+        session.call('/adaptive_estimator/reset', Trigger)
+        _start_path(session, options)
+        for k, phase in enumerate(circle_protocol(options.adaptive_laps)):
+            session.call('/adaptive_estimator/enable', SetBool, data=phase.adapt)
+            session.call('/sim_robot/tool', SetBool, data=phase.tool)
+            bar = _bar(phase.laps * period, f'circle: {phase.name}', options.progress)
+            session.event(event='phase_start', run='circle', name=phase.name, adapt=phase.adapt,
+                          tool=phase.tool, laps=phase.laps, run_start=k == 0)
+            session.spin_for(phase.laps * period, bar)
+            session.event(event='phase_end', run='circle', name=phase.name)
+            if bar is not None:
+                bar.close()
+        session.call('/sim_robot/tool', SetBool, data=False)
+
+
+def _call_with_progress(session, name, srv_type, bar, _done):
+    """Call the (long) registration service while the bar shows the time spent."""
+    client = session.probe.node.create_client(srv_type, name)
+    deadline = time.monotonic() + 30.0
+    while not client.service_is_ready():
+        session._check()
+        if time.monotonic() > deadline:
+            raise ExperimentAbort(f'service {name} is not available')
+        session.probe.spin_once(0.05)
+    future = client.call_async(srv_type.Request())
+    start = last = time.monotonic()
+    while not future.done():
+        session._check()
+        if time.monotonic() - start > 300.0:
+            raise ExperimentAbort(f'{name} did not answer within 300 s')
+        session.probe.spin_once(0.02)
+        now = time.monotonic()
+        if bar is not None and now - last > 0.2:
+            bar.update(min(now - last, max(0.0, bar.total - bar.n)))
+            last = now
+    response = future.result()
+    if not response.success:
+        raise ExperimentAbort(f'registration refused: {response.message}')
+    return response
+
+
+def _start_path(session: StackSession, options: StackOptions) -> None:
+    """Master to the path's start, held, while the robot gets there; then trace."""
+    from std_srvs.srv import SetBool, Trigger
+    session.call('/haptic_sim/hold', SetBool, data=True)
+    session.call('/haptic_sim/restart', Trigger)
+    session.spin_for(options.settle_s)
+    session.call('/haptic_sim/hold', SetBool, data=False)
+
+
+def _settings(options: StackOptions) -> dict:
+    d = asdict(options)
+    d.pop('extra')
+    return dict(d, **options.extra)
+
+
+def run_stack(directory: Path, options: StackOptions) -> dict:
+    """Bring up, record, register, run the phases, stop; return what happened."""
+    import rclpy
+    from rclpy.qos import QoSProfile, qos_profile_sensor_data
+    from rclpy.signals import SignalHandlerOptions
+
+    from ctr_control.bag_io import BagRecorder
+    from ctr_control.bringup import STOP_SIGNALS, DiagnosticsWatch, describe_exit
+    from ctr_control.qos import MODEL_QOS
+
+    qos = {'sensor': qos_profile_sensor_data, 'reliable': QoSProfile(depth=100),
+           'latched': MODEL_QOS}
+    stop_requested = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop_requested.set()) for sig in STOP_SIGNALS}
+    nodes = experiment_nodes(directory, options)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    probe = DiagnosticsWatch('experiment_probe')
+    supervisor = Supervisor(nodes, stop_requested)
+    recorder = BagRecorder(probe.node, directory / 'bag',
+                           [(n, t, qos[q]) for n, t, q in RECORDED])
+    outcome = {'success': False, 'message': '', 'exit_codes': {}}
+    clock = time.monotonic()
+    try:
+        recorder.recording = True
+        supervisor.start(probe)
+        session = StackSession(supervisor, probe, recorder)
+        session.wait_status('can_motor_driver: driver', 0, 30.0)
+        run_protocol(session, options)
+        outcome.update(success=True, message='protocol complete')
+    except ExperimentAbort as exc:
+        outcome['message'] = str(exc)
+    except Exception as exc:      # still stop the nodes in order, then explain
+        import traceback
+        outcome['message'] = f'internal error: {exc}\n{traceback.format_exc()}'
+    finally:
+        recorder.close()
+        codes = supervisor.stop()
+        probe.destroy()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    outcome['exit_codes'] = {n: describe_exit(c) for n, c in codes.items()}
+    outcome['wall_time_s'] = time.monotonic() - clock
+    outcome['recorded'] = dict(recorder.counts)
+    if any(c != 0 for c in codes.values()):
+        outcome['success'] = False
+        outcome['message'] += '; a node did not exit cleanly: ' + ', '.join(
+            f'{n} {describe_exit(c)}' for n, c in codes.items() if c != 0)
+    return outcome
+
+
+def run_library(directory: Path, options: StackOptions, registration_error: dict) -> dict:
+    """Run the library experiment with the stack's laps and registration error; save it."""
+    from types import SimpleNamespace
+
+    from ctr_common.paths import resolve_config_path
+    from ctr_control import experiments
+    from ctr_models.fourier import FourierModel
+
+    args = SimpleNamespace(
+        laps=options.laps, adaptive_laps=options.adaptive_laps, motor_time_constant=0.0,
+        registration_error_deg=registration_error['about_z_deg'],
+        registration_error_mm=[v * 1e3 for v in registration_error['translation_m']],
+        adapt_direction=False, step=2e-3,
+        true_tubes=resolve_config_path('tubesets/seed002_three_tube_simulated_truth.yaml'))
+    model = FourierModel.load(resolve_config_path('models/seed002_fourier_q2.json'))
+    arrays = {}
+    if options.experiment == 'square':
+        out = experiments.square_report(model, args, options.progress)
+        report = out['report']
+        for run, trace in out['traces'].items():
+            arrays.update({f'{run}_{k}': v for k, v in trace.items()})
+    else:
+        out = experiments.circle_report(model, args, options.progress)
+        report = out['report']
+        arrays.update(out['result'].trace.arrays())
+        report['first_laps'] = [p.first_lap for p in out['result'].phases]
+    report['registration_error'] = registration_error
+    (directory / 'library.json').write_text(json.dumps(report, indent=1), encoding='utf-8')
+    np.savez_compressed(directory / 'library_traces.npz', **arrays)
+    return report
+
+
+def main(argv=None) -> int:
+    """``ctr-experiment stack square|circle --output DIR``."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog='ctr-experiment stack', description=__doc__
+                                     .split('\n')[0])
+    parser.add_argument('experiment', choices=('square', 'circle'))
+    parser.add_argument('-o', '--output', type=Path, required=True,
+                        help='new directory for the bag, the library run and the report')
+    parser.add_argument('--laps', type=int, default=5, help='square: laps per run (seed: 5)')
+    parser.add_argument('--adaptive-laps', type=int, default=2,
+                        help='circle: laps per adaptive phase (seed: 2)')
+    parser.add_argument('--runs', default='fixed,adaptive',
+                        help='square: runs, comma-separated from fixed, adaptive')
+    parser.add_argument('--settle', type=float, default=5.0,
+                        help='seconds for the robot to reach the start of the path')
+    parser.add_argument('--registration-stations', type=int, default=12)
+    parser.add_argument('--registration-dwell', type=float, default=0.8,
+                        help='seconds of tracker samples per registration station')
+    parser.add_argument('--em-noise', type=float, default=5e-4,
+                        help='simulated tracker noise, m per axis (seed-like: 0.5 mm)')
+    parser.add_argument('--no-library', action='store_true',
+                        help='skip the library experiment beside the stack run')
+    parser.add_argument('--no-progress', action='store_true')
+    args = parser.parse_args(argv)
+    runs = tuple(r.strip() for r in args.runs.split(',') if r.strip())
+    problems = []
+    if args.laps < 1 or args.adaptive_laps < 1:
+        problems.append('--laps and --adaptive-laps must be >= 1')
+    if not runs or any(r not in ('fixed', 'adaptive') for r in runs):
+        problems.append(f'--runs: expected fixed and/or adaptive, got {args.runs!r}')
+    if not (math.isfinite(args.settle) and args.settle >= 0):
+        problems.append('--settle must be >= 0')
+    if not 3 <= args.registration_stations <= 360:
+        problems.append('--registration-stations must be in [3, 360]')
+    if not (0 <= args.em_noise <= 0.01):
+        problems.append('--em-noise must be in [0, 0.01] m')
+    if (args.output / 'bag').exists():
+        problems.append(f'--output: {args.output} already holds a bag; give a new directory')
+    if problems:
+        for p in problems:
+            print(f'ctr-experiment stack: error: {p}', file=sys.stderr)
+        return 2
+    options = StackOptions(experiment=args.experiment, laps=args.laps,
+                           adaptive_laps=args.adaptive_laps, runs=runs, settle_s=args.settle,
+                           em_position_std=args.em_noise,
+                           registration_stations=args.registration_stations,
+                           registration_dwell_s=args.registration_dwell,
+                           library=not args.no_library, progress=not args.no_progress)
+    args.output.mkdir(parents=True, exist_ok=True)
+    outcome = run_stack(args.output, options)
+    (args.output / 'run.json').write_text(json.dumps(outcome, indent=1), encoding='utf-8')
+    for name, text in outcome['exit_codes'].items():
+        print(f'[experiment] {name} exited with {text}', file=sys.stderr)
+    if not outcome['success']:
+        print(f'ctr-experiment stack: FAILED: {outcome["message"]}', file=sys.stderr)
+        return 1
+    from ctr_control import stack_report
+    stack = stack_report.analyse(args.output)
+    if options.library:
+        run_library(args.output, options, stack['registration_error'])
+    return stack_report.main([str(args.output)])
