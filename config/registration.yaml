@@ -6,10 +6,11 @@ registration:
   ros__parameters:
     design_tubeset_file: tubesets/seed002_three_tube.yaml   # d and r from the design
     integration_step: 0.002
-    # alpha_2 = pi, alpha_3 = 0, l_3 = 30 mm, z = 0: planar (the tip at (15.2, 0, 177.1) mm of
-    # the design: the seed's (r, 0, d)); the design's d is 0.11 mm off the simulated true
-    # robot's here (l_3 = 40 mm: 0.30 mm, 86 mm: 2.7 mm).
-    registration_joints: [0.0, 3.141592653589793, 0.0, 0.0, 0.03]
+    # alpha_2 = pi, alpha_3 = 0, l_3 = 20 mm, z = 0: planar (the design's tip at (11.5, 0, 168.55)
+    # mm: the seed's (r, 0, d)). d comes from the design; against the simulated true robot it
+    # is 0.01 mm off here (l_3 = 30 mm: 0.11 mm, 40 mm: 0.30 mm, 86 mm: 2.7 mm), which is why
+    # a short l_3 is used although a larger r would orient the plane better.
+    registration_joints: [0.0, 3.141592653589793, 0.0, 0.0, 0.02]
     stations: 12
     sweep_deg: 360.0
     settle_s: 0.4

@@ -74,17 +74,17 @@ class RegistrationNode(Node):
                       'The design tube set (d and r come from it; relative: config dir).'),
         ParameterSpec('integration_step', 2e-3, 'Mechanics model RK4 step (m).',
                       min=1e-5, max=0.05),
-        ParameterSpec('registration_joints', [0.0, math.pi, 0.0, 0.0, 0.03],
+        ParameterSpec('registration_joints', [0.0, math.pi, 0.0, 0.0, 0.02],
                       "The initial configuration (joint order); default alpha_2 = pi, "
-                      'alpha_3 = 0, l_3 = 30 mm: planar, the tip at (15.2, 0, 177.1) mm.',
+                      'alpha_3 = 0, l_3 = 20 mm: planar, the tip at (11.5, 0, 168.6) mm.',
                       length=5),
         ParameterSpec('stations', 12, 'Turns of the tube set measured.', min=3, max=360),
         ParameterSpec('sweep_deg', 360.0, 'Angle the stations span (deg).', min=10.0,
                       max=360.0),
         ParameterSpec('settle_s', 0.4, 'Wait after arriving at a station (s).', min=0.0,
                       max=10.0),
-        ParameterSpec('dwell_s', 0.8, 'Tracker samples kept per station (s).', min=0.05,
-                      max=60.0),
+        ParameterSpec('dwell_s', 0.8, 'Tracker samples kept per station (s; longer if fewer '
+                      'than min_samples_per_station came).', min=0.05, max=60.0),
         ParameterSpec('arrival_tolerance', [0.002, 0.002, 0.002, 2e-4, 2e-4],
                       'Measured joints this close to the station (rad, m) have arrived.',
                       length=5, min=1e-6),
@@ -213,6 +213,11 @@ class RegistrationNode(Node):
             self._state, self._since = 'dwell', now
             self._samples[self._station] = []
         elif self._state == 'dwell' and now - self._since >= self.params.dwell_s:
+            # on a loaded machine the tracker may deliver fewer samples: wait for the minimum
+            # (up to move_timeout_s; the fit then names the stations that lack samples)
+            if len(self._samples[self._station]) < self.params.min_samples_per_station \
+                    and now - self._since < self.params.move_timeout_s:
+                return
             if self._station + 1 >= self.plan.stations:
                 self._finish()
             else:

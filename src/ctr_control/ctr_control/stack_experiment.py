@@ -64,7 +64,8 @@ class StackOptions:
     runs: tuple = ('fixed', 'adaptive')        # square: which runs
     settle_s: float = 5.0                      # robot to the start of the path
     # Where the simulated tracker sits: p_base = R p_tracker + t (sim_robot's truth).
-    tracker_quaternion: tuple = (0.1830127, 0.1830127, 0.6830127, 0.6830127)  # 90 deg z, 30 x
+    # 93.8 deg about the axis (0.25, 0.25, 0.93): a tracker lying tilted beside the robot
+    tracker_quaternion: tuple = (0.1830127, 0.1830127, 0.6830127, 0.6830127)
     tracker_translation: tuple = (0.12, -0.08, 0.05)
     em_position_std: float = 5e-4
     registration_stations: int = 12
@@ -146,10 +147,10 @@ class StackSession:
             self.probe.spin_once(0.01)
             now = time.monotonic()
             if bar is not None and now - last >= 0.2:
-                bar.update(now - last)
+                bar.update(min(now - last, max(0.0, bar.total - bar.n)))
                 last = now
         if bar is not None:
-            bar.update(max(0.0, time.monotonic() - last))
+            bar.update(max(0.0, bar.total - bar.n))
 
     def _check(self) -> None:
         if self.supervisor.stop_requested.is_set():
@@ -229,9 +230,7 @@ def run_protocol(session: StackSession, options: StackOptions) -> None:
     session.event(event='registration_start')
     response = None
     try:
-        client_thread_done = threading.Event()
-        response = _call_with_progress(session, '/registration/register', Trigger, bar,
-                                       client_thread_done)
+        response = _call_with_progress(session, '/registration/register', Trigger, bar)
     finally:
         if bar is not None:
             bar.close()
@@ -269,7 +268,7 @@ def run_protocol(session: StackSession, options: StackOptions) -> None:
         session.call('/sim_robot/tool', SetBool, data=False)
 
 
-def _call_with_progress(session, name, srv_type, bar, _done):
+def _call_with_progress(session, name, srv_type, bar):
     """Call the (long) registration service while the bar shows the time spent."""
     client = session.probe.node.create_client(srv_type, name)
     deadline = time.monotonic() + 30.0

@@ -75,7 +75,10 @@ def analyse(directory) -> dict:
     from ctr_control.bag_io import EVENTS_TOPIC, read_bag
 
     directory = Path(directory)
-    bag = read_bag(directory / 'bag')
+    bag = read_bag(directory / 'bag', [EVENTS_TOPIC, '/registration/transform', '/sim/tip_pose',
+                                       '/haptic/measured_cp', '/ctr/kinematic_model',
+                                       '/diagnostics', '/ctr/joint_states', '/em_tracker/raw',
+                                       '/ctr/tip_measured'])
     events = []
     for stamp, msg in bag.get(EVENTS_TOPIC, []):
         event = json.loads(msg.data)
@@ -174,7 +177,7 @@ def _rates(bag, events) -> dict:
         return {}
     t0, t1 = min(starts), max(ends)
     out = {}
-    for topic in ('/haptic/measured_cp', '/ctr/joint_command', '/ctr/joint_states',
+    for topic in ('/haptic/measured_cp', '/ctr/joint_states',
                   '/em_tracker/raw', '/ctr/tip_measured', '/sim/tip_pose',
                   '/ctr/kinematic_model'):
         stamps = np.array([s for s, _ in bag.get(topic, [])], dtype=np.int64)
