@@ -28,6 +28,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 import json
 import math
+import os
 from pathlib import Path
 import signal
 import sys
@@ -137,6 +138,7 @@ class StackSession:
         self.probe = probe
         self.recorder = recorder
         self._clients = {}
+        self.watch_driver = False      # set once the driver has reported OK
 
     def spin_for(self, seconds: float, bar=None) -> None:
         """Spin the probe for ``seconds`` (the bag records meanwhile); stop if a node died."""
@@ -158,6 +160,11 @@ class StackSession:
         dead = self.supervisor.exited()
         if dead:
             raise ExperimentAbort(f'node {dead[0][0]} exited with status {dead[0][1]}')
+        # a faulted driver stopped all motion: what follows would not be the experiment
+        driver = self.probe.latest.get('can_motor_driver: driver')
+        if self.watch_driver and driver is not None and _level(driver) >= 2:
+            raise ExperimentAbort(f'the driver faulted: {driver.message} (the machine\'s load '
+                                  f'average: {os.getloadavg()[0]:.1f})')
 
     def call(self, name: str, srv_type, timeout_s: float = 10.0, **request):
         """Call a service; return the response, raise ExperimentAbort if none comes."""
@@ -299,6 +306,8 @@ def _start_path(session: StackSession, options: StackOptions) -> None:
     from std_srvs.srv import SetBool, Trigger
     session.call('/haptic_sim/hold', SetBool, data=True)
     session.call('/haptic_sim/restart', Trigger)
+    # after the registration's joint-space motion teleop holds until engaged again
+    session.call('/teleop/engage', SetBool, timeout_s=30.0, data=True)
     session.spin_for(options.settle_s)
     session.call('/haptic_sim/hold', SetBool, data=False)
 
@@ -336,6 +345,7 @@ def run_stack(directory: Path, options: StackOptions) -> dict:
         supervisor.start(probe)
         session = StackSession(supervisor, probe, recorder)
         session.wait_status('can_motor_driver: driver', 0, 30.0)
+        session.watch_driver = True
         run_protocol(session, options)
         outcome.update(success=True, message='protocol complete')
     except ExperimentAbort as exc:

@@ -10,7 +10,8 @@ at ``command_rate_hz`` (the motor loop's rate) while the IK runs every cycle. Se
 name): while such goals keep arriving (newer than ``joint_goal_timeout_s``) the loop moves the
 joints towards the newest one under the same velocity limits instead of following the master
 (seed 002's registration turns the whole tube set; :mod:`ctr_control.registration_node`);
-when they stop it holds, and follows the master again once engaged (``auto_engage``).
+when they stop it holds until ``~/engage`` is called (``auto_engage`` engages only at
+start: the master must not take over a robot that a procedure has moved elsewhere).
 
 A cycle runs on each stylus sample (``cycle_trigger: haptic``, the default: the haptic
 device's 1 kHz servo loop is the clock, as with seed 002's Phantom Omni, and no 1 kHz timer
@@ -87,7 +88,7 @@ class TeleopNode(Node):
                       max=5000.0),
         ParameterSpec('hold_rate_hz', 100.0, "With cycle_trigger 'haptic': hold set points "
                       'per second while the stylus stream is silent.', min=10.0, max=1000.0),
-        ParameterSpec('joint_goal_timeout_s', 0.2, 'A ~/joint_goal older than this (s) ends '
+        ParameterSpec('joint_goal_timeout_s', 0.5, 'A ~/joint_goal older than this (s) ends '
                       'the joint-space motion.', min=1e-3, max=5.0),
     ) + REALTIME_PARAMETERS     # for the thread that spins the executor: the loop's thread
 
@@ -133,6 +134,7 @@ class TeleopNode(Node):
         self._ik_failures_seen = 0
         self.create_service(SetBool, '~/engage', self._on_engage)
         self._joint_goal: np.ndarray | None = None
+        self._auto_engage = p.auto_engage       # until a joint-space motion: then ~/engage
         self._joint_goal_time = -float('inf')
         self.joint_goals = 0
         self.create_subscription(JointState, '~/joint_goal', self._on_joint_goal, 10)
@@ -200,6 +202,7 @@ class TeleopNode(Node):
             return
         self._joint_goal = goal
         self._joint_goal_time = self._now()
+        self._auto_engage = False
         self.joint_goals += 1
 
     def _on_model(self, msg: FourierModelMsg) -> None:
@@ -217,6 +220,10 @@ class TeleopNode(Node):
             self.controller.counters.last_problem = f'model version {msg.version} rejected: {exc}'
 
     def _on_engage(self, request, response):
+        if request.data and self._joint_goal is not None:
+            response.success = False
+            response.message = 'cannot engage: a joint-space motion (~/joint_goal) is running'
+            return response
         if request.data:
             reason = self.controller.engage(self._haptic_position)
             response.success = reason is None
@@ -246,7 +253,7 @@ class TeleopNode(Node):
         if not joint_motion and self._joint_goal is not None:     # the goal stream ended
             self._joint_goal = None
             c.disengage()
-        if not joint_motion and not c.engaged and self.params.auto_engage \
+        if not joint_motion and not c.engaged and self._auto_engage \
                 and self._haptic_position is not None:
             c.engage(self._haptic_position)
         if c.command is None and (not joint_motion or c.measured is None):
