@@ -39,11 +39,12 @@ import numpy as np
 
 from ctr_control.bringup import CONFIG_DIR, NodeEntry, Supervisor, load_bringup
 
-# What the bag records: the loop's streams at their rates except the 1 kHz set points (the
-# 500 Hz /ctr/joint_command is what the driver got; /ctr/joint_states what it measured).
+# What the bag records: the master's goals (1 kHz), the measured joints, the tracker, the
+# registered and the true tip, the models, the registration and the diagnostics. Not the
+# 500 Hz set points (/ctr/joint_command): receiving them costs the recorder about a tenth of
+# a core, which the stack lacks on a 2-core machine, and no figure of the report needs them.
 RECORDED = (
     ('/haptic/measured_cp', 'geometry_msgs/msg/PoseStamped', 'sensor'),
-    ('/ctr/joint_command', 'sensor_msgs/msg/JointState', 'reliable'),
     ('/ctr/joint_states', 'sensor_msgs/msg/JointState', 'sensor'),
     ('/em_tracker/raw', 'geometry_msgs/msg/PoseStamped', 'sensor'),
     ('/ctr/tip_measured', 'geometry_msgs/msg/PoseStamped', 'reliable'),

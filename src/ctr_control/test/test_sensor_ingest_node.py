@@ -90,3 +90,64 @@ def test_em_samples_registered_and_bad_ones_dropped(rclpy_context, spin_until):
         executor.shutdown()
         node.destroy_node()
         probe.destroy_node()
+
+
+def test_registration_file_loaded_at_start_and_reloaded_on_request(rclpy_context, spin_until,
+                                                                   tmp_path):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from std_srvs.srv import Trigger
+
+    from ctr_common.params import ParameterError
+    from ctr_control.sensor_ingest_node import SensorIngestNode
+
+    ros = rclpy_context
+    path = tmp_path / 'registration.yaml'
+    s = np.sqrt(0.5)
+    path.write_text('em_to_base_translation: [0.1, 0.0, 0.0]\n'
+                    f'em_to_base_quaternion: [0.0, 0.0, {s}, {s}]\n')
+    node = SensorIngestNode(context=ros, parameter_overrides=[
+        Parameter('registration_file', value=str(path))])
+    probe = rclpy.create_node('probe_reload', context=ros)
+    executor = SingleThreadedExecutor(context=ros)
+    executor.add_node(node)
+    executor.add_node(probe)
+    reload = probe.create_client(Trigger, '/sensor_ingest/reload_registration')
+    try:
+        # the file, not the (identity) parameters
+        assert node.registration.apply([0.0, -0.02, 0.2]) == pytest.approx([0.12, 0.0, 0.2])
+        assert node.registration_source == str(path)
+
+        def call():
+            assert spin_until(executor, reload.service_is_ready)
+            future = reload.call_async(Trigger.Request())
+            assert spin_until(executor, future.done)
+            return future.result()
+
+        path.write_text('em_to_base_translation: [0.0, 0.0, 0.01]\n'
+                        'em_to_base_quaternion: [0.0, 0.0, 0.0, 1.0]\n')
+        answer = call()
+        assert answer.success and 'loaded' in answer.message
+        assert node.registration.apply([0.0, 0.0, 0.2]) == pytest.approx([0.0, 0.0, 0.21])
+        path.write_text('em_to_base_translation: [0.0, 0.0]\n')       # broken: refused
+        answer = call()
+        assert not answer.success and 'em_to_base_translation' in answer.message
+        assert node.registration.apply([0.0, 0.0, 0.2]) == pytest.approx([0.0, 0.0, 0.21])
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        probe.destroy_node()
+    # a file that exists but is invalid stops the node at start, naming the parameter
+    with pytest.raises(ParameterError) as info:
+        SensorIngestNode(context=ros, parameter_overrides=[
+            Parameter('registration_file', value=str(path))])
+    assert info.value.field == 'registration_file'
+    # one that does not exist yet: the parameters, reported as not registered
+    node = SensorIngestNode(context=ros, parameter_overrides=[
+        Parameter('registration_file', value=str(tmp_path / 'none.yaml'))])
+    try:
+        assert 'not registered' in node.registration_source
+        assert node._diagnostics()[2].level == b'\x01'      # WARN
+    finally:
+        node.destroy_node()
