@@ -55,7 +55,7 @@ from ctr_control.em_registration import (
     save_registration,
 )
 from ctr_control.ingest import matrix_to_quaternion
-from ctr_control.messages import joint_positions
+from ctr_control.messages import joint_positions, stamp_seconds
 from ctr_models.joints import seed002_joint_map
 from ctr_models.mechanics import MechanicsModel
 from ctr_models.tubeset import TubeSetError, load_tubeset
@@ -172,7 +172,9 @@ class RegistrationNode(Node):
             self._measured = joints
 
     def _on_em(self, msg: PoseStamped) -> None:
-        if self._state == 'dwell':
+        # only samples taken while the robot stood at the station: a loaded machine delivers
+        # some late, from the motion before (their stamps say when they were taken)
+        if self._state == 'dwell' and stamp_seconds(msg.header.stamp) >= self._since:
             p = msg.pose.position
             sample = (p.x, p.y, p.z)
             if all(math.isfinite(v) for v in sample):

@@ -53,6 +53,7 @@ def _run(rclpy_context, tmp_path, tip_of, follow=True, **overrides):
         p_base = tip_of(state['q'])
         p = tracker.rotation.T @ (p_base - tracker.translation) + rng.normal(0, 1e-4, 3)
         em = PoseStamped()
+        em.header.stamp = robot.get_clock().now().to_msg()
         em.pose.position.x, em.pose.position.y, em.pose.position.z = (float(v) for v in p)
         em_pub.publish(em)
 
