@@ -74,6 +74,10 @@ class StackOptions:
     registration_dwell_s: float = 0.8
     library: bool = True
     progress: bool = True
+    # Simulated drives' timeouts for a machine that stalls processes for more than 0.2 s
+    # (shared and overloaded): feedback 0.2 -> 0.6 s, heartbeat 1 -> 2 s, the drives' SYNC /
+    # RPDO timeout 1 -> 2 s. Off by default (the shipped simulation values).
+    relaxed_timeouts: bool = False
     bootstrap_timeout_s: float = 90.0
     extra: dict = field(default_factory=dict)
 
@@ -111,6 +115,10 @@ def experiment_nodes(directory: Path, options: StackOptions) -> list[NodeEntry]:
         files = list(entry.params_files)
         if entry.name == 'can_motor_driver':
             files.append(CONFIG_DIR / 'can_motor_driver_seed002_workspace.yaml')
+            if options.relaxed_timeouts:
+                files.append(_write(params / 'can_motor_driver_timeouts.yaml', _yaml(
+                    'can_motor_driver', {'feedback_timeout_s': 0.6, 'heartbeat_timeout_s': 2.0,
+                                         'sim_sync_timeout_s': 2.0})))
             out.append(NodeEntry('registration', 'registration',
                                  (CONFIG_DIR / 'registration.yaml',
                                   _write(params / 'registration.yaml',
@@ -424,6 +432,9 @@ def main(argv=None) -> int:
                         help='seconds of tracker samples per registration station')
     parser.add_argument('--em-noise', type=float, default=5e-4,
                         help='simulated tracker noise, m per axis (seed-like: 0.5 mm)')
+    parser.add_argument('--relaxed-timeouts', action='store_true',
+                        help='simulated drives: feedback 0.6 s, heartbeat and SYNC 2 s (for a '
+                             'shared machine whose stalls fault the shipped 0.2 / 1 s)')
     parser.add_argument('--no-library', action='store_true',
                         help='skip the library experiment beside the stack run')
     parser.add_argument('--no-progress', action='store_true')
@@ -451,7 +462,8 @@ def main(argv=None) -> int:
                            em_position_std=args.em_noise,
                            registration_stations=args.registration_stations,
                            registration_dwell_s=args.registration_dwell,
-                           library=not args.no_library, progress=not args.no_progress)
+                           library=not args.no_library, progress=not args.no_progress,
+                           relaxed_timeouts=args.relaxed_timeouts)
     args.output.mkdir(parents=True, exist_ok=True)
     outcome = run_stack(args.output, options)
     (args.output / 'run.json').write_text(json.dumps(outcome, indent=1), encoding='utf-8')
