@@ -64,7 +64,8 @@ class StackOptions:
     laps: int = 5                              # square: laps per run
     adaptive_laps: int = 2                     # circle: laps per adaptive phase
     runs: tuple = ('fixed', 'adaptive')        # square: which runs
-    settle_s: float = 5.0                      # robot to the start of the path
+    settle_s: float = 5.0                      # robot to the start of the path, at least
+    settle_timeout_s: float = 60.0             # ... and at most (until it is there)
     # Where the simulated tracker sits: p_base = R p_tracker + t (sim_robot's truth).
     # 93.8 deg about the axis (0.25, 0.25, 0.93): a tracker lying tilted beside the robot
     tracker_quaternion: tuple = (0.1830127, 0.1830127, 0.6830127, 0.6830127)
@@ -318,6 +319,25 @@ def _start_path(session: StackSession, options: StackOptions) -> None:
     # after the registration's joint-space motion teleop holds until engaged again
     session.call('/teleop/engage', SetBool, timeout_s=30.0, data=True)
     session.spin_for(options.settle_s)
+    # The robot may need longer: teleop's cold-start IK gives rotations within a turn of
+    # zero, and a robot wound up by laps around its axis unwinds at the velocity limit (the
+    # tip then circles the axis, tens of mm off). Wait until teleop's measured tip is within
+    # 5 mm of the goal in three statuses in a row (the nominal model misses the square's
+    # corner by 2-4 mm, so not closer).
+    waited, streak = options.settle_s, 0
+    while streak < 3 and waited < options.settle_timeout_s:
+        session.spin_for(1.0)
+        waited += 1.0
+        status = session.probe.latest.get('teleop')
+        values = {kv.key: kv.value for kv in status.values} if status is not None else {}
+        try:
+            streak = streak + 1 if float(values.get('tip_error_m', 'nan')) < 5e-3 else 0
+        except ValueError:
+            streak = 0
+    session.event(event='at_start', settled=streak >= 3, waited_s=waited)
+    if streak < 3:
+        print(f'[experiment] the robot did not settle at the start within {waited:.0f} s; '
+              'starting anyway (recorded in the bag)', file=sys.stderr, flush=True)
     session.call('/haptic_sim/hold', SetBool, data=False)
 
 
