@@ -35,7 +35,11 @@ def run_dir(tmp_path_factory):
     result = subprocess.run(
         ['ctr-experiment', 'stack', 'square', '--output', str(out), '--laps', '1',
          '--runs', 'adaptive', '--registration-stations', '8', '--registration-dwell', '0.5',
-         '--em-noise', '1e-4', '--settle', '3', '--no-library', '--no-progress'],
+         '--em-noise', '1e-4', '--settle', '3', '--no-library', '--no-progress',
+         # the shared 2-core machine stalls the simulated drives' process past the shipped
+         # 0.2 s feedback timeout (a driver fault, which the runner reports and stops on);
+         # what this test checks (registration, bag, report) does not depend on it
+         '--relaxed-timeouts'],
         capture_output=True, text=True, timeout=240)
     assert result.returncode == 0, result.stderr[-4000:]
     return out

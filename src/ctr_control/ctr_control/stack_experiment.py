@@ -254,6 +254,8 @@ def run_protocol(session: StackSession, options: StackOptions) -> None:
         session.event(event='registration_end', success=bool(response and response.success),
                       message=getattr(response, 'message', 'no answer'))
     print(f'[experiment] registration: {response.message}', file=sys.stderr, flush=True)
+    # teleop takes the joint-goal stream for ended after its joint_goal_timeout_s (0.5 s)
+    session.spin_for(1.0)
     if options.experiment == 'square':
         for run in options.runs:
             adapt = run == 'adaptive'

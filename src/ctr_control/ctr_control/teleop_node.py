@@ -220,11 +220,13 @@ class TeleopNode(Node):
             self.controller.counters.last_problem = f'model version {msg.version} rejected: {exc}'
 
     def _on_engage(self, request, response):
-        if request.data and self._joint_goal is not None:
+        if request.data and self._joint_goal is not None and \
+                self._now() - self._joint_goal_time <= self.params.joint_goal_timeout_s:
             response.success = False
             response.message = 'cannot engage: a joint-space motion (~/joint_goal) is running'
             return response
         if request.data:
+            self._joint_goal = None           # the joint-goal stream has ended
             reason = self.controller.engage(self._haptic_position)
             response.success = reason is None
             response.message = 'engaged' if reason is None else f'cannot engage: {reason}'
