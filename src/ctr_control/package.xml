@@ -19,13 +19,11 @@
   <exec_depend>python3-filterpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <!-- ROS 2 bags (MCAP) of the stack experiments, without a ROS install: PyPI rosbags -->
-  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-rosbags</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <!-- the bags read back with Foxglove's MCAP library (PyPI mcap, mcap-ros2-support) -->
-  <test_depend>python3-mcap-pip</test_depend>
-  <test_depend>python3-mcap-ros2-support-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 import json
+import os
 from pathlib import Path
 import threading
 
@@ -38,14 +39,11 @@ def typestore():
 
 
 def _interface_text(package: str, relative: str) -> str:
-    """Text of an interface file: the installed package's share, else the source tree."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        path = Path(get_package_share_directory(package)) / relative
-        if path.is_file():
+    """Text of an interface file: the installed package's share (AMENT_PREFIX_PATH), else src."""
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        path = Path(prefix) / 'share' / package / relative
+        if prefix and path.is_file():
             return path.read_text(encoding='utf-8')
-    except (ImportError, LookupError, ValueError):
-        pass
     return (Path(__file__).resolve().parents[2] / package / relative).read_text(encoding='utf-8')
 
 
