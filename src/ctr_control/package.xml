@@ -21,6 +21,9 @@
   <exec_depend>python3-filterpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <!-- ROS 2 bags (MCAP) of the stack experiments, without a ROS install: PyPI rosbags -->
+  <exec_depend>python3-rosbags</exec_depend>
 
   <exec_depend>python3-yaml</exec_depend>
 

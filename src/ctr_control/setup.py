@@ -26,6 +26,7 @@ setup(
             'teleop = ctr_control.entry_points:teleop',
             'adaptive_estimator = ctr_control.entry_points:adaptive_estimator',
             'shape_estimator = ctr_control.entry_points:shape_estimator',
+            'registration = ctr_control.entry_points:registration',
             'ctr-bringup = ctr_control.bringup:main',
             'ctr-experiment = ctr_control.experiments:main',
         ],
