@@ -131,6 +131,7 @@ def test_joint_effort_source_estimates_the_true_tip_and_refuses_bad_states(rclpy
 
         first_tip = h.node.estimator.last
         published = len(h.tips)
+        dropped_before = h.node.dropped
         bad = [
             (_joint_state(names, joints, [0.01, np.nan, 0.0, 0.0, 0.0], 6 * 10**9),
              'non-finite effort of tube2_rotation'),
@@ -156,11 +157,18 @@ def test_joint_effort_source_estimates_the_true_tip_and_refuses_bad_states(rclpy
             first_tip.tip_position + [0.002, 0.0, 0.0]
         h.tracker.publish(track)
         assert spin_until(h.executor, lambda: len(h.node._tracker_distances) == 1)
+        # the node's 1 Hz diagnostics timer may have reported some of the four drops already
+        # (a slow machine): the status counts those since its last report
+        in_window = h.node.dropped - h.node._dropped_seen
+        assert 0 <= in_window <= 4 and h.node.dropped - dropped_before == 4
         estimates, tracker = h.node._diagnostics()
         # (the rate in this short window is an ERROR of its own: no OK either way)
         assert _level(estimates) >= _level(WARN)
-        assert '4 inputs dropped in the window' in estimates.message
-        assert 'without efforts' in estimates.message
+        if in_window:
+            assert f'{in_window} inputs dropped in the window' in estimates.message
+            assert 'without efforts' in estimates.message
+        else:
+            assert 'inputs dropped' not in estimates.message
         values = _values(estimates)
         assert float(values['solve_p99_s']) > 0 and values['torque_source'] == 'joint_effort'
         assert _level(tracker) == _level(OK)
