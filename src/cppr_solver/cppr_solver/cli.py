@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-import json
 import math
 import os
 from pathlib import Path
@@ -16,6 +15,7 @@ import sys
 
 import numpy as np
 
+from ctr_models import json_util as strict_json
 from ctr_models.cli_util import float_list, join_negative_values
 
 __all__ = ['build_parser', 'main']
@@ -101,17 +101,6 @@ def _error(message: str) -> int:
     return EXIT_INVALID
 
 
-def _strict_json(value) -> str:
-    """Return strict JSON (no bare NaN/Infinity, which parsers outside Python reject): null."""
-    def strict(v):
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        if isinstance(v, dict):
-            return {k: strict(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [strict(x) for x in v]
-        return v
-    return json.dumps(strict(value), indent=1, allow_nan=False)
 
 
 def _solver(args):
@@ -136,7 +125,7 @@ def _cmd_solve(args) -> int:
         out = res.to_dict()
         out['paper_coefficients'] = solver.paper_coefficients(res)
         out['build_time_s'] = res.build_time_s
-        print(_strict_json(out))
+        print(strict_json.dumps(out, indent=1))
     else:
         _print_result(res)
     return EXIT_OK if res.success else EXIT_NOT_CONVERGED
@@ -208,7 +197,7 @@ def _cmd_sweep(args) -> int:
     _plot_shapes(results, args.plot, solver.case.name)
     print(f'plot: {args.plot}')
     if args.json:
-        Path(args.json).write_text(_strict_json([r.to_dict() for r in results]))
+        Path(args.json).write_text(strict_json.dumps([r.to_dict() for r in results], indent=1))
         print(f'results: {args.json}')
     failed = sum(not r.success for r in results)
     if failed:
@@ -253,7 +242,7 @@ def _cmd_bench(args) -> int:
                            baseline_points=args.baseline_points, repeats=args.repeats,
                            progress_bar=not args.no_progress)
     if args.json:
-        Path(args.json).write_text(_strict_json(report))
+        Path(args.json).write_text(strict_json.dumps(report, indent=1))
     failures = sum(c['failures'] for c in report['cases'])
     return EXIT_OK if failures == 0 else EXIT_NOT_CONVERGED
 

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 from collections import defaultdict
 from dataclasses import dataclass, field
-import json
 import math
 import os
 from pathlib import Path
@@ -31,6 +30,7 @@ import time
 
 import numpy as np
 
+from ctr_models import json_util as strict_json
 from ctr_models.timing import machine_description
 from ctr_models.yaml_util import safe_load as yaml12_load
 
@@ -448,15 +448,5 @@ def write_report(report: dict, path: Path | None) -> None:
     """Print the table; write the JSON (strict: NaN becomes null) to ``path`` if given."""
     print(format_report(report), flush=True)
     if path is not None:
-        path.write_text(json.dumps(_strict(report), indent=2) + '\n')
+        path.write_text(strict_json.dumps(report, indent=2) + '\n')
         print(f'[bench] JSON written to {path}', file=sys.stderr, flush=True)
-
-
-def _strict(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _strict(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_strict(v) for v in value]
-    return value

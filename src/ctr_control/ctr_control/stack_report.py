@@ -33,6 +33,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from ctr_control.experiments import SEED_CIRCLE, SEED_SQUARE, CirclePhase
+from ctr_models import json_util as strict_json
 from ctr_models.trajectories import CircleTrajectory, SquareTrajectory
 
 MM = 1e3
@@ -448,21 +449,7 @@ def main(argv=None) -> int:
         for path in write_figures(stack, obj, args.directory, args.figure):
             print(f'[report] wrote {path}', file=sys.stderr)
     if args.json:
-        print(json.dumps(_strict(obj)))
+        print(strict_json.dumps(obj))
     else:
         print(format_tables(obj, stack['experiment']))
     return 0
-
-
-def _strict(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _strict(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_strict(v) for v in value]
-    if isinstance(value, (np.floating,)):
-        return _strict(float(value))
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    return value
