@@ -46,6 +46,11 @@ can_motor_driver:
     auto_enable: true              # simulation: enable once started (a robot: use ~/enable)
     fault_on_error_frame: true
     simulate_amplifiers: true
+    # the simulated amplifiers stand in for hardware, which no controller preempts: above
+    # teleop (80), below the motor loop (90); at the normal scheduler they starved on a
+    # loaded machine and ran old velocity commands for tenths of a second (joints 0.5 rad
+    # off their set points, docs/architecture.md)
+    sim_thread_priority: 85
     sim_time_constants_s: [0.004, 0.004, 0.004, 0.004, 0.004]
     sim_acceleration_limits: [30.0, 30.0, 30.0, 0.4, 0.4]
     sim_quick_stop_decelerations: [75.0, 75.0, 75.0, 1.0, 1.0]

@@ -70,7 +70,7 @@ class CanMotorDriverNode(Node):
 
     def __init__(self, parameter_overrides=None):
         super().__init__(self.NODE_NAME, parameter_overrides=parameter_overrides or [])
-        p = declare_parameters(self, self.PARAMETERS)
+        p = self.params = declare_parameters(self, self.PARAMETERS)
         values = vars(p)
         try:
             self.config = driver_config_from_parameters(values)
@@ -116,7 +116,7 @@ class CanMotorDriverNode(Node):
                                       timing_window=PERIOD_WINDOW)
         if self.bank is not None:
             self.bank.power_on()
-            self.bank.start()
+            self.bank.start(thread_setup=self._setup_sim_thread)
         self.driver.start()
         self.runner.start()
         self.get_logger().info(f'{self.driver.bus_load.format()}; interface '
@@ -279,6 +279,12 @@ class CanMotorDriverNode(Node):
         self.get_logger().info(f'shutdown: last set point received has stamp '
                                f'{msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}, '
                                f'largest velocity {speed:.3g}')
+
+    def _setup_sim_thread(self) -> None:
+        """On the simulated amplifiers' thread: their priority (hardware's stand-in)."""
+        p = self.params
+        for problem in apply_realtime(p.sim_thread_priority, p.cpu_affinity, False):
+            self.get_logger().warning(f'simulated amplifiers: {problem}')
 
     def _setup_loop_thread(self) -> None:
         """On the motor-loop thread: its real-time priority, CPUs, memory lock."""

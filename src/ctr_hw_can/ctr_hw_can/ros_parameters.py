@@ -112,6 +112,9 @@ def _timing_specs() -> tuple[ParameterSpec, ...]:
         ParameterSpec('fault_on_error_frame', True, 'a CAN error frame stops all motion'),
         ParameterSpec('simulate_amplifiers', False, 'run simulated amplifiers in this process '
                       'on the same bus (how the stack runs without hardware)'),
+        ParameterSpec('sim_thread_priority', 0, 'SCHED_FIFO priority of the in-process '
+                      "simulated amplifiers' thread (0: normal scheduler): they stand in for "
+                      'hardware, which no controller preempts', min=0, max=99),
         ParameterSpec('diagnostics_period_s', 1.0, 'period of /diagnostics, s', min=0.1,
                       max=60.0),
     )

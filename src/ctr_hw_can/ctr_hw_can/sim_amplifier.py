@@ -366,12 +366,16 @@ class SimulatedAmplifierBank:
         """Return every amplifier's true velocity in joint units per second."""
         return [a.joint_velocity for a in self.amplifiers]
 
-    def start(self) -> None:
-        """Run the bank on a background thread (wall-clock time)."""
+    def start(self, thread_setup: Callable[[], None] | None = None) -> None:
+        """Run the bank on a background thread (wall-clock time).
+
+        ``thread_setup`` runs first on that thread (e.g. its real-time priority).
+        """
         if self._thread is not None:
             return
         self._running = True
-        self._thread = threading.Thread(target=self._run, name='sim-amplifiers', daemon=True)
+        self._thread = threading.Thread(target=self._run, args=(thread_setup,),
+                                        name='sim-amplifiers', daemon=True)
         self._thread.start()
 
     def stop(self) -> None:
@@ -381,7 +385,9 @@ class SimulatedAmplifierBank:
             self._thread.join(timeout=1.0)
             self._thread = None
 
-    def _run(self) -> None:
+    def _run(self, thread_setup: Callable[[], None] | None = None) -> None:
+        if thread_setup is not None:
+            thread_setup()
         while self._running:
             now = self.clock()
             wait = min([a.next_event_time for a in self.amplifiers] + [now + 0.005]) - now
