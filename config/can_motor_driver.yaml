@@ -7,27 +7,16 @@ can_motor_driver:
     interface: virtual             # python-can interface ('socketcan' for can0 / vcan0)
     channel: ctr_can
     bitrate: 1000000               # bit/s
-    joint_names: [tube1_rotation, tube2_rotation, tube3_rotation, outer_translation, tube3_translation]
-    node_ids: [1, 2, 3, 4, 5]
-    joint_kinds: [rotation, rotation, rotation, translation, translation]
-    # Scaling: rotation counts/rad = counts_per_rev * gear / (2 pi); translation counts/m =
-    # counts_per_rev * gear / pitch. Assumed lab values (the seed gives none).
-    encoder_counts_per_rev: [4096.0, 4096.0, 4096.0, 4096.0, 4096.0]
-    gear_ratios: [19.0, 19.0, 19.0, 1.0, 1.0]
-    lead_screw_pitches_m: [0.0, 0.0, 0.0, 0.002, 0.002]
-    position_offsets: [0.0, 0.0, 0.0, 0.0, 0.0]       # joint value at encoder count 0
-    # Limits enforced in the driver (rad, m). Translations: insertion z in [0, 0.1] m
-    # (ctr_models.joints), tube 3 carriage z + l_3 with l_3 <= 86.39 mm (Table I).
-    # Rotations: the tubes have no cable wrap, and following a path around the robot's axis
-    # (seed 002's square is centred on it) winds the assembly rotation one turn per lap, so the
-    # rotation limits are wide (+-1000 rad); they guard against runaway, not against wrap.
-    position_min: [-1000.0, -1000.0, -1000.0, 0.0, 0.0]
-    position_max: [1000.0, 1000.0, 1000.0, 0.1, 0.18639]
-    velocity_max: [3.0, 3.0, 3.0, 0.02, 0.02]          # rad/s, m/s
-    acceleration_max: [15.0, 15.0, 15.0, 0.2, 0.2]     # rad/s^2, m/s^2
+    # The robot and its bus as data (one place for joint names, limits, scaling, node ids and
+    # device descriptions; docs/ctr_hw_can.md): the per-joint arrays (joint_names, node_ids,
+    # joint_kinds, scaling, position_min/max, velocity_max, acceleration_max) must then be
+    # left out. outer_translation's range is [-0.05, 0.1] m (the operating range).
+    robot_description: robot/seed002.yaml
+    bus_description: bus/seed002.yaml
     position_gains: [25.0, 25.0, 25.0, 25.0, 25.0]     # 1/s
     # 5 drives x (6-byte RPDO1 + 8-byte TPDO1) + SYNC = 1077 bits/cycle, 1292 with worst-case
-    # stuffing: 500 Hz is 65.0 % worst case with heartbeats; the limit (70 %) allows 539 Hz.
+    # stuffing: 500 Hz is 65.0 % worst case with heartbeats (the master's too); the limit (70 %)
+    # allows 538 Hz.
     # A robot runs 500 Hz; the simulated stack shares two cores with seven other processes,
     # so it runs the motor loop at 250 Hz (32.6 % of the bus).
     motor_loop_rate_hz: 250.0
@@ -39,10 +28,35 @@ can_motor_driver:
     # on a robot use heartbeat_timeout_s: 0.35 and feedback_timeout_s: 0.05.
     heartbeat_timeout_s: 1.0
     feedback_timeout_s: 0.2        # simulation on a shared machine: 50 SYNCs at 250 Hz
-    startup_timeout_s: 1.0         # per drive
+    startup_timeout_s: 3.0         # per drive (robot: 1.0; simulation under load: 3.0)
     enable_timeout_s: 0.5
     shutdown_timeout_s: 0.5
     drive_lag_s: 0.004
+    # The master's heartbeat (0x700 + master_node_id), watched by every drive (0x1016) with the
+    # reaction of 0x6007 (1: fault, which quick-stops): a dead master stops the drives.
+    # Robot: master_heartbeat_timeout_s 0.3; simulation 2.0 (process stalls, see above: at
+    # load 16 the simulated drives saw 1 s without the master's heartbeat).
+    master_node_id: 127
+    master_heartbeat_period_s: 0.05
+    master_heartbeat_timeout_s: 2.0
+    abort_connection_option: 1
+    # configuration: per SDO response (canopen's client). Robot: 0.3. Simulation: 2.0 (the
+    # simulated drives answer from a thread of this process; 30 ms a response was the mean
+    # and over 0.5 s the worst seen at load 10-27 on this machine)
+    sdo_timeout_s: 2.0
+    # Runaway protection (docs/ctr_hw_can.md): measured motion against the commanded
+    # velocities; a wrong velocity unit or a broken encoder faults all drives within 20 ms with
+    # the robot's values (runaway_window_s 0.02, runaway_relative_tolerance 0.3). Simulation:
+    # 0.2 s and 1.0, because the simulated drives share this process on a loaded machine and
+    # their sampling instants then jitter by tens of ms (the smoke run tripped at 0.02 / 0.3:
+    # measured 0.39 rad/s against commands of 0.70-0.90 rad/s on two drives at once).
+    runaway_window_s: 0.2
+    runaway_relative_tolerance: 1.0
+    runaway_absolute_tolerance: 0.02
+    # Following error that faults (rad, m; 0: 2 % of velocity_max x 1 s = 0.06 rad, 0.4 mm,
+    # the robot's values). Simulation: wider, since the simulated drives share this process
+    # and the machine (stalls of tens of ms showed following errors of 0.066 rad, 0.55 mm).
+    following_error_windows: [0.2, 0.2, 0.2, 0.002, 0.002]
     auto_enable: true              # simulation: enable once started (a robot: use ~/enable)
     fault_on_error_frame: true
     simulate_amplifiers: true
@@ -58,6 +72,7 @@ can_motor_driver:
     # l_3 = tube3_translation - outer_translation >= 15 mm; docs/ctr_models_mechanics.md).
     sim_initial_positions: [0.0, 3.141592653589793, 0.0, 0.0, 0.015]
     sim_sync_timeout_s: 1.0        # simulated drives fault after this long without SYNC/RPDO
+    sim_factory_defaults: true     # simulated drives start in factory settings: configured by SDO
     true_state_rate_hz: 250.0
     diagnostics_period_s: 1.0
     # Real-time settings of the motor-loop thread (docs/architecture.md, "Real-time settings"):

@@ -11,9 +11,9 @@ Two measurements, both with the simulated amplifiers on python-can's virtual bus
 Command-to-frame latency is the time from ``set_command`` (set point received) to the SYNC
 that makes the RPDO1 frames computed from it take effect (sent right after them).
 
-Supervision timeouts are relaxed (and the simulated drives' SYNC-loss fault is off) so that a
-stall of the process on a shared machine does not end the measurement with a fault; stalls
-show in the period maximum and the overrun count.
+Supervision timeouts and the runaway checks are relaxed (and the simulated drives' SYNC-loss
+fault is off) so that a stall of the process on a shared machine does not end the measurement
+with a fault; stalls show in the period maximum and the overrun count.
 """
 from __future__ import annotations
 
@@ -60,7 +60,9 @@ def _bench_config(rate_hz: float, n_drives: int) -> DriverConfig:
                          f'asked for {n_drives}')
     return DriverConfig(joints=joints, motor_loop_rate_hz=rate_hz, channel=unique_channel(),
                         heartbeat_timeout_s=10.0, feedback_timeout_s=5.0,
-                        enable_timeout_s=5.0, shutdown_timeout_s=5.0)
+                        enable_timeout_s=5.0, shutdown_timeout_s=5.0, sdo_timeout_s=3.0,
+                        startup_timeout_s=5.0, master_heartbeat_timeout_s=10.0,
+                        runaway_window_s=0.2, runaway_relative_tolerance=1.0)
 
 
 def _dynamics(config: DriverConfig) -> list[AmplifierDynamics]:
@@ -121,8 +123,11 @@ def run_realtime(rate_hz: float = 500.0, duration_s: float = 5.0, n_drives: int 
     try:
         bank.power_on()
         bank.start()
-        driver.start()
         runner.start()
+        ok, message = driver.configure()
+        if not ok:
+            raise RuntimeError(message)
+        driver.start()
         if not _wait(lambda: driver.phase is not Phase.STARTING, 10.0) or \
                 driver.phase is not Phase.RUNNING:
             raise RuntimeError(f'start-up failed: {driver.startup_error or driver.phase}')
@@ -214,6 +219,94 @@ def summarize_format(label: str, median: float, p99: float, maximum: float, coun
                          mean=math.nan).format(label)
 
 
+def run_configuration(runs: int = 5, n_drives: int = 5
+                      ) -> tuple[TimingSummary, TimingSummary, int]:
+    """Configure factory-settings simulated drives by SDO (canopen) in real time.
+
+    ``runs`` times; returns (per-drive configuration time, per-SDO transfer time, transfers
+    a drive). Both sides on threads (motor-loop runner receiving, amplifier bank answering), as in
+    the node.
+    """
+    per_drive, per_sdo, transfers = [], [], 0
+    for _ in range(runs):
+        config = _bench_config(500.0, n_drives)
+        driver_bus = can.Bus(interface='virtual', channel=config.channel)
+        sim_bus = can.Bus(interface='virtual', channel=config.channel)
+        bank = SimulatedAmplifierBank.for_joints(sim_bus, config.joints, _dynamics(config),
+                                                 sync_timeout_s=0.0, factory_defaults=True)
+        driver = MotorDriver(config, driver_bus)
+        runner = MotorLoopRunner(driver)
+        try:
+            bank.power_on()
+            bank.start()
+            runner.start()
+            ok, message = driver.configure()
+            if not ok:
+                raise RuntimeError(message)
+            for drive in driver.drives:
+                per_drive.append(drive.setup.duration_s)
+                per_sdo.append(drive.setup.duration_s / drive.setup.sdo_transfers)
+                transfers = drive.setup.sdo_transfers
+        finally:
+            runner.stop()
+            bank.stop()
+            driver_bus.shutdown()
+            sim_bus.shutdown()
+    return summarize(per_drive), summarize(per_sdo), transfers
+
+
+def run_codec_comparison(frames: int = 20000) -> dict[str, TimingSummary]:
+    """Time one feedback frame through the project's codec and through canopen's PDO map.
+
+    Decode: ``FrameDecoder.decode`` of an 8-byte TPDO1 against canopen's
+    ``PdoMap.on_message`` plus reading the three variables; encode: ``encode_command``
+    against setting canopen's RPDO variables and building the frame (``PdoMap.data``).
+    """
+    import canopen
+
+    from ctr_hw_can import codec
+    from ctr_hw_can.config import default_eds_path
+
+    node = canopen.RemoteNode(1, str(default_eds_path()))
+    tpdo = node.tpdo[1]
+    tpdo.clear()
+    for index in (0x6041, 0x6064, 0x6077):
+        tpdo.add_variable(index)
+    tpdo.cob_id, tpdo.enabled = 0x181, True
+    rpdo = node.rpdo[1]
+    rpdo.clear()
+    for index in (0x6040, 0x60FF):
+        rpdo.add_variable(index)
+    message = codec.encode_feedback(1, 0x0637, 123456, -25)
+    data = bytes(message.data)
+    decoder = codec.FrameDecoder([1])
+    perf = time.perf_counter
+    own_decode, co_decode, own_encode, co_encode = [], [], [], []
+    for k in range(frames):
+        t0 = perf()
+        frame = decoder.decode(message)
+        _ = (frame.statusword, frame.position, frame.torque)
+        t1 = perf()
+        tpdo.on_message(0x181, data, 0.0)
+        _ = (tpdo[0].raw, tpdo[1].raw, tpdo[2].raw)
+        t2 = perf()
+        codec.encode_command(1, 0x000F, k)
+        t3 = perf()
+        rpdo[0].raw = 0x000F
+        rpdo[1].raw = k
+        can.Message(arbitration_id=0x201, data=rpdo.data, is_extended_id=False)
+        t4 = perf()
+        own_decode.append(t1 - t0)
+        co_decode.append(t2 - t1)
+        own_encode.append(t3 - t2)
+        co_encode.append(t4 - t3)
+    skip = min(100, frames // 10)
+    return {'TPDO1 decode, own codec': summarize(own_decode[skip:]),
+            'TPDO1 decode, canopen PdoMap': summarize(co_decode[skip:]),
+            'RPDO1 encode, own codec': summarize(own_encode[skip:]),
+            'RPDO1 encode, canopen PdoMap': summarize(co_encode[skip:])}
+
+
 def main_bench(rate_hz: float, duration_s: float, n_drives: int, command_rate_hz: float,
                cycles: int, mode: str) -> str:
     """Run the requested benchmark(s) and return the report."""
@@ -226,4 +319,14 @@ def main_bench(rate_hz: float, duration_s: float, n_drives: int, command_rate_hz
     if mode in ('realtime', 'both'):
         result = run_realtime(rate_hz, duration_s, n_drives, command_rate_hz)
         lines.append(format_realtime(result, duration_s, command_rate_hz))
+    if mode == 'config':
+        drive, sdo, transfers = run_configuration(n_drives=n_drives)
+        lines.append(f'configuration by SDO (canopen client, factory-settings simulated drives, '
+                     f'real time, {transfers} transfers a drive):')
+        lines.append('  ' + drive.format('one drive'))
+        lines.append('  ' + sdo.format('one SDO transfer (drive time / transfers)'))
+    if mode == 'codec':
+        lines.append('one frame, own codec against canopen (the motor-loop path):')
+        for label, summary in run_codec_comparison().items():
+            lines.append('  ' + summary.format(label, 'us'))
     return '\n'.join(lines)

@@ -8,8 +8,10 @@ bits (Davis et al., "Controller Area Network (CAN) schedulability analysis", 200
 which is 17-22 % for 0-8 data bytes. The limit check uses the design card's 20 %.
 
 One motor cycle puts on the bus: one SYNC (0 bytes), one RPDO1 command (6 bytes) and one
-TPDO1 feedback (8 bytes) per drive. Each drive also sends a 1-byte heartbeat per heartbeat
-period. For five drives: 47 + 5 * (95 + 111) = 1,077 bits a cycle, 1,292 with stuffing.
+TPDO1 feedback per drive (8 bytes by default: statusword, position, torque actual; the bus
+description may map other objects). Each drive also sends a 1-byte heartbeat per heartbeat
+period, and the master one per master heartbeat period. For five drives: 47 + 5 * (95 + 111)
+= 1,077 bits a cycle, 1,292 with stuffing.
 """
 from __future__ import annotations
 
@@ -58,11 +60,14 @@ def exact_worst_case_frame_bits(data_bytes: int) -> int:
     return FRAME_OVERHEAD_BITS + 8 * data_bytes + (stuffed - 1) // 4
 
 
-def motor_cycle_frames(n_drives: int) -> list[int]:
+def motor_cycle_frames(n_drives: int, tpdo_lengths: Sequence[int] | None = None) -> list[int]:
     """Return the data lengths of the frames one motor cycle sends: SYNC, RPDO1s, TPDO1s."""
     if n_drives < 1:
         raise ValueError(f'n_drives: need at least one drive, got {n_drives}')
-    return [SYNC_LENGTH] + [RPDO1_LENGTH] * n_drives + [TPDO1_LENGTH] * n_drives
+    tpdos = list(tpdo_lengths) if tpdo_lengths is not None else [TPDO1_LENGTH] * n_drives
+    if len(tpdos) != n_drives:
+        raise ValueError(f'tpdo_lengths: one per drive ({n_drives}), got {len(tpdos)}')
+    return [SYNC_LENGTH] + [RPDO1_LENGTH] * n_drives + tpdos
 
 
 def traffic_bits(frame_lengths: Sequence[int], worst_case_stuffing: bool = False) -> float:
@@ -102,7 +107,8 @@ class BusLoadReport:
 
 def bus_load(n_drives: int, motor_loop_rate_hz: float, bitrate: float = 1_000_000,
              heartbeat_period_s: float = 0.1,
-             limit: float = DEFAULT_LOAD_LIMIT) -> BusLoadReport:
+             limit: float = DEFAULT_LOAD_LIMIT, tpdo_lengths: Sequence[int] | None = None,
+             master_heartbeat_period_s: float = 0.0) -> BusLoadReport:
     """Return the bus load of ``n_drives`` at ``motor_loop_rate_hz`` (heartbeats included)."""
     if not motor_loop_rate_hz > 0:
         raise ValueError(f'motor_loop_rate_hz: must be > 0, got {motor_loop_rate_hz}')
@@ -112,11 +118,13 @@ def bus_load(n_drives: int, motor_loop_rate_hz: float, bitrate: float = 1_000_00
         raise ValueError(f'heartbeat_period_s: must be > 0, got {heartbeat_period_s}')
     if not 0 < limit <= 1:
         raise ValueError(f'bus_load_limit: must be in (0, 1], got {limit}')
-    frames = motor_cycle_frames(n_drives)
+    frames = motor_cycle_frames(n_drives, tpdo_lengths)
     per_cycle = traffic_bits(frames)
     per_cycle_worst = traffic_bits(frames, worst_case_stuffing=True)
-    periodic = n_drives * frame_bits(HEARTBEAT_LENGTH) / heartbeat_period_s
-    periodic_worst = n_drives * frame_bits(HEARTBEAT_LENGTH, True) / heartbeat_period_s
+    beats = n_drives / heartbeat_period_s + (
+        1.0 / master_heartbeat_period_s if master_heartbeat_period_s > 0 else 0.0)
+    periodic = beats * frame_bits(HEARTBEAT_LENGTH)
+    periodic_worst = beats * frame_bits(HEARTBEAT_LENGTH, True)
     max_rate = max(0.0, (limit * bitrate - periodic_worst) / per_cycle_worst)
     return BusLoadReport(
         n_drives=n_drives, motor_loop_rate_hz=float(motor_loop_rate_hz), bitrate=float(bitrate),
@@ -129,9 +137,11 @@ def bus_load(n_drives: int, motor_loop_rate_hz: float, bitrate: float = 1_000_00
 
 def check_bus_load(n_drives: int, motor_loop_rate_hz: float, bitrate: float = 1_000_000,
                    heartbeat_period_s: float = 0.1,
-                   limit: float = DEFAULT_LOAD_LIMIT) -> BusLoadReport:
+                   limit: float = DEFAULT_LOAD_LIMIT, tpdo_lengths: Sequence[int] | None = None,
+                   master_heartbeat_period_s: float = 0.0) -> BusLoadReport:
     """Return :func:`bus_load`'s report, or raise :class:`BusLoadError` over the limit."""
-    report = bus_load(n_drives, motor_loop_rate_hz, bitrate, heartbeat_period_s, limit)
+    report = bus_load(n_drives, motor_loop_rate_hz, bitrate, heartbeat_period_s, limit,
+                      tpdo_lengths, master_heartbeat_period_s)
     if not report.within_limit:
         raise BusLoadError(
             'motor_loop_rate_hz',

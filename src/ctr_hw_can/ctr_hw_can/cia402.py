@@ -1,9 +1,9 @@
 """CANopen (CiA 301) and drive profile (CiA 402) constants and state logic.
 
-Only the subset the CTR driver uses is here: NMT, SYNC, EMCY, heartbeat, expedited SDO,
-one receive PDO (controlword 0x6040 + target velocity 0x60FF) and one transmit PDO
-(statusword 0x6041 + position actual value 0x6064 + current actual value 0x6078) per drive,
-in profile velocity mode (0x6060 = 3).
+Only the subset the CTR driver uses is here: NMT, SYNC, EMCY, heartbeat, SDO abort codes,
+the objects the start-up configuration writes, one receive PDO (controlword 0x6040 + target
+velocity 0x60FF) and the transmit PDOs (statusword 0x6041, position actual value 0x6064,
+optionally torque actual value 0x6077) per drive, in profile velocity mode (0x6060 = 3).
 
 The master side uses :func:`decode_statusword` and :func:`controlword_toward`; the drive side
 (the simulated amplifier) uses :func:`apply_controlword` and :func:`statusword_for`.
@@ -27,17 +27,78 @@ MAX_NODE_ID = 127
 
 # --- Object dictionary indices used --------------------------------------------------------
 OD_DEVICE_TYPE = 0x1000
+OD_ERROR_REGISTER = 0x1001
+OD_DEVICE_NAME = 0x1008               # visible string
+OD_CONSUMER_HEARTBEAT = 0x1016        # array of u32: node id << 16 | time ms
 OD_HEARTBEAT_PRODUCER_TIME = 0x1017   # u16, ms
+OD_IDENTITY = 0x1018                  # 1 vendor-ID, 2 product code, 3 revision, 4 serial
+OD_RPDO_COMM = 0x1400                 # + n - 1
+OD_RPDO_MAP = 0x1600
+OD_TPDO_COMM = 0x1800
+OD_TPDO_MAP = 0x1A00
+OD_ABORT_CONNECTION = 0x6007          # i16: 0 none, 1 fault, 2 disable voltage, 3 quick stop
+OD_ERROR_CODE = 0x603F
 OD_CONTROLWORD = 0x6040               # u16
 OD_STATUSWORD = 0x6041                # u16
 OD_MODES_OF_OPERATION = 0x6060        # i8
 OD_MODES_OF_OPERATION_DISPLAY = 0x6061
 OD_POSITION_ACTUAL = 0x6064           # i32, counts
 OD_VELOCITY_ACTUAL = 0x606C           # i32, counts/s
+OD_FOLLOWING_ERROR_WINDOW = 0x6065    # u32, position units
+OD_FOLLOWING_ERROR_TIMEOUT = 0x6066   # u16, ms
+OD_RATED_TORQUE = 0x6076              # u32, mN m
+OD_TORQUE_ACTUAL = 0x6077             # i16, per mille of rated torque
 OD_CURRENT_ACTUAL = 0x6078            # i16, per mille of rated current
-OD_TARGET_VELOCITY = 0x60FF           # i32, counts/s
+OD_SOFTWARE_POSITION_LIMIT = 0x607D   # 1 min, 2 max: i32 position units
+OD_MAX_PROFILE_VELOCITY = 0x607F      # u32, velocity units
+OD_PROFILE_ACCELERATION = 0x6083      # u32
+OD_PROFILE_DECELERATION = 0x6084
+OD_QUICK_STOP_DECELERATION = 0x6085
+OD_SI_UNIT_VELOCITY = 0x60A9          # u32: prefix, unit, denominator, 0
+OD_TARGET_VELOCITY = 0x60FF           # i32, velocity units
+OD_SUPPORTED_DRIVE_MODES = 0x6502     # u32 bit field, bit 2 = profile velocity
 
 MODE_PROFILE_VELOCITY = 3
+SUPPORTS_PROFILE_VELOCITY = 0x00000004
+DEVICE_PROFILE_402 = 0x0192           # low 16 bits of 0x1000
+PDO_INVALID = 0x80000000              # COB-ID bit 31: PDO does not exist / is not valid
+PDO_NO_RTR = 0x40000000
+
+# 0x60A9 (CiA 402-2, SI unit notation of CiA 303-2): prefix (10^p, signed byte) << 24 |
+# unit << 16 | denominator << 8. 0xB5 'inc' (increments), 0xB4 'rev', 0x03 s, 0x47 min.
+SI_UNIT_INC_PER_S = 0x00B50300
+SI_UNIT_RPM = 0x00B44700
+UNIT_INC = 0xB5
+UNIT_REV = 0xB4
+DENOMINATOR_S = 0x03
+DENOMINATOR_MIN = 0x47
+
+
+def si_velocity_unit(unit: str, exponent: int = 0) -> int:
+    """Return the 0x60A9 value of ``unit`` ('inc/s' or 'rpm') times 10^exponent."""
+    if not -128 <= exponent <= 127:
+        raise ValueError(f'exponent: must fit a signed byte, got {exponent}')
+    base = {'inc/s': SI_UNIT_INC_PER_S, 'rpm': SI_UNIT_RPM}.get(unit)
+    if base is None:
+        raise ValueError(f"unit: expected 'inc/s' or 'rpm', got {unit!r}")
+    return ((exponent & 0xFF) << 24) | base
+
+
+def counts_per_s_per_velocity_unit(si_unit: int, counts_per_motor_rev: float) -> float:
+    """Return the counts/s that one velocity unit of a drive whose 0x60A9 is ``si_unit`` is.
+
+    Raises ValueError for a unit other than inc/s or rev/min (with any prefix).
+    """
+    prefix = (si_unit >> 24) & 0xFF
+    exponent = prefix - 256 if prefix > 127 else prefix
+    unit, denominator = (si_unit >> 16) & 0xFF, (si_unit >> 8) & 0xFF
+    scale = 10.0 ** exponent
+    if (unit, denominator) == (UNIT_INC, DENOMINATOR_S):
+        return scale
+    if (unit, denominator) == (UNIT_REV, DENOMINATOR_MIN):
+        return scale * counts_per_motor_rev / 60.0
+    raise ValueError(f'0x60A9 = 0x{si_unit:08X}: only inc/s and rev/min (with a prefix) '
+                     'are supported')
 
 # --- NMT ----------------------------------------------------------------------------------
 
@@ -68,17 +129,50 @@ SDO_UPLOAD_REQUEST = 0x40
 SDO_UPLOAD_RESPONSE = {0x4F: 1, 0x4B: 2, 0x47: 3, 0x43: 4}    # scs byte -> data bytes
 SDO_ABORT = 0x80
 
+SDO_ABORT_TOGGLE = 0x05030000            # toggle bit not alternated
+SDO_ABORT_TIMEOUT = 0x05040000
 SDO_ABORT_UNSUPPORTED = 0x05040001        # command specifier not valid or unknown
+SDO_ABORT_WRITE_ONLY = 0x06010001
 SDO_ABORT_READ_ONLY = 0x06010002
 SDO_ABORT_NO_OBJECT = 0x06020000
+SDO_ABORT_NOT_MAPPABLE = 0x06040041
+SDO_ABORT_PDO_LENGTH = 0x06040042
+SDO_ABORT_INCOMPATIBLE = 0x06040043
+SDO_ABORT_LENGTH_HIGH = 0x06070012
+SDO_ABORT_LENGTH_LOW = 0x06070013
+SDO_ABORT_NO_SUBINDEX = 0x06090011
 SDO_ABORT_VALUE_RANGE = 0x06090030
+SDO_ABORT_VALUE_HIGH = 0x06090031
+SDO_ABORT_VALUE_LOW = 0x06090032
+SDO_ABORT_GENERAL = 0x08000000
+SDO_ABORT_DEVICE_STATE = 0x08000022
 
+# CiA 301 table 22 (SDO abort codes)
 SDO_ABORT_TEXT = {
+    SDO_ABORT_TOGGLE: 'toggle bit not alternated',
+    SDO_ABORT_TIMEOUT: 'SDO protocol timed out',
     SDO_ABORT_UNSUPPORTED: 'command specifier not valid or unknown',
+    SDO_ABORT_WRITE_ONLY: 'attempt to read a write-only object',
     SDO_ABORT_READ_ONLY: 'attempt to write a read-only object',
     SDO_ABORT_NO_OBJECT: 'object does not exist in the object dictionary',
-    SDO_ABORT_VALUE_RANGE: 'value range of parameter exceeded',
+    SDO_ABORT_NOT_MAPPABLE: 'object cannot be mapped to the PDO',
+    SDO_ABORT_PDO_LENGTH: 'the number and length of the objects would exceed the PDO length',
+    SDO_ABORT_INCOMPATIBLE: 'general parameter incompatibility',
+    SDO_ABORT_LENGTH_HIGH: 'data type does not match, length of service parameter too high',
+    SDO_ABORT_LENGTH_LOW: 'data type does not match, length of service parameter too low',
+    SDO_ABORT_NO_SUBINDEX: 'sub-index does not exist',
+    SDO_ABORT_VALUE_RANGE: 'invalid value for parameter',
+    SDO_ABORT_VALUE_HIGH: 'value of parameter written too high',
+    SDO_ABORT_VALUE_LOW: 'value of parameter written too low',
+    SDO_ABORT_GENERAL: 'general error',
+    SDO_ABORT_DEVICE_STATE: 'data cannot be transferred or stored because of the present '
+                            'device state',
 }
+
+
+def sdo_abort_text(code: int) -> str:
+    """Return CiA 301's text of an SDO abort code."""
+    return SDO_ABORT_TEXT.get(code, 'abort code not listed in CiA 301')
 
 
 # --- CiA 402 device control ------------------------------------------------------------------
@@ -261,8 +355,11 @@ EMCY_TEXT = {
     0x8120: 'CAN in error passive mode',
     0x8130: 'life guard error or heartbeat error',
     0x8140: 'recovered from bus off',
+    0x8210: 'PDO not processed due to length error',
+    0x8220: 'PDO length exceeded',
     0x8250: 'RPDO timeout',
     0x8611: 'following error',
+    0x8612: 'reference limit (software position limit)',
     0xFF00: 'manufacturer-specific error',
 }
 EMCY_CLASS_TEXT = {

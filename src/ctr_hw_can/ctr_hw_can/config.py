@@ -17,6 +17,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 import math
+import os
+from pathlib import Path
 from typing import Any
 
 from ctr_hw_can import cia402 as co
@@ -25,6 +27,19 @@ from ctr_hw_can.busload import DEFAULT_LOAD_LIMIT
 JOINT_KINDS = ('rotation', 'translation')
 SEED002_JOINT_NAMES = ('tube1_rotation', 'tube2_rotation', 'tube3_rotation',
                        'outer_translation', 'tube3_translation')
+
+
+def config_dir() -> Path:
+    """Return the repository's config/ (``CTR_CONFIG_DIR``, else the source tree's)."""
+    base = os.environ.get('CTR_CONFIG_DIR')
+    if base and Path(base).is_dir():
+        return Path(base)
+    return Path(__file__).resolve().parents[3] / 'config'
+
+
+def default_eds_path() -> Path:
+    """Return the generic CiA 402 velocity drive's EDS (config/devices/)."""
+    return config_dir() / 'devices' / 'cia402_velocity_drive.eds'
 
 
 class ConfigError(ValueError):
@@ -61,6 +76,12 @@ class JointConfig:
     acceleration_max: float            # joint units / s^2 (driver ramps and braking)
     position_gain: float               # 1/s: velocity command per unit position error
     position_offset: float = 0.0       # joint value at encoder count 0
+    following_error_window: float = 0.0   # joint units; 0: 2 % of velocity_max x 1 s
+
+    @property
+    def following_error_limit(self) -> float:
+        """Following error (joint units) that faults the driver (see the runaway check)."""
+        return self.following_error_window or 0.02 * self.velocity_max
 
     @property
     def counts_per_unit(self) -> float:
@@ -69,6 +90,17 @@ class JointConfig:
         if self.kind == 'rotation':
             return per_output_turn / (2.0 * math.pi)
         return per_output_turn / self.lead_screw_pitch_m
+
+    @property
+    def motor_torque_per_effort(self) -> float:
+        """Motor torque (N m) per unit of joint effort (N m at a rotation, N at a carriage).
+
+        Rotation: 1 / gear ratio. Translation: pitch / (2 pi gear ratio) (a lead screw of
+        ``lead_screw_pitch_m`` per output turn). Losses are not modelled (efficiency 1).
+        """
+        if self.kind == 'rotation':
+            return 1.0 / self.gear_ratio
+        return self.lead_screw_pitch_m / (2.0 * math.pi * self.gear_ratio)
 
     def validate(self, prefix: str) -> None:
         """Raise :class:`ConfigError` naming ``prefix``.field for the first bad value."""
@@ -95,6 +127,53 @@ class JointConfig:
                  f'must be below position_max ({self.position_min} >= {self.position_max})')
 
 
+VELOCITY_UNITS = ('inc/s', 'rpm')
+
+
+@dataclass(frozen=True)
+class DriveDescription:
+    """What the bus description says about one drive (see config/bus/seed002.yaml).
+
+    ``vendor_id`` / ``product_code`` / ``revision`` are the identity (0x1018) the device must
+    report (None: not checked; the loader fills them from the EDS). ``feedback`` lists the
+    objects of TPDO1 (statusword and position actual first). ``velocity_unit`` with
+    ``velocity_exponent`` is the unit the driver writes to 0x60A9 and converts 0x60FF to
+    (inc/s: counts per second; rpm: motor revolutions per minute), unless
+    ``configure_velocity_unit`` is false: then the drive is assumed to be in that unit
+    already (a documented conversion for drives whose 0x60A9 is read-only).
+    """
+
+    eds: str = ''                               # '' -> the generic CiA 402 velocity drive
+    vendor_id: int | None = None
+    product_code: int | None = None
+    revision: int | None = None
+    feedback: tuple[int, ...] = (0x6041, 0x6064, 0x6077)
+    velocity_unit: str = 'inc/s'
+    velocity_exponent: int = 0
+    configure_velocity_unit: bool = True
+    rated_torque_mNm: int | None = None         # None: read 0x6076 from the drive
+
+    def validate(self, prefix: str) -> None:
+        """Raise :class:`ConfigError` naming ``prefix``.field for the first bad value."""
+        _require(self.velocity_unit in VELOCITY_UNITS, f'{prefix}.velocity_unit',
+                 f'must be one of {VELOCITY_UNITS}, got {self.velocity_unit!r}')
+        _require(isinstance(self.velocity_exponent, int) and -6 <= self.velocity_exponent <= 6,
+                 f'{prefix}.velocity_exponent', f'must be an integer in -6..6, got '
+                 f'{self.velocity_exponent!r}')
+        _require(len(self.feedback) >= 2 and self.feedback[:2] == (0x6041, 0x6064),
+                 f'{prefix}.feedback', 'must start with 0x6041 (statusword) and 0x6064 '
+                 f'(position actual), got {[hex(i) for i in self.feedback]}')
+        from ctr_hw_can.codec import PdoLayout
+        try:
+            PdoLayout(tuple(self.feedback))
+        except ValueError as error:
+            raise ConfigError(f'{prefix}.feedback', str(error)) from None
+        for name in ('vendor_id', 'product_code', 'revision'):
+            value = getattr(self, name)
+            _require(value is None or (isinstance(value, int) and 0 <= value <= 0xFFFFFFFF),
+                     f'{prefix}.{name}', f'must be an UNSIGNED32 or absent, got {value!r}')
+
+
 @dataclass(frozen=True)
 class DriverConfig:
     """Everything the motor driver needs; see ``config/can_motor_driver.yaml``."""
@@ -115,6 +194,15 @@ class DriverConfig:
     bus_load_limit: float = DEFAULT_LOAD_LIMIT
     auto_enable: bool = False             # enable the drives once start-up succeeds
     fault_on_error_frame: bool = True     # a CAN error frame stops all motion
+    drives: tuple[DriveDescription, ...] = ()   # per joint; () = generic drive for each
+    master_node_id: int = 127             # the master's heartbeat is 0x700 + this
+    master_heartbeat_period_s: float = 0.05   # 0 = the master sends no heartbeat
+    master_heartbeat_timeout_s: float = 0.3   # drives' consumer time (0x1016); 0 = none
+    abort_connection_option: int = 1      # 0x6007: 0 none, 1 fault, 2 disable, 3 quick stop
+    sdo_timeout_s: float = 0.3            # per SDO response during configuration
+    runaway_window_s: float = 0.02        # implausible motion faults within this
+    runaway_relative_tolerance: float = 0.3   # of the commanded velocity (see driver)
+    runaway_absolute_tolerance: float = 0.02  # of velocity_max (see driver)
 
     @property
     def period_s(self) -> float:
@@ -125,6 +213,11 @@ class DriverConfig:
     def joint_names(self) -> tuple[str, ...]:
         """Joint names in drive order."""
         return tuple(j.name for j in self.joints)
+
+    @property
+    def drive_descriptions(self) -> tuple[DriveDescription, ...]:
+        """One description per joint (the generic drive where none was given)."""
+        return self.drives or tuple(DriveDescription() for _ in self.joints)
 
     def validate(self) -> DriverConfig:
         """Return ``self`` or raise :class:`ConfigError` naming the first bad field."""
@@ -155,6 +248,33 @@ class DriverConfig:
                  f'must be a finite number >= 0, got {self.drive_lag_s!r}')
         _require(_finite(self.bus_load_limit) and 0 < self.bus_load_limit <= 1,
                  'bus_load_limit', f'must be in (0, 1], got {self.bus_load_limit!r}')
+        _require(not self.drives or len(self.drives) == len(self.joints), 'drives',
+                 f'needs one description per joint ({len(self.joints)}), got '
+                 f'{len(self.drives)}')
+        for joint, drive in zip(self.joints, self.drive_descriptions):
+            drive.validate(f'drives[{joint.name}]')
+        _require(isinstance(self.master_node_id, int)
+                 and co.MIN_NODE_ID <= self.master_node_id <= co.MAX_NODE_ID
+                 and self.master_node_id not in ids, 'master_node_id',
+                 f'must be in 1..127 and no drive\'s id, got {self.master_node_id!r}')
+        for name in ('master_heartbeat_period_s', 'master_heartbeat_timeout_s'):
+            value = getattr(self, name)
+            _require(_finite(value) and 0 <= value <= 65.535, name,
+                     f'must be in [0, 65.535] s, got {value!r}')
+        if self.master_heartbeat_timeout_s > 0:
+            _require(0 < self.master_heartbeat_period_s < self.master_heartbeat_timeout_s,
+                     'master_heartbeat_timeout_s', 'needs a master heartbeat '
+                     f'(master_heartbeat_period_s {self.master_heartbeat_period_s}) shorter '
+                     'than itself')
+        _require(self.abort_connection_option in (0, 1, 2, 3), 'abort_connection_option',
+                 f'must be 0, 1, 2 or 3, got {self.abort_connection_option!r}')
+        for name in ('sdo_timeout_s', 'runaway_window_s', 'runaway_relative_tolerance',
+                     'runaway_absolute_tolerance'):
+            value = getattr(self, name)
+            _require(_finite(value) and value > 0, name,
+                     f'must be a finite number > 0, got {value!r}')
+        _require(self.runaway_window_s >= 2 * self.period_s, 'runaway_window_s',
+                 f'must cover at least two motor periods ({2 * self.period_s:.4f} s)')
         return self
 
 
@@ -246,8 +366,10 @@ JOINT_ARRAY_PARAMETERS = {
     'acceleration_max': 'acceleration_max',
     'position_gains': 'position_gain',
     'position_offsets': 'position_offset',
+    'following_error_windows': 'following_error_window',
 }
-SCALAR_PARAMETERS = tuple(f.name for f in fields(DriverConfig) if f.name != 'joints')
+SCALAR_PARAMETERS = tuple(f.name for f in fields(DriverConfig)
+                          if f.name not in ('joints', 'drives'))
 DYNAMICS_ARRAY_PARAMETERS = {
     'sim_time_constants_s': 'time_constant_s',
     'sim_acceleration_limits': 'acceleration_limit',
@@ -275,7 +397,7 @@ def joints_from_parameters(values: Mapping[str, Any]) -> tuple[JointConfig, ...]
     for key, attr in JOINT_ARRAY_PARAMETERS.items():
         if key in values:
             columns[attr] = _per_joint(values, key, n)
-        elif attr == 'position_offset':
+        elif attr in ('position_offset', 'following_error_window'):
             columns[attr] = [0.0] * n
         elif defaults is not None:
             columns[attr] = [getattr(j, attr) for j in defaults]
@@ -317,7 +439,8 @@ def driver_config_from_parameters(values: Mapping[str, Any]) -> DriverConfig:
     joints = joints_from_parameters(values)
     config = DriverConfig(joints=joints)
     scalars = {k: values[k] for k in SCALAR_PARAMETERS if k in values}
-    for key in ('bitrate',):
+    integers = ('bitrate', 'master_node_id', 'abort_connection_option')
+    for key in integers:
         if key in scalars:
             scalars[key] = _as_int(scalars[key], key)
     for key in ('auto_enable', 'fault_on_error_frame'):
@@ -327,8 +450,8 @@ def driver_config_from_parameters(values: Mapping[str, Any]) -> DriverConfig:
         if key in scalars:
             scalars[key] = str(scalars[key])
     for key, value in scalars.items():
-        if key not in ('bitrate', 'auto_enable', 'fault_on_error_frame', 'interface',
-                       'channel'):
+        if key not in integers + ('auto_enable', 'fault_on_error_frame', 'interface',
+                                  'channel'):
             scalars[key] = _as_float(value, key)
     return replace(config, **scalars).validate()
 

@@ -1,11 +1,16 @@
-"""The motor driver core: start-up, the motor cycle, safety supervision, shutdown.
+"""The motor driver core: configuration, start-up, the motor cycle, supervision, shutdown.
 
-:class:`MotorDriver` owns one python-can bus and the drives in ``DriverConfig.joints``. It is
-stepped: each :meth:`MotorDriver.step` is one motor cycle
+:class:`MotorDriver` owns one python-can bus and the drives in ``DriverConfig.joints``.
+:meth:`MotorDriver.configure` (blocking) configures every drive by SDO in pre-operational
+(:mod:`ctr_hw_can.configure`, on ``canopen``'s SDO client, whose responses the receive path
+below hands to ``canopen``); :meth:`MotorDriver.start` then brings them to NMT operational.
+The driver is stepped: each :meth:`MotorDriver.step` is one motor cycle
 
 1. read every received frame (TPDO1 feedback of the previous SYNC, heartbeats, EMCY, SDO
    responses, error frames); malformed or unknown frames are counted by reason and ignored;
-2. supervise: heartbeat and feedback timeouts, drive fault states, enable timeout;
+2. supervise: heartbeat and feedback timeouts, drive fault states, enable timeout, and the
+   runaway check (measured velocity against the commanded velocities: see
+   :meth:`MotorDriver._check_runaway`);
 3. compute each drive's controlword and velocity command (position loop, watchdog ramp,
    quick stop under e-stop or fault);
 4. send one RPDO1 per drive, then SYNC (drives apply the RPDO1 and sample their position at
@@ -13,6 +18,8 @@ stepped: each :meth:`MotorDriver.step` is one motor cycle
 
 A runner thread (:mod:`ctr_hw_can.runner`) calls ``step`` at the motor-loop rate in the node;
 tests call it directly with a manual clock. The public methods are thread-safe (one lock).
+Every cycle (from configuration on) also sends the master's heartbeat, which the drives
+consume (0x1016) so that they stop on a dead master (0x6007).
 """
 from __future__ import annotations
 
@@ -20,16 +27,25 @@ import collections
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 import enum
+import itertools
 import math
 import threading
 import time
 
 import can
+import canopen
 
 from ctr_hw_can import cia402 as co
 from ctr_hw_can import codec
 from ctr_hw_can.busload import BusLoadReport, TrafficMeter, check_bus_load
-from ctr_hw_can.config import DriverConfig, JointConfig
+from ctr_hw_can.config import DriveDescription, DriverConfig, JointConfig, default_eds_path
+from ctr_hw_can.configure import (
+    ACCELERATION_FACTOR,
+    ConfigurationError,
+    DriveSetup,
+    configure_drive,
+    load_od,
+)
 from ctr_hw_can.joint_command import CommandError, order_command
 from ctr_hw_can.position_loop import (
     clip_setpoint,
@@ -55,12 +71,14 @@ BUS_DRIVE = 'bus'
 class Phase(enum.Enum):
     """Life cycle of the driver."""
 
-    IDLE = 'idle'            # constructed, start() not called
+    IDLE = 'idle'            # constructed, configure() not called
+    CONFIGURING = 'configuring'   # configuring the drives by SDO (pre-operational)
+    CONFIGURED = 'configured'     # every drive configured, still pre-operational
     STARTING = 'starting'    # bringing drives to NMT operational, one after another
     RUNNING = 'running'      # motor loop active (drives enabled or not)
     STOPPING = 'stopping'    # shutdown: ramping to zero, then disabling
     STOPPED = 'stopped'      # drives disabled and NMT pre-operational
-    FAILED = 'failed'        # start-up failed; reset() retries
+    FAILED = 'failed'        # configuration or start-up failed; reset() retries
 
 
 @dataclass(frozen=True)
@@ -87,6 +105,7 @@ class JointSample:
     names: tuple[str, ...]
     positions: tuple[float, ...]
     velocities: tuple[float, ...]
+    efforts: tuple[float, ...] = ()     # N m (rotations) or N (translations); NaN: no torque
 
 
 @dataclass
@@ -95,6 +114,20 @@ class DriveChannel:
 
     joint: JointConfig
     counts_per_unit: float
+    description: DriveDescription = DriveDescription()
+    units_per_joint_velocity: float = 1.0    # 0x60FF units per joint unit / s (configured)
+    setup: DriveSetup | None = None         # what configuration found; None: not configured
+    effort_per_per_mille: float = math.nan  # joint effort of one per mille of 0x6076
+    effort: float = math.nan
+    commands: collections.deque = None      # velocity commands of consecutive SYNCs (runaway)
+    commands_last_sync: int = 0             # number of the SYNC that applied commands[-1]
+    runaway_strikes: int = 0
+    model_velocity: float = 0.0             # the drive model's velocity (following error)
+    last_dt: float = -1.0                   # the runaway check's cached per-interval terms
+    decay: float = 0.0
+    forget: float = 1.0
+    tolerance: float = 0.0
+    following_error: float = 0.0            # measured travel - modelled travel, joint units
     nmt_state: co.NmtState | None = None
     last_heartbeat: float | None = None
     started: bool = False                   # brought up (NMT started) by this driver
@@ -106,6 +139,7 @@ class DriveChannel:
     sample_time: float | None = None
     last_feedback: float | None = None      # when the last TPDO1 arrived
     unanswered_syncs: int = 0               # SYNCs sent since the last TPDO1
+    answered_sync: int = 0                  # number of the SYNC the last TPDO1 answered
     command: float = 0.0                    # last velocity command, joint units / s
     controlword: int = 0
     target_velocity: int = 0                # counts / s
@@ -119,6 +153,14 @@ class DriveChannel:
     def label(self) -> str:
         """Joint name and node id, for messages."""
         return f'{self.joint.name} (node {self.joint.node_id})'
+
+    def apply_setup(self, setup: DriveSetup) -> None:
+        """Take the units and torque scale that configuration established."""
+        self.setup = setup
+        self.units_per_joint_velocity = self.counts_per_unit / setup.counts_per_velocity_unit
+        if setup.rated_torque_mNm:
+            self.effort_per_per_mille = (setup.rated_torque_mNm * 1e-6
+                                         / self.joint.motor_torque_per_effort)
 
 
 @dataclass
@@ -159,6 +201,9 @@ class DriveStatus:
     velocity: float
     command: float
     heartbeat_age_s: float
+    configured: bool = False
+    effort: float = math.nan
+    following_error: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -186,14 +231,28 @@ class MotorDriver:
     def __init__(self, config: DriverConfig, bus: can.BusABC,
                  clock: Callable[[], float] = time.monotonic):
         self.config = config.validate()
-        self.bus_load = check_bus_load(len(config.joints), config.motor_loop_rate_hz,
-                                       config.bitrate, config.heartbeat_period_s,
-                                       config.bus_load_limit)
+        self.bus_load = check_bus_load(
+            len(config.joints), config.motor_loop_rate_hz, config.bitrate,
+            config.heartbeat_period_s, config.bus_load_limit,
+            [codec.PdoLayout(tuple(d.feedback)).length for d in config.drive_descriptions],
+            config.master_heartbeat_period_s)
         self.bus = bus
         self.clock = clock
-        self.drives = [DriveChannel(j, j.counts_per_unit) for j in config.joints]
+        self._window = max(3, math.ceil(5 * config.drive_lag_s / config.period_s) + 3)
+        self.drives = [DriveChannel(j, j.counts_per_unit, d,
+                                    commands=collections.deque(maxlen=1024))
+                       for j, d in zip(config.joints, config.drive_descriptions)]
         self._by_node = {d.joint.node_id: d for d in self.drives}
-        self.decoder = codec.FrameDecoder(self._by_node, role='master')
+        self.decoder = codec.FrameDecoder(
+            self._by_node, role='master',
+            feedback_layouts={d.joint.node_id: codec.PdoLayout(tuple(d.description.feedback))
+                              for d in self.drives})
+        # canopen (SDO client of the configuration) on the same bus, without a notifier:
+        # the receive path hands it the SDO responses (Network.notify)
+        self.network = canopen.Network(bus)
+        self._remote: dict[int, canopen.RemoteNode] = {}
+        self._next_master_heartbeat = -math.inf
+        self._strikes = max(2, math.floor(config.runaway_window_s / config.period_s / 4))
         self.frame_errors = codec.FrameErrorCounts()
         self.counters = DriverCounters()
         self.traffic = TrafficMeter(config.bitrate)
@@ -216,8 +275,11 @@ class MotorDriver:
         self._sent_seq = 0
         self._last_step = None
         self._last_sync = None
+        self._syncs_sent = 0
+        self._sync_times: collections.deque[float] = collections.deque(maxlen=1024)
         self._last_send_ok = -math.inf
         self._targets_follow = False
+        self._moving = False
         self.latest_sample: JointSample | None = None
         self._names = config.joint_names
         # Feedback loss counts SYNCs without an answer, not wall time: a stall of this
@@ -226,9 +288,84 @@ class MotorDriver:
 
     # --- public API (thread-safe) -------------------------------------------------------------
 
-    def start(self) -> None:
-        """Begin start-up: every drive, in order, to NMT operational (non-blocking)."""
+    def configure(self, indices: Sequence[int] | None = None) -> tuple[bool, str]:
+        """Configure the drives (all, or ``indices``) by SDO in pre-operational; blocking.
+
+        Each drive: NMT reset communication, boot-up, then :func:`configure_drive`. Frames
+        must keep being received meanwhile (the motor-loop thread's :meth:`step`, or a
+        test's pump). Returns (False, reason naming the drive, step, object and abort code)
+        and leaves the drives pre-operational and disabled when a step is refused.
+        """
         with self._lock:
+            if self.phase in (Phase.CONFIGURING, Phase.STARTING, Phase.STOPPING):
+                return False, f'cannot configure: driver is {self.phase.value}'
+            if indices is None:
+                indices = list(range(len(self.drives)))
+                if self.phase is Phase.RUNNING:
+                    return False, 'cannot configure: driver is running (shut down first)'
+            self.phase = Phase.CONFIGURING
+            self.startup_error = ''
+        try:
+            for i in indices:
+                self._configure_drive(self.drives[i])
+        except ConfigurationError as error:
+            with self._lock:
+                self.startup_error = f'configuration refused: {error}'
+                self.phase = Phase.FAILED
+                self._event('error', self.startup_error + '; no drive enabled')
+                return False, self.startup_error
+        with self._lock:
+            self.phase = Phase.CONFIGURED
+            labels = ', '.join(self.drives[i].label for i in indices)
+            self._event('info', f'configured by SDO: {labels}')
+            return True, f'configured {len(indices)} drives'
+
+    def _configure_drive(self, drive: DriveChannel) -> None:
+        cfg, node_id = self.config, drive.joint.node_id
+        with self._lock:
+            drive.setup = None
+            drive.started = False
+            since = self.clock()
+            self._send(codec.encode_nmt(co.NmtCommand.RESET_COMMUNICATION, node_id), since)
+        deadline = time.monotonic() + cfg.startup_timeout_s
+        while drive.booted_at < since:
+            if time.monotonic() > deadline:
+                raise ConfigurationError(drive.label, 'boot-up', 'no boot-up message within '
+                                         f'{cfg.startup_timeout_s:g} s after NMT reset '
+                                         'communication')
+            time.sleep(0.0005)
+        node = self._remote.get(node_id)
+        if node is None:
+            try:
+                od = load_od(drive.description, node_id, str(default_eds_path()))
+            except Exception as error:     # canopen raises several types for a bad file
+                raise ConfigurationError(drive.label, 'device description',
+                                         f'cannot read {drive.description.eds or "EDS"}: '
+                                         f'{error}') from None
+            node = canopen.RemoteNode(node_id, od)
+            self.network.add_node(node)
+            node.sdo.RESPONSE_TIMEOUT = cfg.sdo_timeout_s
+            self._remote[node_id] = node
+        setup = configure_drive(
+            node, drive.joint, drive.description, drive.label,
+            heartbeat_period_s=cfg.heartbeat_period_s, master_node_id=cfg.master_node_id,
+            master_heartbeat_timeout_s=cfg.master_heartbeat_timeout_s,
+            abort_connection_option=cfg.abort_connection_option,
+            following_error_window=drive.joint.following_error_limit,
+            following_error_time_s=cfg.runaway_window_s, mode_timeout_s=cfg.enable_timeout_s)
+        with self._lock:
+            drive.apply_setup(setup)
+            for note in setup.notes:
+                self._event('warn', f'{drive.label}: {note}')
+
+    def start(self) -> None:
+        """Begin start-up of configured drives: each, in order, to NMT operational."""
+        with self._lock:
+            if self.phase is not Phase.CONFIGURED:
+                self.startup_error = (f'start-up refused: driver is {self.phase.value}, '
+                                      'not configured')
+                self._event('error', self.startup_error)
+                return
             self._begin_bringup(list(range(len(self.drives))))
 
     def set_command(self, positions: Sequence[float],
@@ -314,11 +451,15 @@ class MotorDriver:
         Returns (False, reason) and changes nothing when a fault condition persists.
         """
         with self._lock:
+            failed = self.phase is Phase.FAILED
+        if failed:
+            ok, message = self.configure()
+            if not ok:
+                return False, message
+            self.start()
+            return True, 'configured again; starting'
+        with self._lock:
             now = self.clock()
-            if self.phase is Phase.FAILED:
-                self.startup_error = ''
-                self._begin_bringup(list(range(len(self.drives))))
-                return True, 'retrying start-up'
             persisting = [msg for f in self.faults if (msg := self._persisting(f, now))]
             if persisting:
                 return False, 'cannot reset: ' + '; '.join(persisting)
@@ -332,14 +473,20 @@ class MotorDriver:
                     drive.fault_reset_pending = True
                     drive.fault_grace_until = now + self.config.enable_timeout_s
                 drive.command = 0.0
-            lost = [i for i, d in enumerate(self.drives)
-                    if d.nmt_state is not co.NmtState.OPERATIONAL]
-            if lost and self.phase in (Phase.RUNNING, Phase.STARTING):
-                self._begin_bringup(lost)
+            lost = [i for i, d in enumerate(self.drives) if not d.started]
             message = 'reset: ' + ('; '.join(cleared) if cleared else 'e-stop cleared') + \
                 '; drives disabled (call enable)'
             self._event('info', message)
-            return True, message
+            rebuild = bool(lost) and self.phase in (Phase.RUNNING, Phase.STARTING)
+        if rebuild:
+            # a drive that left operational (reboot, reset communication) lost its PDO
+            # configuration: configure it again, then bring it up
+            ok, why = self.configure(lost)
+            if not ok:
+                return False, why
+            with self._lock:
+                self._begin_bringup(lost)
+        return True, message
 
     def request_shutdown(self) -> None:
         """Ramp to zero, disable the drives, then put them in NMT pre-operational."""
@@ -402,7 +549,8 @@ class MotorDriver:
                 drive_state=d.state.value, position=d.position, velocity=d.velocity,
                 command=d.command,
                 heartbeat_age_s=(now - d.last_heartbeat) if d.last_heartbeat is not None
-                else math.inf)
+                else math.inf, configured=d.setup is not None, effort=d.effort,
+                following_error=d.following_error)
                 for d in self.drives)
             return DriverStatus(
                 phase=self.phase, enabled_requested=self.enabled_requested,
@@ -427,6 +575,10 @@ class MotorDriver:
             if self.phase in (Phase.IDLE, Phase.STOPPED):
                 self._receive_all(now)
                 return None
+            self._master_heartbeat(now)
+            if self.phase in (Phase.CONFIGURING, Phase.CONFIGURED, Phase.FAILED):
+                self._receive_all(now)
+                return None
             fresh = self._receive_all(now)
             self._supervise(now)
             if self.phase is Phase.STARTING:
@@ -436,6 +588,13 @@ class MotorDriver:
                 self.latest_sample = self._sample()
                 return self.latest_sample
             return None
+
+    def _master_heartbeat(self, now: float) -> None:
+        period = self.config.master_heartbeat_period_s
+        if period > 0 and now >= self._next_master_heartbeat:
+            self._next_master_heartbeat = max(self._next_master_heartbeat + period, now)
+            self._send(codec.encode_heartbeat(self.config.master_node_id,
+                                              co.NmtState.OPERATIONAL), now)
 
     # --- receiving ------------------------------------------------------------------------------
 
@@ -470,24 +629,119 @@ class MotorDriver:
             self._on_heartbeat(drive, frame, now)
         elif isinstance(frame, codec.Emergency):
             self._on_emergency(drive, frame, now)
-        elif isinstance(frame, codec.SdoResponse):
-            self._on_sdo_response(drive, frame, now)
+        elif isinstance(frame, codec.SdoFrame):
+            # the configuration's SDO client (canopen) waits for these
+            self.network.notify(co.COB_SDO_TX + frame.node_id, frame.data, now)
         return False
 
     def _on_feedback(self, drive: DriveChannel, frame: codec.FeedbackPdo, now: float) -> None:
-        stamp = self._last_sync if self._last_sync is not None else now
+        stamp = self._sample_stamp(drive, now)
         position = frame.position / drive.counts_per_unit + drive.joint.position_offset
         if drive.sample_time is not None and stamp > drive.sample_time:
             drive.velocity = (position - drive.position) / (stamp - drive.sample_time)
         drive.position = position
         drive.position_counts = frame.position
-        drive.sample_time = stamp
+        previous_time, drive.sample_time = drive.sample_time, stamp
         drive.statusword = frame.statusword
         drive.state = co.decode_statusword(frame.statusword)
         drive.last_feedback = now
         drive.unanswered_syncs = 0
+        drive.effort = (frame.torque * drive.effort_per_per_mille if frame.torque is not None
+                        else math.nan)
         if math.isnan(drive.hold_position):
             drive.hold_position = position
+        if drive.commands and previous_time is not None:
+            if stamp > previous_time:
+                self._check_runaway(drive, stamp - previous_time, now, drive.answered_sync)
+            else:                     # no sampling interval to judge: restart the window
+                drive.commands.clear()
+                drive.runaway_strikes = 0
+                drive.model_velocity = drive.velocity
+                drive.following_error = 0.0
+
+    def _sample_stamp(self, drive: DriveChannel, now: float) -> float:
+        """Return the time of the SYNC this TPDO1 answers (its sampling instant).
+
+        TPDOs answer SYNCs in order, so this one answers the SYNC after the previous one's,
+        even when it arrives after a later SYNC was sent (a late drive, a stalled receiver).
+        A drive further behind than the SYNC times kept (lost TPDOs) is taken to answer the
+        newest SYNC.
+        """
+        if not self._sync_times:
+            return now
+        number = drive.answered_sync + 1
+        behind = self._syncs_sent - number
+        if not 0 <= behind < len(self._sync_times):
+            number, behind = self._syncs_sent, 0
+        drive.answered_sync = number
+        return self._sync_times[-1 - behind]
+
+    def _check_runaway(self, drive: DriveChannel, dt: float, now: float, sync: int) -> None:
+        """Fault when the measured motion does not follow the commanded velocities.
+
+        The sample answers SYNC number ``sync`` and spans the interval from the SYNC before,
+        during which the drive followed the command applied at that earlier SYNC; the
+        commands are kept by the SYNC that applied them, so that a sample that arrives late
+        (a drive answering a backlog) is judged against the commands of its own time. Two
+        checks, with a = ``runaway_absolute_tolerance`` x velocity_max (at least 1.5 counts
+        per sample) and r = ``runaway_relative_tolerance``:
+
+        * velocity plausibility: the measured velocity (counts of two SYNCs) is a lagged
+          mixture of the earlier commands, so it lies in [c_min, c_max] of the last cycles'
+          commands (5 drive lags + 3 periods); outside [c_min - r|c_min| - a, c_max +
+          r|c_max| + a] for max(2, ``runaway_window_s`` / 4T) samples running faults (a wrong unit
+          or scaling: too fast; a broken encoder or a stalled axle: standing while
+          commanded);
+        * following error: the measured travel against a model of the drive (the commands
+          through a first-order lag of ``drive_lag_s``, exact per interval, at most at the
+          profile acceleration the configuration wrote to 0x6083), forgetting with
+          a 1 s time constant; beyond the joint's following-error window it faults. Being
+          linear in the samples, it is immune to jitter of the sampling instants.
+        """
+        joint, cfg = drive.joint, self.config
+        newer = drive.commands_last_sync - (sync - 1)     # commands applied after SYNC sync-1
+        if newer < 0 or newer >= len(drive.commands):
+            return
+        history = list(itertools.islice(reversed(drive.commands), newer, newer + self._window))
+        c = history[0]                # applied at SYNC sync - 1: in effect over the interval
+        tau = cfg.drive_lag_s
+        if dt != drive.last_dt:       # the interval repeats: exponentials computed once
+            drive.last_dt = dt
+            drive.decay = math.exp(-dt / tau) if tau > 0 else 0.0
+            drive.forget = math.exp(-dt)
+            drive.tolerance = max(cfg.runaway_absolute_tolerance * joint.velocity_max,
+                                  1.5 / (dt * drive.counts_per_unit))
+        decay = drive.decay
+        v0 = drive.model_velocity
+        v1 = c + (v0 - c) * decay
+        reach = ACCELERATION_FACTOR * joint.acceleration_max * dt   # the drive's 0x6083
+        if abs(v1 - v0) <= reach:
+            travel = c * dt + (v0 - c) * tau * (1.0 - decay)
+        else:                         # a command jump (after a stall): the drive's ramp
+            v1 = v0 + math.copysign(reach, v1 - v0)
+            travel = 0.5 * (v0 + v1) * dt
+        drive.model_velocity = v1
+        v = drive.velocity
+        drive.following_error = (drive.following_error + v * dt - travel) * drive.forget
+        c_min, c_max = min(history), max(history)
+        a = drive.tolerance
+        r = cfg.runaway_relative_tolerance
+        if v > c_max + r * abs(c_max) + a or v < c_min - r * abs(c_min) - a:
+            drive.runaway_strikes += 1
+        elif drive.runaway_strikes:
+            drive.runaway_strikes = 0
+        if drive.runaway_strikes < self._strikes and (
+                abs(drive.following_error) <= joint.following_error_limit):
+            return
+        unit = 'rad' if joint.kind == 'rotation' else 'm'
+        if drive.runaway_strikes >= self._strikes:
+            self._fault(drive, 'runaway', f'velocity {v:.4g} {unit}/s for {self._strikes} '
+                        f'samples against commands in [{c_min:.4g}, {c_max:.4g}] {unit}/s '
+                        '(wrong velocity unit or scaling, or a broken encoder)', now)
+        elif abs(drive.following_error) > joint.following_error_limit:
+            self._fault(drive, 'following_error', f'{drive.following_error:.4g} {unit} '
+                        f'against the commanded motion (window {joint.following_error_limit:g}'
+                        f' {unit})', now)
 
     def _on_heartbeat(self, drive: DriveChannel, frame: codec.Heartbeat, now: float) -> None:
         previous = drive.nmt_state
@@ -583,9 +837,9 @@ class MotorDriver:
             return
         drive = self.drives[bringup.queue[0]]
         bringup.deadline = now + self.config.startup_timeout_s
-        self._set_bringup_step('boot-up after NMT reset communication', now)
-        self._send(codec.encode_nmt(co.NmtCommand.RESET_COMMUNICATION, drive.joint.node_id),
-                   now)
+        self._set_bringup_step('NMT start', now)
+        drive.answered_sync = self._syncs_sent    # it answers the SYNCs from the next one on
+        self._send(codec.encode_nmt(co.NmtCommand.START, drive.joint.node_id), now)
 
     def _set_bringup_step(self, step: str, now: float,
                           sdo: tuple[int, int] | None = None) -> None:
@@ -599,16 +853,10 @@ class MotorDriver:
         if bringup is None or bringup.done:
             return
         drive = self.drives[bringup.queue[0]]
-        node = drive.joint.node_id
-        if bringup.step.startswith('boot-up') and drive.booted_at >= bringup.step_start:
-            period_ms = round(self.config.heartbeat_period_s * 1000)
-            self._set_bringup_step('SDO write 0x1017 heartbeat producer time', now,
-                                   (co.OD_HEARTBEAT_PRODUCER_TIME, 0))
-            self._send(codec.encode_sdo_download(node, co.OD_HEARTBEAT_PRODUCER_TIME, 0,
-                                                 period_ms, 2), now)
-        elif bringup.step == 'NMT start' and self._answered_start(drive, bringup.step_start):
+        if bringup.step == 'NMT start' and self._answered_start(drive, bringup.step_start):
             drive.started = True
             drive.started_at = now
+            drive.nmt_state = co.NmtState.OPERATIONAL     # a heartbeat or a TPDO said so
             drive.unanswered_syncs = 0
             self._event('info', f'{drive.label}: operational')
             bringup.queue.pop(0)
@@ -623,26 +871,6 @@ class MotorDriver:
         heartbeat = (drive.nmt_state is co.NmtState.OPERATIONAL
                      and (drive.last_heartbeat or -math.inf) >= since)
         return heartbeat or (drive.last_feedback or -math.inf) >= since
-
-    def _on_sdo_response(self, drive: DriveChannel, frame: codec.SdoResponse, now: float) -> None:
-        bringup = self._bringup
-        if (bringup is None or bringup.done or self.phase is not Phase.STARTING
-                or self.drives[bringup.queue[0]] is not drive
-                or bringup.sdo != (frame.index, frame.subindex)):
-            return                                   # late or unsolicited: ignore
-        if frame.is_abort:
-            reason = co.SDO_ABORT_TEXT.get(frame.abort_code, f'code 0x{frame.abort_code:08X}')
-            self._fail_startup(drive, f'aborted {bringup.step}: {reason}', now)
-            return
-        node = drive.joint.node_id
-        if frame.index == co.OD_HEARTBEAT_PRODUCER_TIME:
-            self._set_bringup_step('SDO write 0x6060 profile velocity mode', now,
-                                   (co.OD_MODES_OF_OPERATION, 0))
-            self._send(codec.encode_sdo_download(node, co.OD_MODES_OF_OPERATION, 0,
-                                                 co.MODE_PROFILE_VELOCITY, 1), now)
-        elif frame.index == co.OD_MODES_OF_OPERATION:
-            self._set_bringup_step('NMT start', now)
-            self._send(codec.encode_nmt(co.NmtCommand.START, node), now)
 
     def _fail_startup(self, drive: DriveChannel, reason: str, now: float) -> None:
         self.startup_error = f'start-up failed: drive {drive.label} {reason}'
@@ -660,14 +888,27 @@ class MotorDriver:
                 continue
             drive.command = velocity
             drive.controlword = controlword
-            counts_per_s = velocity * drive.counts_per_unit
-            drive.target_velocity = (codec.saturate_int32(counts_per_s)
-                                     if math.isfinite(counts_per_s) else 0)
+            if self._moving:
+                drive.commands.append(velocity)
+                drive.commands_last_sync = self._syncs_sent + 1
+            elif drive.commands:
+                drive.commands.clear()
+                drive.runaway_strikes = 0
+                drive.model_velocity = 0.0
+                drive.following_error = 0.0
+            units = velocity * drive.units_per_joint_velocity
+            drive.target_velocity = (codec.saturate_int32(units)
+                                     if math.isfinite(units) else 0)
             self._send(codec.encode_command(drive.joint.node_id, controlword,
                                             drive.target_velocity), now)
             sent_new_command = True
-        self._send(codec.encode_sync(), now)
+        # the SYNC's time is read just before it is sent: a preemption between the send and
+        # the clock would otherwise stamp the samples late (and a velocity from two SYNCs
+        # with one late stamp is wrong by the ratio of the intervals)
         self._last_sync = self.clock()
+        self._send(codec.encode_sync(), now)
+        self._syncs_sent += 1
+        self._sync_times.append(self._last_sync)
         for drive in self.drives:
             drive.unanswered_syncs += drive.started
         if sent_new_command and self._command_seq != self._sent_seq and self._targets_follow:
@@ -677,8 +918,9 @@ class MotorDriver:
             self._advance_shutdown(now)
 
     def _targets(self, now: float, dt: float) -> list[tuple[int, float]]:
-        """Return (controlword, velocity command) per drive; sets _targets_follow."""
+        """Return (controlword, velocity command) per drive; sets _targets_follow, _moving."""
         self._targets_follow = False
+        self._moving = False
         if self.phase is Phase.STOPPING and not self._stop_ramp:
             return [(co.controlword_toward(d.state, co.Target.DISABLED), 0.0)
                     for d in self.drives]
@@ -693,11 +935,13 @@ class MotorDriver:
                 self._stop_ramp = False
                 if self.phase is not Phase.STOPPING:
                     self._event('info', 'drives stopped: disabling')
+            self._moving = self._all_enabled()
             return [(co.controlword_toward(d.state, co.Target.ENABLED), c)
                     for d, c in zip(self.drives, commands)]
         words = [self._reset_or(d, co.Target.ENABLED) for d in self.drives]
         if not self._all_enabled():
             return [(w, 0.0) for w in words]          # move only once every drive follows
+        self._moving = True
         return list(zip(words, self._follow(now, dt)))
 
     @staticmethod
@@ -787,7 +1031,8 @@ class MotorDriver:
         return JointSample(stamp=max((d.sample_time or 0.0) for d in self.drives),
                            names=self._names,
                            positions=tuple(d.position for d in self.drives),
-                           velocities=tuple(d.velocity for d in self.drives))
+                           velocities=tuple(d.velocity for d in self.drives),
+                           efforts=tuple(d.effort for d in self.drives))
 
     def _has_fault(self, drive: DriveChannel) -> bool:
         return any(f.node_id == drive.joint.node_id for f in self.faults)

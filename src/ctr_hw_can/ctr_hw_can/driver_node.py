@@ -15,7 +15,10 @@ ramp to zero and the drives are disabled before the process exits.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+import math
 import sys
+import threading
 import time
 
 import can
@@ -32,8 +35,9 @@ from ctr_common.params import ParameterError, declare_parameters
 from ctr_common.realtime import apply_realtime, describe_current_thread
 from ctr_hw_can.busload import BusLoadError
 from ctr_hw_can.config import ConfigError, driver_config_from_parameters, dynamics_from_parameters
+from ctr_hw_can.description import DescriptionError, described_joints
 from ctr_hw_can.driver import CommandError, JointSample, MotorDriver, Phase
-from ctr_hw_can.ros_parameters import DRIVER_PARAMETERS
+from ctr_hw_can.ros_parameters import DRIVER_DEFAULTS, DRIVER_PARAMETERS
 from ctr_hw_can.runner import MotorLoopRunner
 from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
 
@@ -52,14 +56,69 @@ def open_bus(interface: str, channel: str, bitrate: int) -> can.BusABC:
                              f'channel {channel!r}: {error}') from None
 
 
-def joint_state(names, positions, velocities, stamp) -> JointState:
+def joint_state(names, positions, velocities, stamp, efforts=()) -> JointState:
     """Build a sensor_msgs/JointState."""
     msg = JointState()
     msg.header.stamp = stamp
     msg.name = list(names)
     msg.position = [float(q) for q in positions]
     msg.velocity = [float(v) for v in velocities]
+    msg.effort = [float(e) for e in efforts]
     return msg
+
+
+class BaseTorqueInput:
+    """Feed ``/sim/base_torques`` to the simulated drives' load torque.
+
+    sensor_msgs/JointState, effort by joint name (N m); absent or stale input leaves the load
+    at 0 (a note in the diagnostics, not a fault).
+    """
+
+    def __init__(self, node, bank, joints, stale_after_s: float = 0.5):
+        self.bank = bank
+        self.node_of = {j.name: j.node_id for j in joints}
+        self.stale_after_s = stale_after_s
+        self.last = None
+        self.rejected = ''
+        node.create_subscription(JointState, '/sim/base_torques', self._on_torques,
+                                 qos_profile_sensor_data)
+
+    def _on_torques(self, msg: JointState) -> None:
+        if len(msg.name) != len(msg.effort):
+            self.rejected = (f'{len(msg.name)} names but {len(msg.effort)} efforts: '
+                             'message ignored')
+            return
+        loads = {}
+        for name, effort in zip(msg.name, msg.effort):
+            if name in self.node_of and math.isfinite(effort):
+                loads[self.node_of[name]] = effort
+        self.bank.set_loads(loads)
+        self.last = time.monotonic()
+
+    def status_note(self) -> str:
+        """Say whether the load torques are live (for the diagnostics)."""
+        if self.last is None:
+            return 'no /sim/base_torques received: load torque 0'
+        age = time.monotonic() - self.last
+        if age > self.stale_after_s:
+            self.bank.set_loads({n: 0.0 for n in self.node_of.values()})
+            return f'/sim/base_torques {age:.1f} s old: load torque 0'
+        return 'load torques from /sim/base_torques' + (
+            f' (last rejected: {self.rejected})' if self.rejected else '')
+
+
+def torque_models(p, joints):
+    """Return the simulated drives' torque measurement (friction, noise) from sim_* values."""
+    from ctr_hw_can.sim_amplifier import TorqueModel
+    columns = (p.sim_coulomb_friction, p.sim_viscous_friction, p.sim_torque_noise)
+    for name, column in zip(('sim_coulomb_friction', 'sim_viscous_friction',
+                             'sim_torque_noise'), columns):
+        if len(column) != len(joints):
+            raise ParameterError(name, f'needs one value per joint ({len(joints)}), got '
+                                 f'{len(column)}')
+    return [TorqueModel(coulomb=c, viscous=v, noise=n, seed=i,
+                        motor_torque_per_effort=j.motor_torque_per_effort)
+            for i, (j, c, v, n) in enumerate(zip(joints, *columns))]
 
 
 class CanMotorDriverNode(Node):
@@ -74,9 +133,15 @@ class CanMotorDriverNode(Node):
         values = vars(p)
         try:
             self.config = driver_config_from_parameters(values)
+            if p.robot_description:
+                joints, drives, master = described_joints(values, DRIVER_DEFAULTS)
+                self.config = replace(self.config, joints=joints, drives=drives,
+                                      master_node_id=master).validate()
             dynamics = dynamics_from_parameters(values, self.config.joints)
         except ConfigError as error:
             raise ParameterError(error.field, error.reason) from None
+        except DescriptionError as error:
+            raise ParameterError(error.field, f'{error.path}: {error.reason}') from None
         self.bus = open_bus(self.config.interface, self.config.channel, self.config.bitrate)
         self.sim_bus = None
         self.bank = None
@@ -89,7 +154,9 @@ class CanMotorDriverNode(Node):
             self.sim_bus = open_bus(self.config.interface, self.config.channel,
                                     self.config.bitrate)
             self.bank = SimulatedAmplifierBank.for_joints(
-                self.sim_bus, self.config.joints, dynamics, sync_timeout_s=p.sim_sync_timeout_s)
+                self.sim_bus, self.config.joints, dynamics, sync_timeout_s=p.sim_sync_timeout_s,
+                factory_defaults=p.sim_factory_defaults,
+                torque=torque_models(p, self.config.joints))
         self.commands_rejected_text = ''
         self._last_command: JointState | None = None    # the newest accepted set point
         self._loop_rate = RateWindow()
@@ -104,6 +171,7 @@ class CanMotorDriverNode(Node):
             self.true_pub = self.create_publisher(JointState, '/sim/true_joint_states',
                                                   qos_profile_sensor_data)
             self.create_timer(1.0 / p.true_state_rate_hz, self._publish_true_states)
+            self.torques = BaseTorqueInput(self, self.bank, self.config.joints)
         self.create_timer(0.1, self._log_events)
         DiagnosticsTimer(self, self._diagnostics, p.diagnostics_period_s)
         self._realtime = (p.thread_priority, p.cpu_affinity, p.lock_memory)
@@ -117,11 +185,22 @@ class CanMotorDriverNode(Node):
         if self.bank is not None:
             self.bank.power_on()
             self.bank.start(thread_setup=self._setup_sim_thread)
-        self.driver.start()
         self.runner.start()
+        # configuration by SDO blocks on each response: on a thread of its own, while the
+        # motor-loop thread receives (and the executor publishes 'configuring')
+        self._bring_up_thread = threading.Thread(target=self._bring_up, name='drive-config',
+                                                 daemon=True)
+        self._bring_up_thread.start()
         self.get_logger().info(f'{self.driver.bus_load.format()}; interface '
                                f'{self.config.interface} channel {self.config.channel}'
                                + (' with simulated amplifiers' if self.bank else ''))
+
+    def _bring_up(self) -> None:
+        ok, message = self.driver.configure()
+        if ok:
+            self.driver.start()
+        else:
+            self.get_logger().error(message)
 
     # --- topics -----------------------------------------------------------------------------
 
@@ -141,7 +220,7 @@ class CanMotorDriverNode(Node):
     def _publish_sample(self, sample: JointSample) -> None:
         """Publish /ctr/joint_states (called on the motor-loop thread)."""
         self.states_pub.publish(joint_state(sample.names, sample.positions, sample.velocities,
-                                            self._ros_stamp(sample.stamp)))
+                                            self._ros_stamp(sample.stamp), sample.efforts))
 
     def _publish_true_states(self) -> None:
         self.true_pub.publish(joint_state(self.config.joint_names, self.bank.true_positions(),
@@ -200,6 +279,8 @@ class CanMotorDriverNode(Node):
                   'setpoints_clipped': status.counters.setpoints_clipped,
                   'commands_rejected': status.counters.commands_rejected,
                   'last_rejected_command': self.commands_rejected_text}
+        if self.bank is not None:
+            values['sim_load_torque'] = self.torques.status_note()
         return make_status(f'{self.NODE_NAME}: driver', level, message, values)
 
     def _bus_status(self, status):
@@ -247,9 +328,16 @@ class CanMotorDriverNode(Node):
                   'drive_state': drive.drive_state, 'position': drive.position,
                   'velocity': drive.velocity, 'velocity_command': drive.command,
                   'heartbeat_age_s': drive.heartbeat_age_s}
+        values.update({'configured': drive.configured, 'effort': drive.effort,
+                       'following_error': drive.following_error})
         message = '; '.join(f'{f.kind}: {f.detail}' for f in faults) or drive.drive_state
-        return make_status(f'{self.NODE_NAME}: drive {drive.name}', ERROR if faults else OK,
-                           message, values, hardware_id=f'canopen node {drive.node_id}')
+        level = ERROR if faults else OK
+        if not faults and (not drive.configured or drive.nmt_state != 'operational'):
+            level = WARN
+            message = ('not configured' if not drive.configured
+                       else f'NMT {drive.nmt_state}') + f' ({drive.drive_state})'
+        return make_status(f'{self.NODE_NAME}: drive {drive.name}', level, message, values,
+                           hardware_id=f'canopen node {drive.node_id}')
 
     # --- shutdown ---------------------------------------------------------------------------
 

@@ -27,6 +27,17 @@ def _bus_specs() -> tuple[ParameterSpec, ...]:
     )
 
 
+def _description_specs() -> tuple[ParameterSpec, ...]:
+    return (
+        ParameterSpec('robot_description', '', 'robot description file (relative: config/): '
+                      'joints, limits, scaling; when given, the per-joint arrays below must '
+                      'be left at their defaults'),
+        ParameterSpec('bus_description', '', 'bus description file (relative: config/): node '
+                      'ids, device descriptions, identity, feedback PDO, velocity units; '
+                      'needed with robot_description'),
+    )
+
+
 def _joint_specs() -> tuple[ParameterSpec, ...]:
     d = _DEFAULTS
     return (
@@ -61,6 +72,9 @@ def _driver_joint_specs() -> tuple[ParameterSpec, ...]:
         ParameterSpec('acceleration_max', d['acceleration_max'],
                       'driver acceleration limit: ramps and braking (rad/s^2 or m/s^2)',
                       min=1e-9, length=-1),
+        ParameterSpec('following_error_windows', [0.0] * len(d['joint_names']),
+                      'following error that faults the driver, rad or m (0: 2 % of '
+                      'velocity_max x 1 s)', min=0.0, length=-1),
         ParameterSpec('position_gains', d['position_gains'],
                       'position-loop gain kp, 1/s (velocity per unit position error)',
                       min=1e-9, length=-1),
@@ -82,6 +96,18 @@ def _sim_specs() -> tuple[ParameterSpec, ...]:
                       'simulated drives: joint positions at power-on (rad or m)', length=-1),
         ParameterSpec('sim_sync_timeout_s', 0.1, 'simulated drives fault (EMCY 0x8250) when '
                       'enabled without SYNC for this long; 0 disables', min=0.0, max=10.0),
+        ParameterSpec('sim_coulomb_friction', [0.002, 0.002, 0.002, 1.0, 1.0],
+                      'simulated drives: Coulomb friction in the torque measurement (N m at a '
+                      'rotation, N at a carriage)', min=0.0, length=-1),
+        ParameterSpec('sim_viscous_friction', [0.001, 0.001, 0.001, 5.0, 5.0],
+                      'simulated drives: viscous friction (N m s/rad, N s/m)', min=0.0,
+                      length=-1),
+        ParameterSpec('sim_torque_noise', [0.0005, 0.0005, 0.0005, 0.2, 0.2],
+                      'simulated drives: standard deviation of the torque measurement noise '
+                      '(N m, N)', min=0.0, length=-1),
+        ParameterSpec('sim_factory_defaults', True, 'simulated drives power on in the factory '
+                      'settings of the generic EDS (rpm, event-driven TPDO, RPDO1 = '
+                      'controlword only): the driver must configure them'),
         ParameterSpec('true_state_rate_hz', 250.0, 'rate of /sim/true_joint_states, Hz',
                       min=1.0, max=2000.0),
     )
@@ -108,6 +134,27 @@ def _timing_specs() -> tuple[ParameterSpec, ...]:
                       'position-loop predictor, s', min=0.0, max=1.0),
         ParameterSpec('bus_load_limit', c.bus_load_limit, 'refuse configurations whose '
                       'worst-case bus load exceeds this fraction', min=0.01, max=1.0),
+        ParameterSpec('master_node_id', c.master_node_id, "the master's node id: its "
+                      'heartbeat is 0x700 + this (no drive may have it)', min=1, max=127),
+        ParameterSpec('master_heartbeat_period_s', c.master_heartbeat_period_s,
+                      "the master's heartbeat period, s (0: none)", min=0.0, max=65.535),
+        ParameterSpec('master_heartbeat_timeout_s', c.master_heartbeat_timeout_s,
+                      "drives' consumer time of the master's heartbeat (0x1016), s (0: the "
+                      'drives do not watch the master)', min=0.0, max=65.535),
+        ParameterSpec('abort_connection_option', c.abort_connection_option,
+                      "drives' reaction to a lost master (0x6007): 0 none, 1 fault, "
+                      '2 disable voltage, 3 quick stop', min=0, max=3),
+        ParameterSpec('sdo_timeout_s', c.sdo_timeout_s, 'configuration: wait for each SDO '
+                      'response this long', min=0.001, max=60.0),
+        ParameterSpec('runaway_window_s', c.runaway_window_s, 'implausible motion (a wrong '
+                      'velocity unit, a broken encoder) faults within this, s', min=1e-3,
+                      max=1.0),
+        ParameterSpec('runaway_relative_tolerance', c.runaway_relative_tolerance,
+                      'velocity plausibility: allowed excess over the commanded velocities, '
+                      'fraction of them', min=0.01, max=10.0),
+        ParameterSpec('runaway_absolute_tolerance', c.runaway_absolute_tolerance,
+                      'velocity plausibility and following error: dead band, fraction of '
+                      'velocity_max', min=1e-4, max=1.0),
         ParameterSpec('auto_enable', False, 'enable the drives once start-up succeeds'),
         ParameterSpec('fault_on_error_frame', True, 'a CAN error frame stops all motion'),
         ParameterSpec('simulate_amplifiers', False, 'run simulated amplifiers in this process '
@@ -121,8 +168,12 @@ def _timing_specs() -> tuple[ParameterSpec, ...]:
 
 
 # thread_priority, cpu_affinity, lock_memory: for the motor-loop thread
-DRIVER_PARAMETERS = (_bus_specs() + _joint_specs() + _driver_joint_specs() + _timing_specs()
-                     + _sim_specs() + REALTIME_PARAMETERS)
-SIM_AMPLIFIER_PARAMETERS = _bus_specs() + _joint_specs() + _sim_specs() + (
+DRIVER_PARAMETERS = (_bus_specs() + _description_specs() + _joint_specs()
+                     + _driver_joint_specs() + _timing_specs() + _sim_specs()
+                     + REALTIME_PARAMETERS)
+SIM_AMPLIFIER_PARAMETERS = (_bus_specs() + _description_specs() + _joint_specs()
+                            + _sim_specs()) + (
     ParameterSpec('diagnostics_period_s', 1.0, 'period of /diagnostics, s', min=0.1, max=60.0),
 )
+
+DRIVER_DEFAULTS = {spec.name: spec.default for spec in DRIVER_PARAMETERS}

@@ -1,13 +1,29 @@
-"""Simulated CiA 402 amplifiers that speak the driver's protocol on a python-can bus.
+"""Simulated CiA 402 amplifiers: standard devices built from the drive's EDS, on python-can.
 
-:class:`SimulatedAmplifier` is one drive: NMT slave with heartbeat producer, expedited SDO
-server for a few objects, the CiA 402 state machine, one synchronous RPDO1 (applied at SYNC)
-and one synchronous TPDO1 (position sampled and sent at SYNC). Its motor integrates the
-commanded velocity with a first-order lag and the drive's own acceleration limit:
+:class:`SimulatedAmplifier` is one drive whose object dictionary comes from the same EDS the
+master reads (``config/devices/cia402_velocity_drive.eds``, parsed by ``canopen``;
+:mod:`ctr_hw_can.object_dictionary` keeps the values and serves SDO): NMT slave with boot-up,
+heartbeat producer (0x1017) and consumer (0x1016, with the abort connection option 0x6007),
+expedited and segmented SDO with CiA 301's abort codes, 0x1001/0x1018/0x6502, PDOs that follow
+their communication and mapping objects (0x1400/0x1600, 0x1800/0x1A00, 0x1801/0x1A01:
+synchronous types 1-240 and event-driven 254/255 with the event timer), EMCY 0x8210/0x8220 on
+an RPDO shorter/longer than its mapping, EMCY 0x0000 after a fault reset, reset communication
+(0x1000-0x1FFF back to power-on values) and reset node (everything, drive switched off),
+velocity in the unit of 0x60A9 (inc/s or rev/min with a prefix), 0x607F, 0x6083, software
+position limits 0x607D (fault 0x8612), and the CiA 402 state machine.
+
+``factory_defaults=True`` powers the drive on with the EDS defaults (rpm, RPDO1 = controlword
+only, event-driven TPDO1 of statusword and position, no heartbeat): the master must configure
+it. Otherwise it powers on with :func:`project_presets` (as if configured and saved before).
+
+Its motor integrates the commanded velocity with a first-order lag and the acceleration limit:
 
     dv/dt = sat_a((v_target - v) / tau),   dx/dt = v          (counts, counts/s)
 
-with quick-stop and fault reactions ramping to zero at the quick-stop deceleration.
+with quick-stop and fault reactions ramping to zero at the quick-stop deceleration. The torque
+actual value 0x6077 is the load torque the host sets (:meth:`SimulatedAmplifier.set_load`, at
+the joint) plus Coulomb and viscous friction and Gaussian noise, at the motor, in per mille of
+0x6076.
 
 :class:`SimulatedAmplifierBank` puts several amplifiers on one bus connection (one receive
 queue: the virtual bus copies every frame into every connection's queue, so one connection
@@ -16,9 +32,12 @@ per bank instead of per drive keeps the in-process simulation cheap) and either 
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 import math
+from pathlib import Path
+import random
+import struct
 import threading
 import time
 
@@ -26,16 +45,40 @@ import can
 
 from ctr_hw_can import cia402 as co
 from ctr_hw_can import codec
-from ctr_hw_can.config import AmplifierDynamics, JointConfig
+from ctr_hw_can.config import AmplifierDynamics, JointConfig, default_eds_path
+from ctr_hw_can.object_dictionary import Entry, ObjectStore, SdoAbort, SdoServer
 
 DEVICE_TYPE_CIA402_SERVO = 0x00020192
 SUBSTEP_S = 0.00025
 EMCY_SYNC_LOSS = 0x8250          # CiA 301: RPDO timeout (used for SYNC/RPDO loss)
+EMCY_HEARTBEAT = 0x8130          # life guard or heartbeat error (the master's heartbeat)
+EMCY_PDO_SHORT = 0x8210
+EMCY_PDO_LONG = 0x8220
+EMCY_POSITION_LIMIT = 0x8612
 
-_READ_ONLY = {co.OD_DEVICE_TYPE, co.OD_STATUSWORD, co.OD_POSITION_ACTUAL,
-              co.OD_VELOCITY_ACTUAL, co.OD_MODES_OF_OPERATION_DISPLAY, co.OD_CURRENT_ACTUAL}
-_DOWNLOAD_SIZES = {v: k for k, v in co.SDO_DOWNLOAD_REQUEST.items()}
-_UPLOAD_COMMAND = {n: cmd for cmd, n in co.SDO_UPLOAD_RESPONSE.items()}
+
+def project_presets(node_id: int,
+                    feedback: codec.PdoLayout = codec.DEFAULT_TPDO1_LAYOUT
+                    ) -> dict[tuple[int, int], int]:
+    """Return the stored values of a drive already configured the way the driver wants.
+
+    Velocity in inc/s, RPDO1 = controlword + target velocity and TPDO1 = ``feedback``, both
+    synchronous (type 1), TPDO2 disabled. Heartbeat and modes stay at their defaults.
+    """
+    presets: dict[tuple[int, int], int] = {
+        (co.OD_SI_UNIT_VELOCITY, 0): co.SI_UNIT_INC_PER_S,
+        (co.OD_MAX_PROFILE_VELOCITY, 0): 0xFFFFFFFF,
+        (co.OD_PROFILE_ACCELERATION, 0): 0xFFFFFFFF,
+        (co.OD_RPDO_COMM, 1): co.COB_RPDO1 + node_id, (co.OD_RPDO_COMM, 2): 1,
+        (co.OD_TPDO_COMM, 1): co.COB_TPDO1 + node_id, (co.OD_TPDO_COMM, 2): 1,
+        (co.OD_TPDO_COMM, 5): 0,
+        (co.OD_RPDO_MAP, 0): 2, (co.OD_TPDO_MAP, 0): len(feedback.indices),
+    }
+    for i, value in enumerate(codec.RPDO1_LAYOUT.mapping_entries(), 1):
+        presets[(co.OD_RPDO_MAP, i)] = value
+    for i, value in enumerate(feedback.mapping_entries(), 1):
+        presets[(co.OD_TPDO_MAP, i)] = value
+    return presets
 
 
 @dataclass
@@ -45,38 +88,79 @@ class InjectedFaults:
     drop_heartbeat: bool = False     # keep working, send no heartbeat
     silent: bool = False             # stop answering: ignore every frame, send nothing
     persistent_fault: bool = False   # fault reset is refused until clear_fault()
+    frozen_encoder: int | None = None   # position actual stuck at this count (broken encoder)
+
+
+@dataclass(frozen=True)
+class TorqueModel:
+    """How the simulated drive measures torque (at the joint, N m or N for translations)."""
+
+    coulomb: float = 0.0             # Coulomb friction at the joint
+    viscous: float = 0.0             # viscous friction per joint unit / s
+    noise: float = 0.0               # standard deviation of the measurement noise
+    motor_torque_per_effort: float = 1.0   # motor N m per joint effort unit (1/gear, ...)
+    seed: int = 0
+
+
+_TPDOS = ((co.OD_TPDO_COMM, co.OD_TPDO_MAP, co.COB_TPDO1),
+          (co.OD_TPDO_COMM + 1, co.OD_TPDO_MAP + 1, 0x280))
 
 
 class SimulatedAmplifier:
     """One simulated drive (see the module docstring); positions in counts."""
 
     def __init__(self, node_id: int, counts_per_unit: float, dynamics: AmplifierDynamics,
-                 position_offset: float = 0.0, sync_timeout_s: float = 0.1):
+                 position_offset: float = 0.0, sync_timeout_s: float = 0.1,
+                 eds_path: str | Path | None = None, counts_per_motor_rev: float = 4096.0,
+                 factory_defaults: bool = False,
+                 presets: Mapping[tuple[int, int], int | bytes] | None = None,
+                 torque: TorqueModel | None = None,
+                 firmware_velocity_unit: int = co.SI_UNIT_INC_PER_S):
         dynamics.validate(f'sim[node {node_id}]')
         self.node_id = node_id
         self.counts_per_unit = counts_per_unit
+        self.counts_per_motor_rev = counts_per_motor_rev
         self.position_offset = position_offset
         self.tau = dynamics.time_constant_s
-        self.acceleration_limit = dynamics.acceleration_limit * counts_per_unit
+        self.motor_acceleration_limit = dynamics.acceleration_limit * counts_per_unit
+        self.acceleration_limit = self.motor_acceleration_limit
         self.quick_stop_deceleration = dynamics.quick_stop_deceleration * counts_per_unit
         self.sync_timeout_s = sync_timeout_s
+        self.factory_defaults = factory_defaults
+        self.firmware_velocity_unit = firmware_velocity_unit   # when the EDS has no 0x60A9
+        stored = {} if factory_defaults else project_presets(node_id)
+        stored.update(presets or {})
+        self.od = ObjectStore(eds_path or default_eds_path(), node_id, stored)
+        self.od.write_hook = self._on_write
+        self.sdo = SdoServer(self.od)
+        self.torque_model = torque or TorqueModel()
+        self._rng = random.Random(self.torque_model.seed * 1000 + node_id)
+        self.load = 0.0                       # joint effort from outside (N m or N)
         self.position = (dynamics.initial_position - position_offset) * counts_per_unit
         self.velocity = 0.0
         self.acceleration = 0.0
         self.nmt = co.NmtState.PRE_OPERATIONAL
         self.state = co.DriveState.SWITCH_ON_DISABLED
-        self.mode = 0
-        self.target_velocity = 0
+        self.target_velocity = 0              # drive velocity units (0x60A9)
         self.controlword = 0
-        self._pending_rpdo: tuple[int, int] | None = None
-        self.heartbeat_period_s = 0.0
+        self._pending_rpdo: bytes | None = None
         self._next_heartbeat = math.inf
         self._last_time: float | None = None
         self._last_sync: float | None = None
+        self._sync_count = 0
+        self._master_heard: float | None = None
+        self._next_event: list[float] = [math.inf, math.inf]
+        self._last_event_data: list[bytes | None] = [None, None]
         self.fault_code = 0
         self.faults = InjectedFaults()
         self._outbox: list[can.Message] = []
         self.syncs = 0
+        self.emcy_sent: list[int] = []
+        self._pending_heartbeat = False
+        self._after_write = False
+        self._sample_offset = 0.0
+        self._map_cache: dict[int, tuple] = {}
+        self._apply_units()
 
     # --- fault injection ------------------------------------------------------------------------
 
@@ -97,6 +181,14 @@ class SimulatedAmplifier:
         """Ignore every frame and send nothing (or come back)."""
         self.faults.silent = silent
 
+    def break_encoder(self, broken: bool = True) -> None:
+        """Freeze the reported position at its present count (or repair the encoder)."""
+        self.faults.frozen_encoder = codec.saturate_int32(self.position) if broken else None
+
+    def set_load(self, effort: float) -> None:
+        """Set the load torque (or force) at the joint that the drive's torque measures."""
+        self.load = float(effort) if math.isfinite(effort) else 0.0
+
     # --- joint view -----------------------------------------------------------------------------
 
     @property
@@ -109,14 +201,32 @@ class SimulatedAmplifier:
         """True velocity in joint units per second."""
         return self.velocity / self.counts_per_unit
 
+    @property
+    def heartbeat_period_s(self) -> float:
+        """Producer heartbeat time (0x1017) in seconds."""
+        return self.od[(co.OD_HEARTBEAT_PRODUCER_TIME, 0)] / 1000.0
+
+    @property
+    def mode(self) -> int:
+        """Modes of operation (0x6060)."""
+        return self.od[(co.OD_MODES_OF_OPERATION, 0)]
+
+    @property
+    def counts_per_velocity_unit(self) -> float:
+        """Counts/s of one unit of 0x60FF (from 0x60A9)."""
+        return self._velocity_factor
+
     # --- protocol -------------------------------------------------------------------------------
 
     def boot(self, now: float) -> list[can.Message]:
         """Power on / reset communication: send the boot-up message, enter pre-operational."""
         self.nmt = co.NmtState.PRE_OPERATIONAL
         self._pending_rpdo = None
-        if self.heartbeat_period_s > 0:
-            self._next_heartbeat = now + self.heartbeat_period_s
+        self._master_heard = None
+        self._sync_count = 0
+        self.sdo.reset()
+        self._schedule_heartbeat(now)
+        self._next_event = [math.inf, math.inf]
         return [] if self.faults.silent else [codec.encode_heartbeat(self.node_id,
                                                                      co.NmtState.BOOT_UP)]
 
@@ -128,122 +238,360 @@ class SimulatedAmplifier:
             return self._on_sync(now)
         if isinstance(frame, codec.Nmt):
             return self._on_nmt(frame.command, now)
-        if isinstance(frame, codec.CommandPdo):
-            if self.nmt is co.NmtState.OPERATIONAL:
-                self._pending_rpdo = (frame.controlword, frame.target_velocity)
+        if isinstance(frame, codec.ReceivedPdo):
+            return self._on_rpdo(frame, now)
+        if isinstance(frame, codec.Heartbeat):
+            if frame.node_id == self._consumer()[0]:
+                self._master_heard = now
             return []
-        if isinstance(frame, codec.SdoRequest) and self.nmt is not co.NmtState.STOPPED:
-            return [self._on_sdo(frame, now)]
+        if isinstance(frame, codec.SdoFrame) and self.nmt is not co.NmtState.STOPPED:
+            self.advance(now)
+            self._refresh_actual_values()
+            response = self.sdo.handle(frame.data)
+            self.after_sdo(now)
+            out = [] if response is None else [codec.encode_sdo(co.COB_SDO_TX, self.node_id,
+                                                                response)]
+            out += self._outbox
+            self._outbox = []
+            return out
         return []
 
     def tick(self, now: float) -> list[can.Message]:
-        """Produce what is due without a request: heartbeat, queued EMCY; SYNC-loss check."""
+        """Produce what is due without a request: heartbeat, EMCY, event TPDOs; supervise."""
         self.advance(now)
-        out, self._outbox = self._outbox, []
         if self.faults.silent:
+            self._outbox = []
             return []
+        operational = self.nmt is co.NmtState.OPERATIONAL
         if (self.sync_timeout_s > 0 and self.state is co.DriveState.OPERATION_ENABLED
                 and self._last_sync is not None and now - self._last_sync > self.sync_timeout_s):
             self._enter_fault(EMCY_SYNC_LOSS)
-            out += self._outbox
-            self._outbox = []
+        master, timeout_ms = self._consumer()
+        if (timeout_ms and self._master_heard is not None
+                and now - self._master_heard > timeout_ms / 1000.0):
+            self._master_heard = None            # one reaction per loss (CiA 301)
+            self._lose_connection(EMCY_HEARTBEAT)
+        self._check_position_limits()
+        out, self._outbox = self._outbox, []
         if now >= self._next_heartbeat:
-            self._next_heartbeat = max(self._next_heartbeat + self.heartbeat_period_s, now)
+            period = self.heartbeat_period_s
+            self._next_heartbeat = (max(self._next_heartbeat + period, now) if period > 0
+                                    else math.inf)
             if not self.faults.drop_heartbeat:
                 out.append(codec.encode_heartbeat(self.node_id, self.nmt))
+        if operational:
+            out += self._event_tpdos(now)
         return out
 
     @property
     def next_event_time(self) -> float:
-        """Time of the next heartbeat (for a polling thread's timeout)."""
-        return self._next_heartbeat
+        """Time of the next heartbeat or event TPDO (for a polling thread's timeout)."""
+        return min(self._next_heartbeat, *self._next_event)
+
+    def _consumer(self) -> tuple[int, int]:
+        value = self.od[(co.OD_CONSUMER_HEARTBEAT, 1)]
+        return (value >> 16) & 0x7F, value & 0xFFFF
+
+    def _schedule_heartbeat(self, now: float) -> None:
+        period = self.heartbeat_period_s
+        self._next_heartbeat = now + period if period > 0 else math.inf
+
+    # --- PDOs -----------------------------------------------------------------------------------
+
+    def _mapping(self, map_index: int) -> tuple[list[tuple[int, str]], struct.Struct]:
+        cached = self._map_cache.get(map_index)
+        if cached is not None:
+            return cached
+        count = self.od[(map_index, 0)]
+        result = []
+        for sub in range(1, count + 1):
+            index, subindex, bits = codec.decode_mapping_entry(self.od[(map_index, sub)])
+            entry = self.od.entries[(index, subindex)]
+            code = {8: 'b', 16: 'h', 32: 'i'}[bits]
+            result.append((index, code if entry.signed else code.upper()))
+        cached = (result, struct.Struct('<' + ''.join(code for _, code in result)))
+        self._map_cache[map_index] = cached
+        return cached
+
+    def _pdo_bytes(self, map_index: int) -> bytes:
+        mapping, packer = self._mapping(map_index)
+        live = self._live_value
+        return packer.pack(*(live(index) for index, _ in mapping))
+
+    def _live_value(self, index: int) -> int:
+        """Return a mapped object's value now (actual values computed, others stored)."""
+        if index == co.OD_STATUSWORD:
+            return co.statusword_for(self.state, self._target_reached())
+        if index == co.OD_POSITION_ACTUAL:
+            frozen = self.faults.frozen_encoder
+            return (codec.saturate_int32(self.position + self._sample_offset)
+                    if frozen is None else frozen)
+        if index == co.OD_TORQUE_ACTUAL:
+            return self._torque_per_mille()
+        if index in (co.OD_VELOCITY_ACTUAL, co.OD_MODES_OF_OPERATION_DISPLAY,
+                     co.OD_CURRENT_ACTUAL):
+            self._refresh_actual_values()
+        return self.od[(index, 0)]
+
+    def _pdo_valid(self, comm_index: int) -> bool:
+        return not self.od[(comm_index, 1)] & co.PDO_INVALID
+
+    def _on_rpdo(self, frame: codec.ReceivedPdo, now: float) -> list[can.Message]:
+        if self.nmt is not co.NmtState.OPERATIONAL or frame.number != 1:
+            return []
+        if not self._pdo_valid(co.OD_RPDO_COMM):
+            return []
+        _, packer = self._mapping(co.OD_RPDO_MAP)
+        expected = packer.size
+        if len(frame.data) != expected:
+            code = EMCY_PDO_SHORT if len(frame.data) < expected else EMCY_PDO_LONG
+            return [self._emcy(code, 0x11)]      # generic + communication error
+        if self.od[(co.OD_RPDO_COMM, 2)] <= 240:
+            self._pending_rpdo = frame.data        # synchronous: applied at the next SYNC
+            return []
+        self.advance(now)
+        self._apply_rpdo(frame.data)
+        return []
+
+    def _apply_rpdo(self, data: bytes) -> None:
+        mapping, packer = self._mapping(co.OD_RPDO_MAP)
+        values = packer.unpack(data)
+        for (index, _), value in zip(mapping, values):
+            self.od.set(index, 0, value)
+        controlword = self.od[(co.OD_CONTROLWORD, 0)]
+        before = self.state
+        self.state = co.apply_controlword(self.state, controlword, self.controlword,
+                                          fault_cleared=not self.faults.persistent_fault)
+        if before is co.DriveState.FAULT and self.state is not co.DriveState.FAULT:
+            self.fault_code = 0
+            self.od.set(co.OD_ERROR_CODE, 0, 0)
+            self.od.set(co.OD_ERROR_REGISTER, 0, 0)
+            self._outbox.append(self._emcy(0x0000, 0x00))     # error reset (CiA 301 7.2.7)
+        self.controlword = controlword
+        self.target_velocity = self.od[(co.OD_TARGET_VELOCITY, 0)]
 
     def _on_sync(self, now: float) -> list[can.Message]:
         if self.nmt is not co.NmtState.OPERATIONAL:
             return []
         self.syncs += 1
+        self._sync_count += 1
         self._last_sync = now
         self.advance(now)
+        # a SYNC handled after the motor was already advanced past its send time (this
+        # thread was late): sample where the motor was then, back along its velocity
+        behind = (self._last_time - now) if self._last_time is not None else 0.0
+        self._sample_offset = -self.velocity * min(max(behind, 0.0), 0.05)
         if self._pending_rpdo is not None:
-            controlword, target = self._pending_rpdo
-            self._pending_rpdo = None
-            self.state = co.apply_controlword(self.state, controlword, self.controlword,
-                                              fault_cleared=not self.faults.persistent_fault)
-            if self.state is not co.DriveState.FAULT:
-                self.fault_code = 0
-            self.controlword = controlword
-            self.target_velocity = target
-        reached = abs(self.velocity - self._reference_velocity()) < 0.01 * abs(
-            self.target_velocity) + 1.0
-        current = max(-1000, min(1000, round(1000 * self.acceleration / self.acceleration_limit)))
-        return [codec.encode_feedback(self.node_id, co.statusword_for(self.state, reached),
-                                      codec.saturate_int32(self.position), current)]
+            data, self._pending_rpdo = self._pending_rpdo, None
+            self._apply_rpdo(data)
+        out = self._outbox
+        self._outbox = []
+        for comm, mapping, _ in _TPDOS:
+            if not self._pdo_valid(comm):
+                continue
+            kind = self.od[(comm, 2)]
+            if 1 <= kind <= 240 and self._sync_count % kind == 0:
+                out.append(codec.encode_pdo(self.od[(comm, 1)] & 0x7FF,
+                                            self._pdo_bytes(mapping)))
+        self._sample_offset = 0.0
+        return out
+
+    def _event_tpdos(self, now: float) -> list[can.Message]:
+        out = []
+        for k, (comm, mapping, _) in enumerate(_TPDOS):
+            if not self._pdo_valid(comm) or self.od[(comm, 2)] < 254:
+                self._next_event[k] = math.inf
+                continue
+            timer_ms = self.od[(comm, 5)]
+            data = self._pdo_bytes(mapping)
+            statusword_changed = (self._last_event_data[k] is None
+                                  or data[:2] != self._last_event_data[k][:2])
+            due = timer_ms > 0 and now >= self._next_event[k]
+            if self._next_event[k] == math.inf and timer_ms > 0:
+                self._next_event[k] = now + timer_ms / 1000.0
+            if due or statusword_changed:
+                out.append(codec.encode_pdo(self.od[(comm, 1)] & 0x7FF, data))
+                self._last_event_data[k] = data
+                if timer_ms > 0:
+                    self._next_event[k] = now + timer_ms / 1000.0
+        return out
+
+    def _refresh_actual_values(self) -> None:
+        od = self.od
+        od.set(co.OD_STATUSWORD, 0, co.statusword_for(self.state, self._target_reached()))
+        frozen = self.faults.frozen_encoder
+        od.set(co.OD_POSITION_ACTUAL, 0, codec.saturate_int32(
+            self.position + self._sample_offset) if frozen is None else frozen)
+        od.set(co.OD_VELOCITY_ACTUAL, 0,
+               codec.saturate_int32(self.velocity / self._velocity_factor))
+        od.set(co.OD_MODES_OF_OPERATION_DISPLAY, 0, self.mode)
+        od.set(co.OD_CURRENT_ACTUAL, 0, max(-1000, min(1000, round(
+            1000 * self.acceleration / self.motor_acceleration_limit))))
+        od.set(co.OD_TORQUE_ACTUAL, 0, self._torque_per_mille())
+
+    def _torque_per_mille(self) -> int:
+        model = self.torque_model
+        v = self.joint_velocity
+        effort = self.load + model.viscous * v
+        if abs(v) > 1e-9:
+            effort += math.copysign(model.coulomb, v)
+        if model.noise > 0:
+            effort += self._rng.gauss(0.0, model.noise)
+        rated = self.od[(co.OD_RATED_TORQUE, 0)] / 1000.0        # mN m -> N m
+        if rated <= 0:
+            return 0
+        return codec.saturate_int16(1000.0 * effort * model.motor_torque_per_effort / rated)
+
+    def _target_reached(self) -> bool:
+        reference = self._reference_velocity()
+        return abs(self.velocity - reference) < 0.01 * abs(reference) + 1.0
+
+    # --- NMT ------------------------------------------------------------------------------------
 
     def _on_nmt(self, command: int, now: float) -> list[can.Message]:
         if command == co.NmtCommand.START:
             self.nmt = co.NmtState.OPERATIONAL
         elif command in (co.NmtCommand.STOP, co.NmtCommand.ENTER_PRE_OPERATIONAL):
+            was = self.nmt
             self.nmt = (co.NmtState.STOPPED if command == co.NmtCommand.STOP
                         else co.NmtState.PRE_OPERATIONAL)
-            if self.state is co.DriveState.OPERATION_ENABLED:
-                self.state = co.DriveState.QUICK_STOP_ACTIVE   # abort connection: quick stop
-        elif command in (co.NmtCommand.RESET_COMMUNICATION, co.NmtCommand.RESET_NODE):
-            if self.state is co.DriveState.OPERATION_ENABLED:
-                self.state = co.DriveState.QUICK_STOP_ACTIVE
-            if command == co.NmtCommand.RESET_NODE:
-                self.heartbeat_period_s = 0.0
-                self._next_heartbeat = math.inf
-                self.mode = 0
+            if was is co.NmtState.OPERATIONAL:
+                self._lose_connection(None)       # CiA 402: leaving operational = 0x6007
+        elif command == co.NmtCommand.RESET_COMMUNICATION:
+            if self.nmt is co.NmtState.OPERATIONAL:
+                self._lose_connection(None)
+            self.od.reset_communication()
+            self._map_cache.clear()
+            self._apply_units()
+            return self.boot(now)
+        elif command == co.NmtCommand.RESET_NODE:
+            # the application restarts: power stage off, every object back to power-on
+            self.advance(now)
+            self.od.reset_all()
+            self._map_cache.clear()
+            self._apply_units()
+            self.state = co.DriveState.SWITCH_ON_DISABLED
+            self.controlword = 0
+            self.target_velocity = 0
+            self.fault_code = 0
             return self.boot(now)
         return []
 
-    def _on_sdo(self, request: codec.SdoRequest, now: float) -> can.Message:
-        index, sub = request.index, request.subindex
-        if request.command == co.SDO_UPLOAD_REQUEST:
-            value, size = self._read_object(index, sub)
-            if value is None:
-                return self._abort(index, sub, co.SDO_ABORT_NO_OBJECT)
-            data = (value & ((1 << (8 * size)) - 1)).to_bytes(size, 'little')
-            return codec.encode_sdo_response(self.node_id, _UPLOAD_COMMAND[size], index, sub,
-                                             data)
-        size = _DOWNLOAD_SIZES[request.command]
-        raw = int.from_bytes(request.data[:size], 'little')
-        if index in _READ_ONLY and sub == 0:
-            return self._abort(index, sub, co.SDO_ABORT_READ_ONLY)
-        if (index, sub) == (co.OD_HEARTBEAT_PRODUCER_TIME, 0):
-            self.heartbeat_period_s = raw / 1000.0
-            self._next_heartbeat = now + self.heartbeat_period_s if raw else math.inf
-        elif (index, sub) == (co.OD_MODES_OF_OPERATION, 0):
-            mode = raw - 256 if raw > 127 else raw
-            if mode != co.MODE_PROFILE_VELOCITY:
-                return self._abort(index, sub, co.SDO_ABORT_VALUE_RANGE)
-            self.mode = mode
-        else:
-            return self._abort(index, sub, co.SDO_ABORT_NO_OBJECT)
-        return codec.encode_sdo_response(self.node_id, co.SDO_DOWNLOAD_RESPONSE, index, sub)
+    def _lose_connection(self, emcy_code: int | None) -> None:
+        """React to a lost master as 0x6007 says (0 none, 1 fault, 2 disable, 3 quick stop)."""
+        option = self.od[(co.OD_ABORT_CONNECTION, 0)]
+        enabled = self.state is co.DriveState.OPERATION_ENABLED
+        if option == 1 and enabled:
+            self._enter_fault(emcy_code or EMCY_HEARTBEAT)
+            return
+        if emcy_code is not None:
+            self._outbox.append(self._emcy(emcy_code, 0x11))
+        if option == 2 and enabled:
+            self.state = co.DriveState.SWITCH_ON_DISABLED
+        elif option == 3 and enabled:
+            self.state = co.DriveState.QUICK_STOP_ACTIVE
 
-    def _read_object(self, index: int, sub: int) -> tuple[int | None, int]:
-        if sub != 0:
-            return None, 0
-        table = {
-            co.OD_DEVICE_TYPE: (DEVICE_TYPE_CIA402_SERVO, 4),
-            co.OD_HEARTBEAT_PRODUCER_TIME: (round(self.heartbeat_period_s * 1000), 2),
-            co.OD_STATUSWORD: (co.statusword_for(self.state), 2),
-            co.OD_MODES_OF_OPERATION: (self.mode, 1),
-            co.OD_MODES_OF_OPERATION_DISPLAY: (self.mode, 1),
-            co.OD_POSITION_ACTUAL: (codec.saturate_int32(self.position), 4),
-            co.OD_VELOCITY_ACTUAL: (codec.saturate_int32(self.velocity), 4),
-        }
-        return table.get(index, (None, 0))
+    # --- object writes (SDO) --------------------------------------------------------------------
 
-    def _abort(self, index: int, sub: int, code: int) -> can.Message:
-        return codec.encode_sdo_response(self.node_id, co.SDO_ABORT, index, sub,
-                                         code.to_bytes(4, 'little'))
+    def _on_write(self, entry: Entry, value) -> None:
+        index, sub = entry.index, entry.subindex
+        if index in (co.OD_RPDO_MAP, co.OD_TPDO_MAP, co.OD_TPDO_MAP + 1):
+            self._check_mapping_write(index, sub, value)
+            self._map_cache.clear()           # the value is stored after this hook
+        elif index in (co.OD_RPDO_COMM, co.OD_TPDO_COMM, co.OD_TPDO_COMM + 1):
+            self._check_comm_write(index, sub, value)
+        elif index == co.OD_MODES_OF_OPERATION:
+            supported = self.od[(co.OD_SUPPORTED_DRIVE_MODES, 0)]
+            if value != 0 and not (1 <= value <= 10 and supported & (1 << (value - 1))):
+                raise SdoAbort(co.SDO_ABORT_VALUE_RANGE, f'mode {value} not supported '
+                               f'(0x6502 = 0x{supported:08X})')
+        elif index == co.OD_SI_UNIT_VELOCITY:
+            try:
+                co.counts_per_s_per_velocity_unit(value, self.counts_per_motor_rev)
+            except ValueError as error:
+                raise SdoAbort(co.SDO_ABORT_VALUE_RANGE, str(error)) from None
+        elif index == co.OD_HEARTBEAT_PRODUCER_TIME:
+            self._pending_heartbeat = True
+        if index in (co.OD_SI_UNIT_VELOCITY, co.OD_PROFILE_ACCELERATION):
+            self._after_write = True
+
+    def _check_comm_write(self, index: int, sub: int, value: int) -> None:
+        if sub == 1:
+            valid_now = not self.od[(index, 1)] & co.PDO_INVALID
+            if valid_now and not value & co.PDO_INVALID and (
+                    value & 0x7FF) != (self.od[(index, 1)] & 0x7FF):
+                raise SdoAbort(co.SDO_ABORT_VALUE_RANGE, 'COB-ID changed while the PDO '
+                               'is valid (set bit 31 first)')
+            if not value & co.PDO_INVALID:
+                map_index = index + 0x200
+                if self.od[(map_index, 0)] == 0:
+                    raise SdoAbort(co.SDO_ABORT_INCOMPATIBLE, 'PDO made valid with no mapping')
+        elif sub == 2 and 241 <= value <= 253:
+            raise SdoAbort(co.SDO_ABORT_VALUE_RANGE, f'transmission type {value} is reserved')
+
+    def _check_mapping_write(self, index: int, sub: int, value: int) -> None:
+        comm = index - 0x200
+        if not self.od[(comm, 1)] & co.PDO_INVALID:
+            raise SdoAbort(co.SDO_ABORT_DEVICE_STATE, f'0x{index:04X} written while the PDO '
+                           'is valid (CiA 301: set bit 31 of its COB-ID first)')
+        if sub == 0:
+            if value > 8:
+                raise SdoAbort(co.SDO_ABORT_VALUE_HIGH)
+            bits = 0
+            for k in range(1, value + 1):
+                mapped, msub, length = codec.decode_mapping_entry(self.od[(index, k)])
+                target = self.od.entries.get((mapped, msub))
+                if target is None:
+                    raise SdoAbort(co.SDO_ABORT_NO_OBJECT, f'mapped 0x{mapped:04X}:{msub:02X}')
+                if not target.mappable or target.size is None or 8 * target.size != length:
+                    raise SdoAbort(co.SDO_ABORT_NOT_MAPPABLE, f'0x{mapped:04X}:{msub:02X}')
+                receive = index == co.OD_RPDO_MAP
+                if receive and not target.writable or not receive and not target.readable:
+                    raise SdoAbort(co.SDO_ABORT_NOT_MAPPABLE, f'0x{mapped:04X} direction')
+                bits += length
+            if bits > 64:
+                raise SdoAbort(co.SDO_ABORT_PDO_LENGTH, f'{bits} bits')
+        elif self.od[(index, 0)] != 0:
+            raise SdoAbort(co.SDO_ABORT_DEVICE_STATE, f'0x{index:04X}:{sub:02X} written while '
+                           'sub-index 0 is not 0 (CiA 301: disable the mapping first)')
+
+    def after_sdo(self, now: float) -> None:
+        """Act on objects written by the last SDO (units, heartbeat timer)."""
+        if self._pending_heartbeat:
+            self._pending_heartbeat = False
+            self._schedule_heartbeat(now)
+        if self._after_write:
+            self._after_write = False
+            self._apply_units()
+
+    def _apply_units(self) -> None:
+        unit = (self.od[(co.OD_SI_UNIT_VELOCITY, 0)]
+                if (co.OD_SI_UNIT_VELOCITY, 0) in self.od.entries
+                else self.firmware_velocity_unit)
+        self._velocity_factor = co.counts_per_s_per_velocity_unit(unit,
+                                                                  self.counts_per_motor_rev)
+        profile = self.od[(co.OD_PROFILE_ACCELERATION, 0)] * self._velocity_factor
+        self.acceleration_limit = min(self.motor_acceleration_limit, profile) if profile > 0 \
+            else self.motor_acceleration_limit
+
+    def _check_position_limits(self) -> None:
+        if self.state is not co.DriveState.OPERATION_ENABLED:
+            return
+        low = self.od[(co.OD_SOFTWARE_POSITION_LIMIT, 1)]
+        high = self.od[(co.OD_SOFTWARE_POSITION_LIMIT, 2)]
+        if low < high and not low <= self.position <= high:
+            self._enter_fault(EMCY_POSITION_LIMIT)
+
+    def _emcy(self, code: int, register: int) -> can.Message:
+        self.emcy_sent.append(code)
+        return codec.encode_emergency(self.node_id, code, register)
 
     def _enter_fault(self, error_code: int) -> None:
         self.state = co.DriveState.FAULT
         self.fault_code = error_code
-        self._outbox.append(codec.encode_emergency(self.node_id, error_code))
+        self.od.set(co.OD_ERROR_CODE, 0, error_code)
+        self.od.set(co.OD_ERROR_REGISTER, 0, 0x01)
+        self._outbox.append(self._emcy(error_code, 0x01))
 
     # --- motor ----------------------------------------------------------------------------------
 
@@ -253,7 +601,11 @@ class SimulatedAmplifier:
                 and self.mode == co.MODE_PROFILE_VELOCITY and self.nmt is co.NmtState.OPERATIONAL)
 
     def _reference_velocity(self) -> float:
-        return float(self.target_velocity) if self._following() else 0.0
+        if not self._following():
+            return 0.0
+        limit = self.od[(co.OD_MAX_PROFILE_VELOCITY, 0)]
+        target = max(-limit, min(limit, self.target_velocity))
+        return target * self._velocity_factor
 
     def advance(self, now: float) -> None:
         """Integrate the motor from the previous call to ``now``.
@@ -272,7 +624,7 @@ class SimulatedAmplifier:
         steps = max(1, math.ceil(span / SUBSTEP_S))
         h = span / steps
         if self._following():
-            reference = float(self.target_velocity)
+            reference = self._reference_velocity()
             decay = math.exp(-h / self.tau)
             for _ in range(steps):
                 self._lag_step(reference, h, decay)
@@ -327,10 +679,22 @@ class SimulatedAmplifierBank:
     def for_joints(cls, bus: can.BusABC, joints: Sequence[JointConfig],
                    dynamics: Sequence[AmplifierDynamics],
                    clock: Callable[[], float] = time.monotonic,
-                   sync_timeout_s: float = 0.1) -> SimulatedAmplifierBank:
+                   sync_timeout_s: float = 0.1, factory_defaults: bool = False,
+                   torque: Sequence[TorqueModel] | None = None,
+                   presets: Sequence[Mapping] | None = None,
+                   eds_path: str | Path | None = None,
+                   firmware_velocity_unit: int = co.SI_UNIT_INC_PER_S
+                   ) -> SimulatedAmplifierBank:
         """Return a bank with one amplifier per joint (same node ids and scaling)."""
+        torque = torque or [TorqueModel(motor_torque_per_effort=j.motor_torque_per_effort)
+                            for j in joints]
+        presets = presets or [None] * len(joints)
         amps = [SimulatedAmplifier(j.node_id, j.counts_per_unit, d, j.position_offset,
-                                   sync_timeout_s) for j, d in zip(joints, dynamics)]
+                                   sync_timeout_s, eds_path=eds_path,
+                                   counts_per_motor_rev=j.encoder_counts_per_rev,
+                                   factory_defaults=factory_defaults, presets=p, torque=t,
+                                   firmware_velocity_unit=firmware_velocity_unit)
+                for j, d, t, p in zip(joints, dynamics, torque, presets, strict=True)]
         return cls(bus, amps, clock)
 
     def amplifier(self, node_id: int) -> SimulatedAmplifier:
@@ -366,6 +730,13 @@ class SimulatedAmplifierBank:
         """Return every amplifier's true velocity in joint units per second."""
         return [a.joint_velocity for a in self.amplifiers]
 
+    def set_loads(self, loads: Mapping[int, float]) -> None:
+        """Set the load torque (or force) at the joint of the amplifiers by node id."""
+        with self._lock:
+            for node_id, effort in loads.items():
+                if node_id in self._by_node:
+                    self._by_node[node_id].set_load(effort)
+
     def start(self, thread_setup: Callable[[], None] | None = None) -> None:
         """Run the bank on a background thread (wall-clock time).
 
@@ -397,9 +768,15 @@ class SimulatedAmplifierBank:
                 msg = None
                 time.sleep(0.001)
             with self._lock:
+                now = self.clock()
                 if msg is not None:
-                    self._handle(msg, self.clock())
-                self._tick(self.clock())
+                    # a drive acts at a frame's arrival on the wire (it samples at the SYNC):
+                    # take the frame's send time (python-can stamps it with time.time()),
+                    # not the moment this thread got to it, for the frame and what is due
+                    if msg.timestamp:
+                        now = min(now, max(now - (time.time() - msg.timestamp), now - 1.0))
+                    self._handle(msg, now)
+                self._tick(now)
 
     def _handle(self, msg: can.Message, now: float) -> None:
         if msg.is_error_frame:
@@ -409,7 +786,7 @@ class SimulatedAmplifierBank:
         except codec.FrameError:
             self.ignored_frames += 1
             return
-        if isinstance(frame, codec.Sync):
+        if isinstance(frame, (codec.Sync, codec.Heartbeat)):
             targets = self.amplifiers
         elif isinstance(frame, codec.Nmt):
             targets = (self.amplifiers if frame.node_id == 0

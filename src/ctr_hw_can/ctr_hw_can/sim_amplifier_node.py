@@ -20,8 +20,9 @@ from ctr_common.diagnostics import OK, WARN, DiagnosticsTimer, make_status
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, declare_parameters
 from ctr_hw_can.config import ConfigError, dynamics_from_parameters, sim_joints_from_parameters
-from ctr_hw_can.driver_node import joint_state, open_bus
-from ctr_hw_can.ros_parameters import SIM_AMPLIFIER_PARAMETERS
+from ctr_hw_can.description import DescriptionError, described_joints
+from ctr_hw_can.driver_node import BaseTorqueInput, joint_state, open_bus, torque_models
+from ctr_hw_can.ros_parameters import DRIVER_DEFAULTS, SIM_AMPLIFIER_PARAMETERS
 from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
 
 
@@ -35,15 +36,24 @@ class SimAmplifierNode(Node):
         super().__init__(self.NODE_NAME, parameter_overrides=parameter_overrides or [])
         p = declare_parameters(self, self.PARAMETERS)
         values = vars(p)
+        eds_path = None
         try:
             self.joints = sim_joints_from_parameters(values)
+            if p.robot_description:
+                self.joints, drives, _ = described_joints(values, DRIVER_DEFAULTS)
+                eds_path = drives[0].eds or None
             dynamics = dynamics_from_parameters(values, self.joints)
         except ConfigError as error:
             raise ParameterError(error.field, error.reason) from None
+        except DescriptionError as error:
+            raise ParameterError(error.field, f'{error.path}: {error.reason}') from None
         self.names = [j.name for j in self.joints]
         self.bus = open_bus(p.interface, p.channel, p.bitrate)
         self.bank = SimulatedAmplifierBank.for_joints(self.bus, self.joints, dynamics,
-                                                      sync_timeout_s=p.sim_sync_timeout_s)
+                                                      sync_timeout_s=p.sim_sync_timeout_s,
+                                                      factory_defaults=p.sim_factory_defaults,
+                                                      torque=torque_models(p, self.joints),
+                                                      eds_path=eds_path)
         self.interface = p.interface
         if p.interface == 'virtual':
             self.get_logger().warning(
@@ -52,6 +62,7 @@ class SimAmplifierNode(Node):
         self.true_pub = self.create_publisher(JointState, '/sim/true_joint_states',
                                               qos_profile_sensor_data)
         self.create_timer(1.0 / p.true_state_rate_hz, self._publish)
+        self.torques = BaseTorqueInput(self, self.bank, self.joints)
         DiagnosticsTimer(self, self._diagnostics, p.diagnostics_period_s)
         self.bank.power_on()
         self.bank.start()
@@ -66,7 +77,8 @@ class SimAmplifierNode(Node):
 
     def _diagnostics(self):
         values = {'frames_sent': self.bank.frames_sent,
-                  'frames_ignored': self.bank.ignored_frames}
+                  'frames_ignored': self.bank.ignored_frames,
+                  'load_torque': self.torques.status_note()}
         for amp, name in zip(self.bank.amplifiers, self.names):
             values[f'{name}_state'] = amp.state.value
             values[f'{name}_nmt'] = amp.nmt.name.lower()

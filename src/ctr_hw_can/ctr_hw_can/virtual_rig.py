@@ -2,12 +2,17 @@
 
 Used by the tests and the benchmark's stepped mode: each :meth:`VirtualRig.cycle` advances a
 manual clock by one motor period, runs one driver cycle, then lets the amplifiers answer.
-The virtual bus delivers instantly and models no bit timing, arbitration or bus load.
+The configuration by SDO blocks on ``canopen``'s SDO client, so :meth:`VirtualRig.pumped`
+runs it while a helper thread keeps cycling (simulated time then runs about as fast as the
+machine allows). The virtual bus delivers instantly and models no bit timing, arbitration or
+bus load.
 """
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import replace
+import threading
+import time
 import uuid
 
 import can
@@ -47,17 +52,25 @@ class VirtualRig:
 
     def __init__(self, config: DriverConfig | None = None,
                  dynamics: Sequence[AmplifierDynamics] | None = None,
-                 clock: Callable[[], float] | None = None, sync_timeout_s: float = 0.1):
+                 clock: Callable[[], float] | None = None, sync_timeout_s: float = 0.1,
+                 factory_defaults: bool = True, **bank_options):
         config = config or DriverConfig(joints=seed002_joints())
         self.channel = unique_channel()
-        self.config = replace(config, interface='virtual', channel=self.channel)
+        # SDO responses and boot-up are waited for in wall time while the rig runs in
+        # simulated time: generous wall-time limits, so that a loaded machine does not fail
+        # the configuration (simulated time does not pass while the pump is descheduled)
+        self.config = replace(config, interface='virtual', channel=self.channel,
+                              sdo_timeout_s=max(config.sdo_timeout_s, 2.0),
+                              startup_timeout_s=max(config.startup_timeout_s, 2.0))
         self.clock = clock or ManualClock()
         self.driver_bus = can.Bus(interface='virtual', channel=self.channel)
         self.sim_bus = can.Bus(interface='virtual', channel=self.channel)
         self._injector: can.BusABC | None = None
         dynamics = dynamics or seed002_dynamics(self.config.joints)
         self.bank = SimulatedAmplifierBank.for_joints(self.sim_bus, self.config.joints,
-                                                      dynamics, self.clock, sync_timeout_s)
+                                                      dynamics, self.clock, sync_timeout_s,
+                                                      factory_defaults=factory_defaults,
+                                                      **bank_options)
         self.driver = MotorDriver(self.config, self.driver_bus, self.clock)
 
     @property
@@ -92,9 +105,36 @@ class VirtualRig:
                 return True
         return predicate()
 
+    def pumped(self, call: Callable[[], object], pause_s: float = 0.0002) -> object:
+        """Return ``call()`` while a helper thread cycles the rig (blocking calls: SDO)."""
+        done = threading.Event()
+
+        def pump() -> None:
+            while not done.is_set():
+                self.cycle()
+                time.sleep(pause_s)
+
+        thread = threading.Thread(target=pump, name='rig-pump', daemon=True)
+        thread.start()
+        try:
+            return call()
+        finally:
+            done.set()
+            thread.join(timeout=5.0)
+
+    def configure(self) -> tuple[bool, str]:
+        """Run the driver's configuration by SDO (pumped); return its (ok, message)."""
+        return self.pumped(self.driver.configure)
+
     def bring_up(self, enable: bool = True, timeout_s: float = 5.0) -> None:
-        """Power the amplifiers, start the driver, optionally enable; raise if that fails."""
+        """Power the amplifiers, configure and start the driver, optionally enable.
+
+        Raises RuntimeError naming what failed.
+        """
         self.bank.power_on()
+        ok, message = self.configure()
+        if not ok:
+            raise RuntimeError(message)
         self.driver.start()
         if not self.run_until(lambda: self.driver.phase is not Phase.STARTING, timeout_s):
             raise RuntimeError('start-up did not finish')

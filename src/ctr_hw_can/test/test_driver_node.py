@@ -43,7 +43,11 @@ def overrides(**values):
     # stall of this process on a loaded machine (seen: up to 2.7 s) is not a drive failure.
     base = {'simulate_amplifiers': True, 'auto_enable': True,
             'channel': f'node-test-{uuid.uuid4().hex[:8]}', 'sim_sync_timeout_s': 0.0,
-            'heartbeat_timeout_s': 10.0, 'feedback_timeout_s': 5.0, 'enable_timeout_s': 5.0}
+            'heartbeat_timeout_s': 10.0, 'feedback_timeout_s': 5.0, 'enable_timeout_s': 5.0,
+            # the same for the configuration's SDO waits, the drives' watch of the master's
+            # heartbeat and the runaway checks (their own tests are in simulated time)
+            'sdo_timeout_s': 3.0, 'startup_timeout_s': 5.0, 'master_heartbeat_timeout_s': 10.0,
+            'runaway_window_s': 0.5, 'following_error_windows': [0.5, 0.5, 0.5, 0.01, 0.01]}
     base.update(values)
     return [Parameter(k, value=v) for k, v in base.items()]
 
@@ -124,10 +128,16 @@ def test_joint_command_in_joint_states_out_and_estop(ros):
             driver.driver.faults, driver.driver.counters, probe.states[-1:])
         last = probe.states[-1]
         assert list(last.name) == NAMES
+        # torque actual (0x6077) of every drive as effort: friction and noise of the
+        # simulated drives, no load torque (no /sim/base_torques here), N m and N
+        assert len(last.effort) == 5 and all(abs(e) < 5.0 for e in last.effort)
+        assert 'no /sim/base_torques' in driver.torques.status_note()
         stamp = last.header.stamp.sec + 1e-9 * last.header.stamp.nanosec
         now = driver.get_clock().now().nanoseconds * 1e-9
         assert 0.0 <= now - stamp < 0.5
-        assert len(probe.states) > 100                 # published at the motor-loop rate
+        before = len(probe.states)
+        spin_for(executor, 1.0, lambda: probe.command(target))
+        assert len(probe.states) - before > 100        # published at the motor-loop rate
         assert spin_until(executor, lambda: near(probe.truth[-1].position, target), WAIT_S,
                           lambda: probe.command(target))
 
@@ -161,7 +171,7 @@ def test_joint_command_in_joint_states_out_and_estop(ros):
 def test_bad_parameters_are_refused_with_the_field(ros):
     with pytest.raises(ParameterError) as info:
         CanMotorDriverNode(overrides(motor_loop_rate_hz=1000.0))
-    assert info.value.field == 'motor_loop_rate_hz' and '539 Hz' in str(info.value)
+    assert info.value.field == 'motor_loop_rate_hz' and "538 Hz" in str(info.value)
     with pytest.raises(ParameterError) as info:
         CanMotorDriverNode(overrides(node_ids=[1, 2, 3, 4, 4]))
     assert info.value.field == 'node_ids'

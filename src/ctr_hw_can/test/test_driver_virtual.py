@@ -76,18 +76,19 @@ def test_startup_timeout_names_the_drive_that_did_not_answer():
     with VirtualRig(CONFIG) as rig:
         rig.bank.amplifier(3).stop_answering()
         rig.bank.power_on()
-        rig.driver.start()
-        t0 = rig.clock()
-        assert rig.run_until(lambda: rig.driver.phase is Phase.FAILED, 3.0)
-        error = rig.driver.startup_error
-        assert 'tube3_rotation (node 3)' in error and 'boot-up' in error
-        # drives 1 and 2 came up before it, in order; the timeout is per drive
-        assert [d.started for d in rig.driver.drives] == [True, True, False, False, False]
-        assert rig.clock() - t0 == pytest.approx(2 * 0.008 + CONFIG.startup_timeout_s,
-                                                 abs=0.02)
+        ok, message = rig.configure()
+        assert not ok and rig.driver.phase is Phase.FAILED
+        assert 'tube3_rotation (node 3)' in message and 'boot-up' in message
+        # drives 1 and 2 were configured before it, in order; nothing was started or enabled
+        assert [d.setup is not None for d in rig.driver.drives] == [True, True, False, False,
+                                                                  False]
+        assert not any(d.started for d in rig.driver.drives)
+        assert all(a.nmt is co.NmtState.PRE_OPERATIONAL for a in rig.bank.amplifiers)
         assert not rig.driver.enable()[0]
+        rig.driver.start()                                   # refused: not configured
+        assert rig.driver.phase is Phase.FAILED
         rig.bank.amplifier(3).stop_answering(False)
-        assert rig.driver.reset()[0]
+        assert rig.pumped(rig.driver.reset)[0]
         assert rig.run_until(lambda: rig.driver.phase is Phase.RUNNING, 2.0)
 
 

@@ -1,5 +1,6 @@
 """The threaded set-up of the node (motor-loop runner + amplifier thread), on the virtual bus
 and on vcan0 where it exists. Functional checks only: speed is the benchmark's business."""
+from dataclasses import replace
 import os
 import socket
 import time
@@ -14,11 +15,14 @@ from ctr_hw_can.runner import LoopTiming, MotorLoopRunner
 from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
 from ctr_hw_can.virtual_rig import unique_channel
 
-JOINTS = seed002_joints()
+# following-error windows widened like the other timeouts (real time on a loaded machine)
+JOINTS = tuple(replace(j, following_error_window=0.5 if j.kind == 'rotation' else 0.01)
+               for j in seed002_joints())
 # Functional test on a shared machine: timeouts generous enough that a process stall of a few
 # hundred ms (load from other jobs) is not taken for a drive failure.
 RELAXED = {'heartbeat_timeout_s': 10.0, 'feedback_timeout_s': 5.0, 'enable_timeout_s': 5.0,
-           'shutdown_timeout_s': 5.0}
+           'shutdown_timeout_s': 5.0, 'sdo_timeout_s': 3.0, 'startup_timeout_s': 5.0,
+           'master_heartbeat_timeout_s': 10.0, 'runaway_window_s': 0.5}
 
 
 def vcan0_missing_reason():
@@ -52,8 +56,9 @@ def exercise(driver_bus, sim_bus, config):
     runner = MotorLoopRunner(driver, on_sample=samples.append)
     bank.power_on()
     bank.start()
-    driver.start()
     runner.start()
+    assert driver.configure()[0], driver.startup_error     # blocking SDO while the loop runs
+    driver.start()
     try:
         assert wait_for(lambda: driver.phase is Phase.RUNNING, 5.0), driver.startup_error
         assert driver.enable()[0]

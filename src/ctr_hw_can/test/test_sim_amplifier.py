@@ -20,15 +20,30 @@ def make_amp(sync_timeout_s=0.0):
     return SimulatedAmplifier(7, 1.0, dyn, sync_timeout_s=sync_timeout_s)
 
 
+def sdo(amp, data, t=0.0):
+    """Send one SDO request; return the response's 8 bytes (or None)."""
+    out = amp.handle(codec.SdoFrame(7, bytes(data)), t)
+    responses = [m for m in out if m.arbitration_id == 0x587]
+    return bytes(responses[0].data) if responses else None
+
+
+def write(amp, index, sub, value, size, t=0.0):
+    return sdo(amp, codec.sdo_expedited_download(index, sub, value, size), t)
+
+
 def operational(amp, t=0.0):
     amp.advance(t)
     amp.handle(codec.Nmt(co.NmtCommand.START, 7), t)
-    amp.handle(codec.SdoRequest(7, 0x2F, co.OD_MODES_OF_OPERATION, 0, b'\x03\0\0\0'), t)
+    write(amp, co.OD_MODES_OF_OPERATION, 0, 3, 1, t)
     return amp
 
 
+def rpdo(controlword, velocity):
+    return codec.ReceivedPdo(7, 1, codec.encode_command(7, controlword, velocity).data)
+
+
 def command(amp, t, controlword, velocity):
-    amp.handle(codec.CommandPdo(7, controlword, velocity), t)
+    amp.handle(rpdo(controlword, velocity), t)
     return amp.handle(codec.Sync(), t)
 
 
@@ -83,7 +98,7 @@ def test_pdos_ignored_until_operational_and_feedback_sampled_at_sync():
     amp = make_amp()
     amp.advance(0.0)
     assert amp.handle(codec.Sync(), 0.0) == []
-    amp.handle(codec.CommandPdo(7, co.Controlword.SHUTDOWN, 0), 0.0)
+    amp.handle(rpdo(co.Controlword.SHUTDOWN, 0), 0.0)
     operational(amp)
     frames = amp.handle(codec.Sync(), 0.0)
     fb = decoder().decode(frames[0])
@@ -91,27 +106,28 @@ def test_pdos_ignored_until_operational_and_feedback_sampled_at_sync():
     assert fb.position == 0
 
 
+def abort_code(response):
+    assert response[0] == co.SDO_ABORT, response.hex()
+    return int.from_bytes(response[4:8], 'little')
+
+
 def test_sdo_server_answers_and_aborts():
     amp = make_amp()
-    d = decoder()
-
-    def ask(command, index, data=b'\0\0\0\0'):
-        return d.decode(amp.handle(codec.SdoRequest(7, command, index, 0, data), 0.0)[0])
-
-    r = ask(co.SDO_UPLOAD_REQUEST, co.OD_DEVICE_TYPE)
-    assert r.command == 0x43 and int.from_bytes(r.data, 'little') == 0x00020192
-    r = ask(0x2B, co.OD_HEARTBEAT_PRODUCER_TIME, b'\x32\x00\0\0')
-    assert r.command == co.SDO_DOWNLOAD_RESPONSE and amp.heartbeat_period_s == 0.05
-    assert ask(0x23, 0x2000).abort_code == co.SDO_ABORT_NO_OBJECT
-    assert ask(0x2B, co.OD_STATUSWORD).abort_code == co.SDO_ABORT_READ_ONLY
-    assert ask(0x2F, co.OD_MODES_OF_OPERATION, b'\x01\0\0\0').abort_code == \
+    r = sdo(amp, codec.sdo_upload_request(co.OD_DEVICE_TYPE, 0))
+    assert r[0] == 0x43 and int.from_bytes(r[4:8], 'little') == 0x00020192
+    r = write(amp, co.OD_HEARTBEAT_PRODUCER_TIME, 0, 50, 2)
+    assert r[0] == co.SDO_DOWNLOAD_RESPONSE and amp.heartbeat_period_s == 0.05
+    assert abort_code(write(amp, 0x2000, 0, 0, 4)) == co.SDO_ABORT_NO_OBJECT
+    assert abort_code(write(amp, co.OD_STATUSWORD, 0, 0, 2)) == co.SDO_ABORT_READ_ONLY
+    # profile position (1) is not in 0x6502 (profile velocity only)
+    assert abort_code(write(amp, co.OD_MODES_OF_OPERATION, 0, 1, 1)) == \
         co.SDO_ABORT_VALUE_RANGE
 
 
 def test_heartbeat_production_and_drop():
     amp = make_amp()
     amp.advance(0.0)
-    amp.handle(codec.SdoRequest(7, 0x2B, co.OD_HEARTBEAT_PRODUCER_TIME, 0, b'\x0a\0\0\0'), 0.0)
+    write(amp, co.OD_HEARTBEAT_PRODUCER_TIME, 0, 10, 2)
     beats = [f for t in range(1, 51) for f in amp.tick(t * 0.001)]
     assert len(beats) == 5                                   # every 10 ms over 50 ms
     assert decoder().decode(beats[0]) == codec.Heartbeat(7, co.NmtState.PRE_OPERATIONAL)
@@ -137,7 +153,7 @@ def test_silent_amplifier_answers_nothing():
     amp = operational(make_amp())
     amp.stop_answering()
     assert amp.handle(codec.Sync(), 0.0) == []
-    assert amp.handle(codec.SdoRequest(7, 0x40, co.OD_DEVICE_TYPE, 0, b'\0' * 4), 0.0) == []
+    assert sdo(amp, codec.sdo_upload_request(co.OD_DEVICE_TYPE, 0)) is None
 
 
 def test_sync_loss_faults_an_enabled_drive():
