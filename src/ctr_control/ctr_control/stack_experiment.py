@@ -115,7 +115,8 @@ def experiment_nodes(directory: Path, options: StackOptions) -> list[NodeEntry]:
             continue
         files = list(entry.params_files)
         if entry.name == 'can_motor_driver':
-            files.append(CONFIG_DIR / 'can_motor_driver_seed002_workspace.yaml')
+            # the translation limits of the operating workspace come from the robot
+            # description (config/robot/seed002.yaml), which the driver reads
             if options.relaxed_timeouts:
                 files.append(_write(params / 'can_motor_driver_timeouts.yaml', _yaml(
                     'can_motor_driver', {'feedback_timeout_s': 0.6, 'heartbeat_timeout_s': 2.0,
