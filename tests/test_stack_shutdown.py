@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 import re
+import shutil
 import signal
 import subprocess
 import time
@@ -70,8 +71,10 @@ class Stack:
             if self.process.poll() is not None:
                 break
             time.sleep(0.1)
+        stacks = self.dump_stacks()
         self.kill()
-        pytest.fail(f'{pattern!r} not seen within {timeout_s} s; log:\n{self.text()[-3000:]}')
+        pytest.fail(f'{pattern!r} not seen within {timeout_s} s; log:\n{self.text()[-3000:]}'
+                    f'{stacks}')
 
     def wait_running(self) -> dict[str, int]:
         """Wait until every node is up and teleop commands the drives; return node pids."""
@@ -86,10 +89,26 @@ class Stack:
         try:
             code = self.process.wait(timeout_s)
         except subprocess.TimeoutExpired:
+            stacks = self.dump_stacks()
             self.kill()
-            pytest.fail(f'ctr-bringup did not stop within {timeout_s} s:\n{self.text()[-3000:]}')
+            pytest.fail(f'ctr-bringup did not stop within {timeout_s} s:\n{self.text()[-3000:]}'
+                        f'{stacks}')
         self._file.close()
         return code
+
+    def dump_stacks(self) -> str:
+        """Every process's Python and native stacks (py-spy, when installed): why it hangs."""
+        py_spy = shutil.which('py-spy')
+        if py_spy is None:
+            return '\n(py-spy not installed: no stack dumps)'
+        pids = [self.process.pid] + [int(p) for p in
+                                     re.findall(r'started \w+ \(pid (\d+)\)', self.text())]
+        dumps = []
+        for pid in pids:
+            result = subprocess.run([py_spy, 'dump', '--native', '--pid', str(pid)],
+                                    capture_output=True, text=True, timeout=60)
+            dumps.append(f'--- pid {pid}\n{result.stdout}{result.stderr}')
+        return '\nstacks:\n' + '\n'.join(dumps)
 
     def kill(self) -> None:
         try:
