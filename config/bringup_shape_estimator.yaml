@@ -2,9 +2,10 @@
 #   ctr-bringup --config config/bringup_shape_estimator.yaml [--smoke | --bench SECONDS]
 # The estimator takes the three rotation drives' torques from /ctr/joint_states `effort`
 # (torque_source: joint_effort; the F/T sensor alone cannot fix a three-tube robot's two
-# unknown torsions). The CAN driver publishes efforts once it maps CiA 402 0x6077 (issue 13);
-# until then the estimator reports 'waiting for torques' and this smoke run fails on
-# /ctr/tip_estimate. Once it passes, the entry and the topic can move into bringup.yaml.
+# unknown torsions): the CAN driver maps CiA 402 0x6077 (torque actual) into TPDO1 and the
+# simulated amplifiers report the mechanics model's base torques plus friction and noise.
+# It is a bring-up of its own, not part of bringup.yaml, because it costs 10-15 % of a core
+# more and the default stack is already above issue 9's CPU budget (docs/architecture.md).
 # Nodes that `ctr-bringup` starts (each with --ros-args -r __node:=NAME --params-file FILE),
 # and what `ctr-bringup --smoke` checks. Paths are relative to this file.
 #

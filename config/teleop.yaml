@@ -16,6 +16,7 @@ teleop:
     auto_engage: true
     cycle_trigger: haptic       # a cycle per stylus sample (the master's 1 kHz is the clock)
     command_rate_hz: 500.0      # set points at the motor loop's rate (IK at rate_hz)
+    final_setpoint_ack_timeout_s: 0.5   # shutdown: wait for the driver to have the last one
     hold_rate_hz: 100.0         # hold set points while the stylus stream is silent
     tracking_tolerance: 0.002   # m: measured tip this far from the goal is off the goal
     tracking_warn_after_s: 10.0 # off the goal longer than one lap of the square: WARN

@@ -50,8 +50,15 @@ def test_missing_parameter_file_is_named(tmp_path, node_env):
     assert f"parameter file '{missing}' does not exist" in result.stderr
 
 
-def test_smoke_run_exchanges_a_message_and_a_service_call(node_env):
-    result = _run(['ctr-bringup', '--smoke', '--timeout', '40'], node_env, timeout=120)
+@pytest.mark.parametrize('bringup', [
+    None,                                      # config/bringup.yaml, the default stack
+    # plus seed 000's shape estimator fed by the drives' torque actual values (0x6077)
+    REPO_ROOT / 'config' / 'bringup_shape_estimator.yaml',
+])
+def test_smoke_run_exchanges_a_message_and_a_service_call(node_env, bringup):
+    config = [] if bringup is None else ['--config', str(bringup)]
+    result = _run(['ctr-bringup', *config, '--smoke', '--timeout', '40'], node_env,
+                  timeout=120)
     # On failure show what failed: the smoke lines that did not pass and the nodes' errors.
     failed = [line[:300] for line in result.stdout.splitlines()
               if line.startswith('[smoke]') and not any(

@@ -30,6 +30,7 @@ import os
 import signal
 import sys
 import threading
+import time
 import traceback
 
 from ctr_common.params import ParameterError, check_parameter_files
@@ -189,6 +190,7 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
+        _drain(executor, getattr(node_class, 'DRAIN_ON_STOP_S', 0.0))
     except ParameterError as exc:
         _error(node_name, str(exc))
         status = EXIT_CONFIG_ERROR
@@ -203,6 +205,18 @@ def run_node(node_class, args: Sequence[str] | None = None) -> int:
             _error(node_name, f'stopped after an exception in a callback:\n{failure}')
         rclpy.try_shutdown()
     return status
+
+
+def _drain(executor, duration_s: float) -> None:
+    """Handle what arrived before the stop for ``duration_s`` more (a node's last inputs).
+
+    The CAN driver sets ``DRAIN_ON_STOP_S``: teleop's final zero-velocity set point may sit
+    in its subscription's queue when the stop arrives; handled here, it is the set point the
+    driver ramps down from, not the one before it.
+    """
+    end = time.monotonic() + duration_s
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=min(0.005, max(0.0, end - time.monotonic())))
 
 
 def _shutdown_node(node, node_name: str) -> None:

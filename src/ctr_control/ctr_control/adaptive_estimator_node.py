@@ -28,9 +28,9 @@ from ctr_common.loop_stats import RateLimiter, RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
+from ctr_common.qos import MODEL_QOS
 from ctr_control.estimation import JointHistory
 from ctr_control.messages import joint_positions, stamp_seconds
-from ctr_control.qos import MODEL_QOS
 from ctr_interfaces.msg import FourierModel as FourierModelMsg
 from ctr_models.fourier import FourierModel, FourierModelError
 from ctr_models.rls import FourierModelEstimator

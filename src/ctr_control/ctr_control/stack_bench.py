@@ -13,6 +13,8 @@ restarts the haptic master's trajectory, then measures for SECONDS:
 - per topic: messages received by the benchmark's probe (raw, not deserialised) per second;
 - the robot's true tip (``/sim/tip_pose``) against the master's path: distance to the square
   that ``haptic_sim`` traces (its parameter file), per lap of the master (median, p99, max);
+- with a ``shape_estimator`` in the bring-up: seed 000's tip estimate (``/ctr/tip_estimate``)
+  against the true tip at the estimate's stamp (interpolated between true samples);
 - the driver's watchdog trips and drive faults in the window, the load average, the machine.
 
 It prints a table and writes one JSON object. The probe's own CPU is reported separately: it
@@ -30,6 +32,7 @@ import time
 
 import numpy as np
 
+from ctr_control.messages import stamp_seconds
 from ctr_models import json_util as strict_json
 from ctr_models.timing import machine_description
 from ctr_models.yaml_util import safe_load as yaml12_load
@@ -126,6 +129,31 @@ class LoopSnapshot:
     window: float = math.nan        # periods the figures above describe (the loop's ring)
 
 
+def estimate_errors(estimate_stamps, estimate_points, true_stamps, true_points,
+                    max_gap_s: float = 0.02) -> np.ndarray:
+    """Distance of each estimate to the true tip at the estimate's stamp (m).
+
+    The true tip is interpolated linearly between the two true samples around the stamp; an
+    estimate outside the true samples' span, or between two true samples more than
+    ``max_gap_s`` apart, is left out (it has no truth to compare with).
+    """
+    t = np.asarray(true_stamps, dtype=float)
+    if t.size < 2 or not len(estimate_stamps):
+        return np.empty(0)
+    order = np.argsort(t)
+    t, truth = t[order], np.asarray(true_points, dtype=float)[order]
+    s = np.asarray(estimate_stamps, dtype=float)
+    k = np.searchsorted(t, s)
+    inside = (k > 0) & (k < t.size)
+    k = np.clip(k, 1, t.size - 1)
+    gap = t[k] - t[k - 1]
+    inside &= gap <= max_gap_s
+    w = np.where(gap > 0, (s - t[k - 1]) / np.where(gap > 0, gap, 1.0), 0.0)[:, None]
+    interpolated = truth[k - 1] * (1.0 - w) + truth[k] * w
+    errors = np.linalg.norm(np.asarray(estimate_points, dtype=float) - interpolated, axis=1)
+    return errors[inside]
+
+
 def loop_snapshot(stamp: float, values: dict[str, str]) -> LoopSnapshot | None:
     """Read a loop's counters from a status's key/values, or None if it reports no loop.
 
@@ -185,6 +213,9 @@ class BenchRecorder:
     loops: dict = field(default_factory=lambda: defaultdict(list))
     tip_times: list = field(default_factory=list)
     tip_points: list = field(default_factory=list)
+    tip_stamps: list = field(default_factory=list)
+    estimate_stamps: list = field(default_factory=list)
+    estimate_points: list = field(default_factory=list)
     statuses: dict = field(default_factory=dict)
     first_values: dict = field(default_factory=dict)
 
@@ -199,6 +230,14 @@ class BenchRecorder:
             p = msg.pose.position
             self.tip_times.append(time.monotonic() - self.t0)
             self.tip_points.append((p.x, p.y, p.z))
+            self.tip_stamps.append(stamp_seconds(msg.header.stamp))
+
+    def on_estimate(self, msg) -> None:
+        """Keep one of seed 000's tip estimates (``/ctr/tip_estimate``) with its stamp."""
+        if self.recording:
+            p = msg.pose.position
+            self.estimate_stamps.append(stamp_seconds(msg.header.stamp))
+            self.estimate_points.append((p.x, p.y, p.z))
 
     def on_diagnostics(self, msg) -> None:
         """Keep the newest status of each name and every loop's counters."""
@@ -295,6 +334,9 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
 
     tip_type = _import_type('geometry_msgs/msg/PoseStamped')
     node.create_subscription(tip_type, '/sim/tip_pose', on_tip, QoSProfile(depth=50))
+    if any(entry.executable == 'shape_estimator' for entry in nodes):
+        node.create_subscription(tip_type, '/ctr/tip_estimate', rec.on_estimate,
+                                 qos_profile_sensor_data)
     diag_type = _import_type('diagnostic_msgs/msg/DiagnosticArray')
     node.create_subscription(diag_type, '/diagnostics', on_diagnostics, 100)
 
@@ -369,6 +411,12 @@ def _report(rec: BenchRecorder, nodes: dict, elapsed: float, probe_cpu_s: float,
                            'p99_m': float(np.percentile(errors, 99)),
                            'max_m': float(errors.max())}
     driver = _driver_counters(rec)
+    estimate: dict = {'samples': len(rec.estimate_stamps)}
+    errors = estimate_errors(rec.estimate_stamps, rec.estimate_points, rec.tip_stamps,
+                             rec.tip_points)
+    if errors.size:
+        estimate.update(compared=int(errors.size), median_m=float(np.median(errors)),
+                        p99_m=float(np.percentile(errors, 99)), max_m=float(errors.max()))
     return {
         'machine': machine_description(),
         'duration_s': elapsed,
@@ -380,6 +428,7 @@ def _report(rec: BenchRecorder, nodes: dict, elapsed: float, probe_cpu_s: float,
         'loops': loops,
         'topics_hz': topics,
         'tracking': tracking,
+        'shape_estimate': estimate,
         'driver': driver,
         'exited_nodes': [f'{n} ({c})' for n, c in supervisor.exited()],
     }
@@ -433,6 +482,15 @@ def format_report(report: dict) -> str:
         if lap['samples']:
             lines.append(f'  lap {lap["lap"]}: median {1e3 * lap["median_m"]:.2f} mm, p99 '
                          f'{1e3 * lap["p99_m"]:.2f} mm, max {1e3 * lap["max_m"]:.2f} mm')
+    estimate = report.get('shape_estimate', {})
+    if estimate.get('compared'):
+        lines += ['', f'seed 000 tip estimate to the true tip at its stamp, '
+                      f'{estimate["compared"]} of {estimate["samples"]} estimates: median '
+                      f'{1e3 * estimate["median_m"]:.2f} mm, p99 {1e3 * estimate["p99_m"]:.2f} '
+                      f'mm, max {1e3 * estimate["max_m"]:.2f} mm']
+    elif estimate.get('samples'):
+        lines += ['', f'seed 000 tip estimate: {estimate["samples"]} estimates, none with a '
+                      'true tip at its stamp']
     d = report['driver']
     lines += ['', f'driver: {d.get("message", "no status")}; watchdog trips '
                   f'{d.get("watchdog_trips", "?")}; drive faults: '

@@ -356,9 +356,9 @@ def run_stack(directory: Path, options: StackOptions) -> dict:
     from rclpy.qos import QoSProfile, qos_profile_sensor_data
     from rclpy.signals import SignalHandlerOptions
 
+    from ctr_common.qos import MODEL_QOS
     from ctr_control.bag_io import BagRecorder
     from ctr_control.bringup import STOP_SIGNALS, DiagnosticsWatch, describe_exit
-    from ctr_control.qos import MODEL_QOS
 
     qos = {'sensor': qos_profile_sensor_data, 'reliable': QoSProfile(depth=100),
            'latched': MODEL_QOS}

@@ -32,6 +32,7 @@ import time
 
 from geometry_msgs.msg import PoseStamped
 import numpy as np
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
@@ -42,10 +43,10 @@ from ctr_common.loop_stats import LoopStatistics, RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
+from ctr_common.qos import COMMAND_QOS, MODEL_QOS
 from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime, describe_current_thread
 from ctr_control.ingest import quaternion_z_axis
 from ctr_control.messages import joint_positions, stamp_seconds
-from ctr_control.qos import COMMAND_QOS, MODEL_QOS
 from ctr_control.teleop import TeleopController, TeleopSettingsError
 from ctr_interfaces.msg import FourierModel as FourierModelMsg
 from ctr_models.fourier import FourierModel, FourierModelError
@@ -87,6 +88,9 @@ class TeleopNode(Node):
                       '(m) is WARN at once, however briefly.', min=1e-4, max=1.0),
         ParameterSpec('tip_timeout_s', 0.5, '/ctr/tip_measured older than this (s) is '
                       'stale (reported; teleop runs without it).', min=1e-3, max=60.0),
+        ParameterSpec('final_setpoint_ack_timeout_s', 0.5, 'At shutdown, how long to wait for '
+                      "the driver to acknowledge the final zero-velocity set point.", min=0.0,
+                      max=5.0),
         ParameterSpec('command_rate_hz', 500.0, 'Set points published per second at most '
                       "(the motor loop's rate; the IK still runs every cycle).", min=10.0,
                       max=5000.0),
@@ -296,6 +300,14 @@ class TeleopNode(Node):
             msg.position = c.command.tolist()
             msg.velocity = [0.0] * len(self.joint_names)
             self.command_pub.publish(msg)
+            # Reliable delivery (COMMAND_QOS): wait until the driver has it, or the process
+            # could exit with the sample still in flight.
+            acked = self.command_pub.wait_for_all_acked(
+                Duration(seconds=self.params.final_setpoint_ack_timeout_s))
+            if not acked:
+                self.get_logger().warning(
+                    'final set point not acknowledged within '
+                    f'{self.params.final_setpoint_ack_timeout_s:g} s (no driver listening?)')
             # The stamp names this set point: the driver logs the stamp of the last one it
             # received, which is how the shutdown tests check that it arrived.
             self.get_logger().info(f'final set point (zero velocity) published, stamp '

@@ -7,6 +7,7 @@ import pytest
 from ctr_control.stack_bench import (
     LoopSnapshot,
     distance_to_square,
+    estimate_errors,
     lap_errors,
     loop_snapshot,
     summarize_loop,
@@ -92,3 +93,21 @@ def test_snapshots_whose_window_reaches_before_the_start_do_not_count():
     summary = summarize_loop(snaps)
     assert summary['period_snapshots'] == 4            # stamps 2..5 reach back to >= 0
     assert summary['period_max_s'] == pytest.approx(0.004)
+
+
+def test_estimate_errors_compare_with_the_truth_at_the_estimate_stamp():
+    # truth moving along x at 20 mm/s, sampled at 250 Hz; estimates at other instants
+    t = np.arange(0.0, 1.0, 0.004)
+    truth = np.column_stack([0.02 * t, np.zeros_like(t), np.full_like(t, 0.2)])
+    stamps = np.array([0.0021, 0.5003, 0.9, 1.5, -0.1])
+    exact = np.column_stack([0.02 * stamps, np.zeros(5), np.full(5, 0.2)])
+    estimates = exact + np.array([0.0, 0.0003, 0.0])          # 0.3 mm off in y
+    errors = estimate_errors(stamps, estimates, t, truth)
+    # the two outside the truth's span are left out; the rest are 0.3 mm off, not the
+    # up-to-0.04 mm that pairing with the nearest sample instead would add
+    assert errors.shape == (3,)
+    np.testing.assert_allclose(errors, 0.0003, atol=1e-9)
+    # a gap in the truth wider than max_gap_s has no truth to compare with
+    keep = (t < 0.45) | (t > 0.55)
+    assert estimate_errors(stamps, estimates, t[keep], truth[keep]).shape == (2,)
+    assert estimate_errors([], [], t, truth).size == 0

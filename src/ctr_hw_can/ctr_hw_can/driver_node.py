@@ -24,7 +24,7 @@ import time
 import can
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -32,6 +32,7 @@ from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_statu
 from ctr_common.loop_stats import RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, declare_parameters
+from ctr_common.qos import COMMAND_QOS
 from ctr_common.realtime import apply_realtime, describe_current_thread
 from ctr_hw_can.busload import BusLoadError
 from ctr_hw_can.config import ConfigError, driver_config_from_parameters, dynamics_from_parameters
@@ -41,7 +42,6 @@ from ctr_hw_can.ros_parameters import DRIVER_DEFAULTS, DRIVER_PARAMETERS
 from ctr_hw_can.runner import MotorLoopRunner
 from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
 
-COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 PERIOD_WINDOW = 4096
 
 
@@ -126,6 +126,9 @@ class CanMotorDriverNode(Node):
 
     NODE_NAME = 'can_motor_driver'
     PARAMETERS = DRIVER_PARAMETERS
+    # After the stop: take set points still queued (teleop's final zero-velocity one) before
+    # ramping down (ctr_common.node_runner).
+    DRAIN_ON_STOP_S = 0.05
 
     def __init__(self, parameter_overrides=None):
         super().__init__(self.NODE_NAME, parameter_overrides=parameter_overrides or [])
