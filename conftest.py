@@ -1,14 +1,30 @@
-"""Session-wide test setup: every test run gets a DDS domain of its own.
+"""Session-wide test setup: a DDS domain of its own, and no shared-memory leftovers.
 
 Node tests (in-process rclpy and node subprocesses) would otherwise see the traffic of a
 stack, or of another test run, on the same machine and the default domain 0.
+
+Fast DDS (rmw_fastrtps_cpp, the default RMW) keeps shared-memory segments and ports in
+/dev/shm; a process that is killed (as the tests' failure paths and a crashed node do) leaves
+them behind, and Fast DDS documents such zombies as a cause of stalled or lost delivery.
+``fastdds shm clean`` removes only those no live process holds, so it is safe beside a
+running stack; the session starts with it.
 """
 import os
+import shutil
+import subprocess
 import time
 
 import pytest
 
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+
+
+def pytest_sessionstart(session):
+    """Remove Fast DDS shared-memory segments and ports that no live process holds."""
+    fastdds = shutil.which('fastdds')
+    if fastdds is not None:
+        subprocess.run([fastdds, 'shm', 'clean'], capture_output=True, timeout=60,
+                       check=False)
 
 
 @pytest.fixture
