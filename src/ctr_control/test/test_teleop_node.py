@@ -54,3 +54,48 @@ def test_a_brief_large_tip_error_is_warn_with_its_figure_then_ok_again(rclpy_con
         assert 'tip error 0.40 mm' in status.message
     finally:
         node.destroy_node()
+
+
+def _model_message(model, **changes):
+    from ctr_interfaces.msg import FourierModel as FourierModelMsg
+
+    fields = model.to_message_fields()
+    fields.update(changes)
+    return FourierModelMsg(**fields)
+
+
+def test_model_messages_newer_are_taken_older_ignored_bad_refused_by_field(rclpy_context):
+    from ctr_control.teleop_node import TeleopNode
+    from ctr_models.fourier import FourierModel
+
+    node = TeleopNode(context=rclpy_context)
+    try:
+        offline = node.controller.model
+        moved = FourierModel(offline.coefficients + 0.001, offline.order, offline.wavelengths,
+                             offline.joint_map, offline.version + 5, 'rls')
+        node._on_model(_model_message(moved))
+        assert node.controller.model.version == offline.version + 5
+        np.testing.assert_allclose(node.controller.model.coefficients, moved.coefficients)
+        # an older estimate (a late message) does not replace a newer one
+        older = FourierModel(offline.coefficients, offline.order, offline.wavelengths,
+                             offline.joint_map, offline.version + 2, 'rls')
+        node._on_model(_model_message(older))
+        assert node.controller.model.version == offline.version + 5
+        # malformed models are refused, counted, named by field; the model in use stays
+        for changes, field in (
+                ({'variable_names': ['a', 'b', 'c']}, 'variable_names'),
+                ({'coefficients': [0.0] * 7}, 'coefficients'),
+                ({'output_names': ['x']}, 'output_names')):
+            rejected = node.rejected_models
+            node._on_model(_model_message(moved, version=moved.version + 10, **changes))
+            assert node.rejected_models == rejected + 1
+            assert field in node.controller.counters.last_problem
+            assert node.controller.model.version == offline.version + 5
+        # non-finite coefficients must not reach the IK either
+        bad = list(moved.coefficients.reshape(-1))
+        bad[3] = float('nan')
+        node._on_model(_model_message(moved, version=moved.version + 20, coefficients=bad))
+        assert node.controller.model.version == offline.version + 5
+        assert np.all(np.isfinite(node.controller.model.coefficients))
+    finally:
+        node.destroy_node()
