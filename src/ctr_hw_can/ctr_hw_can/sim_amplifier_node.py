@@ -32,8 +32,9 @@ class SimAmplifierNode(Node):
     NODE_NAME = 'sim_amplifier'
     PARAMETERS = SIM_AMPLIFIER_PARAMETERS
 
-    def __init__(self, parameter_overrides=None):
-        super().__init__(self.NODE_NAME, parameter_overrides=parameter_overrides or [])
+    def __init__(self, parameter_overrides=None, **node_kwargs):
+        super().__init__(self.NODE_NAME, parameter_overrides=parameter_overrides or [],
+                         **node_kwargs)
         p = declare_parameters(self, self.PARAMETERS)
         values = vars(p)
         eds_path = None
