@@ -97,7 +97,8 @@ def run_realtime(rate_hz: float = 500.0, duration_s: float = 5.0, n_drives: int 
                  command_rate_hz: float = 1000.0) -> RealtimeResult:
     """Run driver, amplifiers and a set-point feeder in real time; return the statistics."""
     config = _bench_config(rate_hz, n_drives)
-    driver_bus = can.Bus(interface='virtual', channel=config.channel)
+    # as the node opens it: own frames echoed, SYNCs stamped by their echo
+    driver_bus = can.Bus(interface='virtual', channel=config.channel, receive_own_messages=True)
     sim_bus = can.Bus(interface='virtual', channel=config.channel)
     bank = SimulatedAmplifierBank.for_joints(sim_bus, config.joints, _dynamics(config),
                                              sync_timeout_s=0.0)

@@ -277,6 +277,8 @@ class MotorDriver:
         self._last_sync = None
         self._syncs_sent = 0
         self._sync_times: collections.deque[float] = collections.deque(maxlen=1024)
+        self._syncs_echoed = 0               # own SYNCs the bus echoed back (their send time)
+        self.sync_echo_corrections: list[float] = []   # echo time - pre-send stamp (s)
         self._last_send_ok = -math.inf
         self._targets_follow = False
         self._moving = False
@@ -608,6 +610,10 @@ class MotorDriver:
                 return fresh
             if msg is None:
                 return fresh
+            if not msg.is_rx:              # our own frame, echoed (receive_own_messages)
+                if msg.arbitration_id == co.COB_SYNC and not msg.is_extended_id:
+                    self._on_sync_echo(msg.timestamp)
+                continue
             self.counters.frames_received += 1
             if msg.is_error_frame:
                 self._on_error_frame(msg, now)
@@ -658,6 +664,35 @@ class MotorDriver:
                 drive.runaway_strikes = 0
                 drive.model_velocity = drive.velocity
                 drive.following_error = 0.0
+
+    def _on_sync_echo(self, wall_time: float) -> None:
+        """Stamp the SYNC that the bus echoed with the time the bus sent it.
+
+        The drives sample at the SYNC on the wire; the stamp read just before the send is
+        late or early by whatever preempted this thread between the two (on a loaded
+        machine without a real-time kernel: tens of ms), and a velocity from two samples
+        is then wrong by the ratio of the intervals, enough to fault the runaway check.
+        A bus opened with ``receive_own_messages`` echoes each frame with its send time
+        (SocketCAN: the kernel's, at transmission; python-can's virtual bus: the send
+        call's, which is also what its simulated drives sample at). The echo's wall time is
+        moved onto this driver's clock and kept only if it lies between the pre-send stamp
+        and now (so a lost echo, or a clock that is not the wall's, changes nothing).
+        """
+        self._syncs_echoed += 1
+        behind = self._syncs_sent - self._syncs_echoed
+        if not 0 <= behind < len(self._sync_times) or not wall_time:
+            self._syncs_echoed = self._syncs_sent          # lost echoes: realign
+            return
+        now = self.clock()
+        stamp = now - (time.time() - wall_time)
+        index = len(self._sync_times) - 1 - behind
+        presend = self._sync_times[index]
+        if presend - 1e-4 <= stamp <= now:
+            self._sync_times[index] = stamp
+            if len(self.sync_echo_corrections) < 4096:
+                self.sync_echo_corrections.append(stamp - presend)
+        else:
+            self._syncs_echoed = self._syncs_sent
 
     def _sample_stamp(self, drive: DriveChannel, now: float) -> float:
         """Return the time of the SYNC this TPDO1 answers (its sampling instant).

@@ -45,12 +45,19 @@ from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
 PERIOD_WINDOW = 4096
 
 
-def open_bus(interface: str, channel: str, bitrate: int) -> can.BusABC:
-    """Open a python-can bus; raise ParameterError naming ``interface`` when it cannot."""
+def open_bus(interface: str, channel: str, bitrate: int,
+             receive_own_messages: bool = False) -> can.BusABC:
+    """Open a python-can bus; raise ParameterError naming ``interface`` when it cannot.
+
+    ``receive_own_messages``: the bus echoes what this process sends, with its send time
+    (the driver stamps its SYNCs by their echo: :meth:`MotorDriver._on_sync_echo`).
+    """
     try:
         if interface == 'virtual':
-            return can.Bus(interface='virtual', channel=channel)
-        return can.Bus(interface=interface, channel=channel, bitrate=bitrate)
+            return can.Bus(interface='virtual', channel=channel,
+                           receive_own_messages=receive_own_messages)
+        return can.Bus(interface=interface, channel=channel, bitrate=bitrate,
+                       receive_own_messages=receive_own_messages)
     except (can.CanError, OSError, ValueError, ImportError) as error:
         raise ParameterError('interface', f'cannot open python-can interface {interface!r} '
                              f'channel {channel!r}: {error}') from None
@@ -145,7 +152,10 @@ class CanMotorDriverNode(Node):
             raise ParameterError(error.field, error.reason) from None
         except DescriptionError as error:
             raise ParameterError(error.field, f'{error.path}: {error.reason}') from None
-        self.bus = open_bus(self.config.interface, self.config.channel, self.config.bitrate)
+        # echoes of its own frames: each SYNC stamped with its send time, not a stamp read
+        # before a send that a preemption may delay
+        self.bus = open_bus(self.config.interface, self.config.channel, self.config.bitrate,
+                            receive_own_messages=True)
         self.sim_bus = None
         self.bank = None
         try:

@@ -124,3 +124,81 @@ def test_loop_timing_counts_overruns_and_missed_slots():
     assert s.period_max_s == pytest.approx(0.0025)
     assert s.cycle_max_s == pytest.approx(0.0025)
     assert s.achieved_rate_hz == pytest.approx(11 / 0.0225)
+
+
+class SyncDelayingBus:
+    """A bus that sleeps before every ``every``-th SYNC it sends: a preempted motor loop.
+
+    The driver reads a SYNC's stamp just before sending it; a preemption between the two
+    makes the drives sample later than the stamp says (what a loaded machine without a
+    real-time kernel does to the loop thread).
+    """
+
+    def __init__(self, bus: can.BusABC, delay_s: float, every: int):
+        self.bus, self.delay_s, self.every = bus, delay_s, every
+        self.syncs = 0
+        self.delayed = 0
+
+    def send(self, msg: can.Message, timeout=None) -> None:
+        if msg.arbitration_id == co.COB_SYNC:
+            self.syncs += 1
+            if self.syncs % self.every == 0:
+                time.sleep(self.delay_s)
+                self.delayed += 1
+        self.bus.send(msg, timeout)
+
+    def recv(self, timeout=None):
+        return self.bus.recv(timeout)
+
+    def shutdown(self) -> None:
+        self.bus.shutdown()
+
+
+def _moving_with_delayed_syncs(receive_own_messages: bool) -> tuple[list[str], int, list]:
+    """Move all drives for 2 s at the robot's runaway settings with some SYNCs delayed."""
+    config = DriverConfig(joints=seed002_joints(), channel=unique_channel(),
+                          motor_loop_rate_hz=250.0,
+                          **{**RELAXED, 'runaway_window_s': 0.02})   # the robot's window
+    raw = can.Bus(interface='virtual', channel=config.channel,
+                  receive_own_messages=receive_own_messages)
+    driver_bus = SyncDelayingBus(raw, delay_s=0.006, every=25)
+    sim_bus = can.Bus(interface='virtual', channel=config.channel)
+    bank = SimulatedAmplifierBank.for_joints(sim_bus, config.joints,
+                                             seed002_dynamics(config.joints),
+                                             sync_timeout_s=0.0)
+    driver = MotorDriver(config, driver_bus)
+    runner = MotorLoopRunner(driver)
+    bank.power_on()
+    bank.start()
+    runner.start()
+    try:
+        assert driver.configure()[0], driver.startup_error
+        driver.start()
+        assert wait_for(lambda: driver.phase is Phase.RUNNING, 5.0), driver.startup_error
+        assert driver.enable()[0]
+        assert wait_for(lambda: driver.all_enabled, 2.0)
+        speeds = [j.velocity_max * 0.3 for j in config.joints]
+        start = time.monotonic()
+        while time.monotonic() - start < 2.0 and not driver.faults:
+            t = time.monotonic() - start
+            driver.set_command([v * t for v in speeds], speeds)
+            time.sleep(0.002)
+        return [f.text() for f in driver.faults], driver_bus.delayed, \
+            list(driver.sync_echo_corrections)
+    finally:
+        runner.stop()
+        bank.stop()
+        raw.shutdown()
+        sim_bus.shutdown()
+
+
+def test_syncs_stamped_by_their_echo_survive_a_preempted_send():
+    # stamped before the send, a 6 ms delay of a 4 ms SYNC interval makes the velocity of
+    # that sample 2.5 times the commanded one: the runaway check (robot window 20 ms,
+    # 30 % tolerance) faults on it
+    faults, delayed, _ = _moving_with_delayed_syncs(receive_own_messages=False)
+    assert delayed >= 1 and any('runaway' in f for f in faults), (delayed, faults)
+    # stamped by the bus's echo (as the node opens its bus), the same delays are harmless
+    faults, delayed, corrections = _moving_with_delayed_syncs(receive_own_messages=True)
+    assert delayed >= 10 and faults == [], faults
+    assert max(corrections) >= 0.005          # the delayed SYNCs were re-stamped
