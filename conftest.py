@@ -8,6 +8,13 @@ Fast DDS (rmw_fastrtps_cpp, the default RMW) keeps shared-memory segments and po
 them behind, and Fast DDS documents such zombies as a cause of stalled or lost delivery.
 ``fastdds shm clean`` removes only those no live process holds, so it is safe beside a
 running stack; the session starts with it.
+
+The tests' nodes also talk over UDP only (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``, Fast DDS
+>= 2.13). In 3 of about 160 stack runs of the suite on a loaded machine (load 10-16) the
+supervisor stopped receiving ``/diagnostics`` while every process sat idle in its executor's
+wait (py-spy dumps of all of them: nothing blocked), which fits Fast DDS's shared-memory
+transport giving up on a reader whose process stalled. Suspected, not proven;
+docs/architecture.md ("Open problems") has the figures and what UDP-only runs showed.
 """
 import os
 import shutil
@@ -17,6 +24,7 @@ import time
 import pytest
 
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
 
 
 def pytest_sessionstart(session):
