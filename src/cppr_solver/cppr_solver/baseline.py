@@ -29,6 +29,7 @@ from cppr_solver._baseline_kernels import full_state_rhs, pack_profiles
 from cppr_solver.case import CaseSpec
 from cppr_solver.model import legendre_basis, relative_tip_angle, tilt_constraint_kinds
 from cppr_solver.so3 import log_so3, rot_z
+from ctr_models.results import SolverResult, SolverStatus
 
 __all__ = ['BaselineResult', 'BaselineSolver']
 
@@ -36,14 +37,26 @@ _E3 = np.array([0.0, 0.0, 1.0])
 _E2 = np.array([0.0, 1.0, 0.0])
 
 
-@dataclass
-class BaselineResult:
-    """Outcome of a baseline solve (OptimizeResult-like)."""
+#: scipy SLSQP's exit modes in the shared vocabulary (ctr_models.results); any other mode
+#: (inconsistent or oversized subproblems) is a numerical failure of the method.
+_SLSQP_STATUS = {0: SolverStatus.CONVERGED, 9: SolverStatus.ITERATION_LIMIT,
+                 8: SolverStatus.STALLED, 5: SolverStatus.SINGULAR, 6: SolverStatus.SINGULAR,
+                 7: SolverStatus.SINGULAR}
+
+
+@dataclass(slots=True)
+class BaselineResult(SolverResult):
+    """Outcome of a baseline solve (:class:`ctr_models.results.SolverResult`).
+
+    ``status`` is SLSQP's exit mode by name, or INFEASIBLE when SLSQP converged but the
+    constraint residual exceeds 1e-7.
+    """
 
     success: bool
+    status: SolverStatus
     message: str
-    iterations: int
-    function_evaluations: int
+    nit: int
+    nfev: int
     solve_time_s: float
     energy: float
     constraint_residual: float
@@ -233,9 +246,14 @@ class BaselineSolver:
         p, rot, tubes, _ = self._unpack(y_end)
         tip = p + self.seg.tip_length * tubes[0][1] @ _E3
         residual = float(np.max(np.abs(cons), initial=0.0))
+        status = _SLSQP_STATUS.get(int(res.status), SolverStatus.NUMERICAL_FAILURE)
+        message = str(res.message)
+        if status == SolverStatus.CONVERGED and residual > 1e-7:
+            status = SolverStatus.INFEASIBLE
+            message = f'{message}; constraint residual {residual:.3g} exceeds 1e-07'
         return BaselineResult(
-            success=bool(res.success) and residual <= 1e-7, message=str(res.message),
-            iterations=int(res.nit), function_evaluations=int(res.nfev),
+            success=status == SolverStatus.CONVERGED, status=status, message=message,
+            nit=int(res.nit), nfev=int(res.nfev),
             solve_time_s=time.perf_counter() - t0, energy=float(energy),
             constraint_residual=residual, coefficients=res.x, tip_position=tip,
             tip_rotation=tubes[0][1] @ rot_z(-self.seg.tubes[0].alpha))

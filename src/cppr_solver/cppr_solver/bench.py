@@ -89,7 +89,7 @@ def _time_sweeps(solver: CpprSolver, case: LoadingCase, repeats: int, progress):
         for q in case.points:
             res = solver.solve(q, **case.loads)
             warm.append(res.solve_time_s)
-            iterations.append(res.iterations)
+            iterations.append(res.nit)
             failures += not res.success
             progress()
     cold_tips = []

@@ -134,7 +134,7 @@ def _cmd_solve(args) -> int:
 def _print_result(res) -> None:
     tip = res.tip_position
     print(f'success: {res.success} ({res.message})')
-    print(f'iterations: {res.iterations}   solve time: {res.solve_time_s * 1e3:.3f} ms '
+    print(f'iterations: {res.nit}   solve time: {res.solve_time_s * 1e3:.3f} ms '
           f'(first-use build {res.build_time_s:.2f} s)')
     print(f'tip position (m): [{tip[0]:.9f}, {tip[1]:.9f}, {tip[2]:.9f}]'
           f'   (mm: {tip[0] * 1e3:.4f}, {tip[1] * 1e3:.4f}, {tip[2] * 1e3:.4f})')

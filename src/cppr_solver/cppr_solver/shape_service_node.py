@@ -168,7 +168,7 @@ class CpprShapeServiceNode(Node):
         response.message = res.message
         response.energy = float(res.energy)
         response.constraint_residual = float(res.constraint_residual)
-        response.iterations = int(res.iterations)
+        response.iterations = int(res.nit)
         response.solve_time = float(res.solve_time_s)
         response.centerline = PoseArray()
         response.centerline.header.frame_id = self.params.frame_id

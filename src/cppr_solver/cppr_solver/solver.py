@@ -21,7 +21,8 @@ from cppr_solver.initial_guess import ConstantCurvatureGuess
 from cppr_solver.limits import slot_closure_curvature, strain_limit_curvature
 from cppr_solver.model import CpprModel, LoadStructure, legendre_to_monomial, relative_tip_angle
 from cppr_solver.so3 import log_so3, rot_x, rot_z
-from cppr_solver.sqp import SQPOptions, minimize_equality_sqp
+from cppr_solver.sqp import SQPOptions, SQPResult, minimize_equality_sqp
+from ctr_models.results import SolverResult, SolverStatus
 
 __all__ = ['CpprResult', 'CpprSolver', 'SolveRequestError', 'TubeResult', 'WarmStart']
 
@@ -96,17 +97,23 @@ class TubeResult:
                 'tip_tilt': float(self.phi[-1])}
 
 
-@dataclass
-class CpprResult:
-    """Solution of eq. (33) for one actuation and load, like scipy's OptimizeResult."""
+@dataclass(slots=True)
+class CpprResult(SolverResult):
+    """Solution of eq. (33) for one actuation and load (:class:`ctr_models.results.SolverResult`).
+
+    ``status`` is the SQP's, or INFEASIBLE (converged, but the constraint residual exceeds
+    ``constraint_tolerance``) or NONPHYSICAL (a tube folded over its stiffness center).
+    ``nit``, ``nfev``, ``ngev``, ``nhev``: SQP iterations and evaluations of (f, g), gradients
+    and Hessians, over every attempt of the solve (warm, cold, exact-Hessian retry).
+    """
 
     success: bool
-    status: int
+    status: SolverStatus
     message: str
-    iterations: int
-    function_evaluations: int
-    gradient_evaluations: int
-    hessian_evaluations: int
+    nit: int
+    nfev: int
+    ngev: int
+    nhev: int
     solve_time_s: float            # wall time of the solve, building excluded
     energy: float                  # total potential energy E of eq. (22), J
     elastic_energy: float          # J
@@ -131,11 +138,6 @@ class CpprResult:
     build_time_s: float = 0.0      # symbolic building done by this call (first use only)
 
     @property
-    def nit(self) -> int:
-        """scipy-style alias of ``iterations``."""
-        return self.iterations
-
-    @property
     def fun(self) -> float:
         """scipy-style alias of ``energy``."""
         return self.energy
@@ -157,8 +159,7 @@ class CpprResult:
 
     def to_dict(self, centerline: bool = True) -> dict:
         """JSON-ready dict (keys of the CLI's --json output)."""
-        out = {'success': self.success, 'status': self.status, 'message': self.message,
-               'iterations': self.iterations, 'solve_time_s': self.solve_time_s,
+        out = {**self.summary(), 'solve_time_s': self.solve_time_s,
                'energy': self.energy, 'elastic_energy': self.elastic_energy,
                'constraint_residual': self.constraint_residual,
                'constraint_tolerance': self.constraint_tolerance,
@@ -173,6 +174,16 @@ class CpprResult:
             out['centerline'] = {'s': self.s.tolist(), 'positions': self.positions.tolist(),
                                  'rotations': self.rotations.tolist()}
         return out
+
+
+@dataclass(frozen=True)
+class _Attempt:
+    """One SQP run of a solve, with what it was run for."""
+
+    sqp: SQPResult
+    structure: LoadStructure
+    q: np.ndarray
+    mode: str              # 'bfgs' or 'exact'
 
 
 def _vector3(field_name: str, value) -> np.ndarray:
@@ -341,26 +352,28 @@ class CpprSolver:
         loads = (structure, q, force, dist, local_s)
         counts = {'nit': 0, 'nfev': 0, 'ngev': 0, 'nhev': 0}
         notes = []
-        sqp = None
+        attempt = None
         explicit = isinstance(warm_start, WarmStart)
         if start is not None and (structure != LoadStructure() or explicit):
             # Under load the previous shape is the best start. Unloaded, the constant-
             # curvature shape is better (exact for constant tubes, feasible, twist-free) and
             # the previous solve only lends its BFGS matrix.
-            sqp = self._attempt(loads, self._predict(start, loads), start, None, counts,
-                                max_iterations=WARM_MAX_ITERATIONS)
-            if not sqp.success:
-                notes.append(f'warm start failed ({sqp.message}); restarted cold')
-        if sqp is None or not sqp.success:
-            sqp = self._cold(loads, None, counts, start)
-        if not sqp.success and sqp.mode == 'bfgs':
-            notes.append(f'BFGS failed ({sqp.message}); retried with exact Hessians')
-            sqp = self._cold(loads, 'exact', counts)
-        for key, value in counts.items():
-            setattr(sqp, key, value)
-        if notes and sqp.success:
-            sqp.message = f"{sqp.message} ({'; '.join(notes)})"
-        result = self._make_result(sqp, q, force, force_at, dist, t0)
+            attempt = self._attempt(loads, self._predict(start, loads), start, None, counts,
+                                    max_iterations=WARM_MAX_ITERATIONS)
+            if not attempt.sqp.success:
+                notes.append(f'warm start failed ({attempt.sqp.message}); restarted cold')
+        if attempt is None or not attempt.sqp.success:
+            attempt = self._cold(loads, None, counts, start)
+        if not attempt.sqp.success and attempt.mode == 'bfgs':
+            notes.append(f'BFGS failed ({attempt.sqp.message}); retried with exact Hessians')
+            attempt = self._cold(loads, 'exact', counts)
+        message = attempt.sqp.message
+        if notes and attempt.sqp.success:
+            message = f"{message} ({'; '.join(notes)})"
+        # the counts of every attempt of this solve, not only of the last one
+        attempt = dataclasses.replace(attempt, sqp=dataclasses.replace(
+            attempt.sqp, message=message, **counts))
+        result = self._make_result(attempt, q, force, force_at, dist, t0)
         result.build_time_s = build_time
         if result.success:
             self._last = result.warm_start
@@ -393,13 +406,14 @@ class CpprSolver:
         h0 = self.reference_hessian()
         if start is not None and start.structure == unloaded and start.hessian is not None:
             h0 = start.hessian
-        sqp = self._attempt(first, z0, None, hessian, counts, h0)
-        if structure == unloaded or not sqp.success:
-            return sqp
-        warm = WarmStart(sqp.x, sqp.multipliers, None, unloaded, q)
-        return self._attempt(loads, sqp.x, warm, hessian, counts)
+        attempt = self._attempt(first, z0, None, hessian, counts, h0)
+        if structure == unloaded or not attempt.sqp.success:
+            return attempt
+        warm = WarmStart(attempt.sqp.x, attempt.sqp.multipliers, None, unloaded, q)
+        return self._attempt(loads, attempt.sqp.x, warm, hessian, counts)
 
-    def _attempt(self, loads, z0, start, hessian, counts, hessian0=None, max_iterations=None):
+    def _attempt(self, loads, z0, start, hessian, counts, hessian0=None,
+                 max_iterations=None) -> _Attempt:
         structure, q, force, dist, local_s = loads
         nlp = self.model.nlp(structure)
         params = self.model.pack_parameters(q, force, dist, local_s)
@@ -433,10 +447,7 @@ class CpprSolver:
                                     options=options)
         for key in counts:
             counts[key] += getattr(sqp, key)
-        sqp.structure = structure
-        sqp.q = q
-        sqp.mode = mode
-        return sqp
+        return _Attempt(sqp, structure, q, mode)
 
     def paper_coefficients(self, result: CpprResult) -> list[dict]:
         """Return the solution as the monomial coefficients of eqs. (14)-(15) (SI).
@@ -457,8 +468,8 @@ class CpprSolver:
             raise SolveRequestError(str(exc)) from None
 
     # ------------------------------------------------------------------ results
-    def _make_result(self, sqp, q, force, force_at, dist, t0) -> CpprResult:
-        model, case = self.model, self.case
+    def _make_result(self, attempt: _Attempt, q, force, force_at, dist, t0) -> CpprResult:
+        model, case, sqp = self.model, self.case, attempt.sqp
         shape = model.shape(sqp.x, model.pack_parameters(q))
         s_all, p_all, r_all, tubes = [], [], [], []
         length_res, orient_res = 0.0, 0.0
@@ -501,17 +512,16 @@ class CpprSolver:
         success, status, message = sqp.success, sqp.status, sqp.message
         finite = bool(np.isfinite(residual) and np.all(np.isfinite(shape['p_tip'])))
         if success and not (finite and residual <= self.constraint_tolerance):
-            success, status = False, 4
+            success, status = False, SolverStatus.INFEASIBLE
             message = (f'constraint residual {residual:.3g} exceeds the tolerance '
                        f'{self.constraint_tolerance:.3g}')
         if success and not physical:
-            success, status = False, 5
+            success, status = False, SolverStatus.NONPHYSICAL
             message = 'solution folds a tube over its stiffness center (1 + x_i v2 <= 0)'
         energy = float(sqp.fun) * model.energy_scale
         return CpprResult(
-            success=success, status=status, message=message, iterations=sqp.nit,
-            function_evaluations=sqp.nfev, gradient_evaluations=sqp.ngev,
-            hessian_evaluations=sqp.nhev, solve_time_s=time.perf_counter() - t0,
+            success=success, status=status, message=message, nit=sqp.nit, nfev=sqp.nfev,
+            ngev=sqp.ngev, nhev=sqp.nhev, solve_time_s=time.perf_counter() - t0,
             energy=energy, elastic_energy=float(shape['E_elastic'][0, 0]),
             constraint_residual=float(residual), constraint_tolerance=self.constraint_tolerance,
             length_residual_m=float(length_res), orientation_residual_rad=float(orient_res),
@@ -523,7 +533,7 @@ class CpprSolver:
             force_at=_force_location(force, force_at, self.case.robot_length),
             distributed_force=dist,
             warm_start=WarmStart(sqp.x.copy(), sqp.multipliers.copy(), sqp.hessian.copy(),
-                                 sqp.structure, q.copy()))
+                                 attempt.structure, q.copy()))
 
 
 def _rz_stack(angles) -> np.ndarray:

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ctr_models.results import SolverResult, SolverStatus
+
 __all__ = ['SQPOptions', 'SQPResult', 'minimize_equality_sqp']
 
 FG = Callable[[np.ndarray], tuple[float, np.ndarray]]
@@ -52,16 +54,16 @@ class SQPOptions:
     projections: int = 3
 
 
-@dataclass
-class SQPResult:
-    """Outcome of :func:`minimize_equality_sqp`, in the manner of scipy's OptimizeResult."""
+@dataclass(frozen=True)
+class SQPResult(SolverResult):
+    """Outcome of :func:`minimize_equality_sqp` (:class:`ctr_models.results.SolverResult`).
 
-    x: np.ndarray
-    multipliers: np.ndarray
-    fun: float
-    constraints: np.ndarray
+    Residuals (scaled units): ``optimality`` = max |grad f + J^T lambda|, ``feasibility`` =
+    max |g|. ``nfev`` counts (f, g) evaluations, ``ngev`` gradient and ``nhev`` Hessian ones.
+    """
+
     success: bool
-    status: int
+    status: SolverStatus
     message: str
     nit: int
     nfev: int
@@ -69,14 +71,18 @@ class SQPResult:
     nhev: int
     optimality: float
     feasibility: float
+    x: np.ndarray
+    multipliers: np.ndarray
+    fun: float
+    constraints: np.ndarray
     hessian: np.ndarray
 
 
 STATUS_MESSAGES = {
-    0: 'converged: KKT residual and constraint violation below tolerance',
-    1: 'iteration limit reached before convergence',
-    2: 'line search failed to reduce the merit function',
-    3: 'model evaluation returned non-finite values',
+    SolverStatus.CONVERGED: 'converged: KKT residual and constraint violation below tolerance',
+    SolverStatus.ITERATION_LIMIT: 'iteration limit reached before convergence',
+    SolverStatus.STALLED: 'line search failed to reduce the merit function',
+    SolverStatus.NUMERICAL_FAILURE: 'model evaluation returned non-finite values',
 }
 
 
@@ -147,7 +153,8 @@ def minimize_equality_sqp(fg: FG, grad: GRAD, x0, hess: HESS | None = None, lam0
     f, gf, c, jac = grad(x)
     if not (np.isfinite(f) and np.all(np.isfinite(gf)) and np.all(np.isfinite(c))
             and np.all(np.isfinite(jac))):
-        return _result(x, np.zeros(len(c)), f, c, 3, 0, counts, np.inf, np.eye(x.size))
+        return _result(x, np.zeros(len(c)), f, c, SolverStatus.NUMERICAL_FAILURE, 0, counts,
+                       np.inf, np.eye(x.size))
     if lam0 is not None and len(lam0) == len(c):
         lam = np.array(lam0, dtype=float)
     else:
@@ -165,14 +172,14 @@ def minimize_equality_sqp(fg: FG, grad: GRAD, x0, hess: HESS | None = None, lam0
     else:
         b = np.eye(x.size)
     rho = 0.0
-    status = 1
+    status = SolverStatus.ITERATION_LIMIT
     it = 0
     exact_next = retried = False
     for it in range(options.max_iterations):
         optimality = float(np.max(np.abs(gf + jac.T @ lam), initial=0.0))
         feasibility = float(np.max(np.abs(c), initial=0.0))
         if optimality <= options.tol_optimality and feasibility <= options.tol_feasibility:
-            status = 0
+            status = SolverStatus.CONVERGED
             break
         refresh = (mode == 'bfgs' and hess is not None and it > 0
                    and it % options.refresh_after == 0)
@@ -184,14 +191,14 @@ def minimize_equality_sqp(fg: FG, grad: GRAD, x0, hess: HESS | None = None, lam0
             counts['nhev'] += 1
             exact_next = False
         if not np.all(np.isfinite(b)):
-            status = 3
+            status = SolverStatus.NUMERICAL_FAILURE
             break
         h = _positive_on_null_space(b, jac)
         d, lam_new = _solve_kkt(h, jac, gf, c)
         step = float(np.max(np.abs(d), initial=0.0))
         if step <= options.tol_step and feasibility <= options.tol_feasibility:
             lam = lam_new
-            status = 0
+            status = SolverStatus.CONVERGED
             break
         if step > options.max_step:
             d *= options.max_step / step
@@ -200,7 +207,7 @@ def minimize_equality_sqp(fg: FG, grad: GRAD, x0, hess: HESS | None = None, lam0
             if mode == 'bfgs' and hess is not None and not retried:
                 exact_next = retried = True  # retry this iterate with the exact Hessian
                 continue
-            status = 2
+            status = SolverStatus.STALLED
             break
         retried = False
         x_new, rho = accepted
@@ -275,6 +282,7 @@ def _line_search(fg, x, d, f, gf, c, jac, lam_new, rho, options, counts):
 def _result(x, lam, f, c, status, nit, counts, optimality, b):
     feasibility = float(np.max(np.abs(c), initial=0.0))
     return SQPResult(x=x, multipliers=lam, fun=float(f), constraints=np.asarray(c),
-                     success=status == 0, status=status, message=STATUS_MESSAGES[status],
+                     success=status == SolverStatus.CONVERGED, status=status,
+                     message=STATUS_MESSAGES[status],
                      nit=nit, nfev=counts['nfev'], ngev=counts['ngev'], nhev=counts['nhev'],
                      optimality=optimality, feasibility=feasibility, hessian=b)

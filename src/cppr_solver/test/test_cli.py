@@ -21,9 +21,10 @@ def test_solve_json_has_the_documented_keys_and_the_closed_form(capsys):
     status, out, _ = run(capsys, 'solve', '--config', CASE1, '--q', '0,1e-3', '--json')
     assert status == 0
     data = json.loads(out)
-    for key in ('tip_position', 'tip_rotation', 'energy', 'success', 'iterations',
+    for key in ('tip_position', 'tip_rotation', 'energy', 'success', 'status', 'nit',
                 'solve_time_s', 'centerline'):
         assert key in data
+    assert data['status'] == 'CONVERGED'      # the shared status vocabulary, by name
     theta = 1e-3 / (-1.09e-3 - 0.94e-3)
     kappa = theta / (0.030 + 1.09e-3 * theta)
     expected = [(1 - math.cos(theta)) / kappa + 0.003 * math.sin(theta), 0.0,

@@ -52,7 +52,7 @@ def test_unloaded_constant_tubes_bend_in_the_closed_form_arc(solver1, dq):
     res = solver1.solve([0.0, dq], warm_start=WarmStart(np.zeros(solver1.model.n_vars),
                                                         None))
     assert res.success, res.message
-    assert res.iterations >= 2          # converged from z = 0, not from a closed-form guess
+    assert res.nit >= 2          # converged from z = 0, not from a closed-form guess
     assert res.constraint_residual <= res.constraint_tolerance
     # Arc length along the centerline: ds/ds_1 = 1 / (1 + x_1 kappa) (eq. 12), so s(L) = ell.
     s = res.s / (1 + X1 * kappa)

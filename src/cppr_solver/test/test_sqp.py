@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from cppr_solver.sqp import SQPOptions, minimize_equality_sqp
+from ctr_models.results import SolverStatus
 
 
 def problem_circle():
@@ -24,7 +25,7 @@ def test_sqp_finds_the_constrained_minimum(mode):
     fg, grad, hess = problem_circle()
     res = minimize_equality_sqp(fg, grad, np.array([-0.3, 0.9]), hess=hess,
                                 options=SQPOptions(hessian=mode))
-    assert res.success and res.status == 0
+    assert res.success and res.status == SolverStatus.CONVERGED
     np.testing.assert_allclose(res.x, np.array([2.0, 1.0]) / np.sqrt(5), atol=1e-9)
     # Lagrange multiplier: grad f + lam grad g = 0 -> lam = sqrt(5) - 1.
     assert res.multipliers[0] == pytest.approx(np.sqrt(5) - 1, rel=1e-7)
@@ -45,7 +46,7 @@ def test_non_convergence_is_reported_not_raised():
     fg, grad, hess = problem_circle()
     res = minimize_equality_sqp(fg, grad, np.array([-0.3, 0.9]), hess=hess,
                                 options=SQPOptions(max_iterations=1, hessian='bfgs'))
-    assert not res.success and res.status == 1
+    assert not res.success and res.status == SolverStatus.ITERATION_LIMIT
     assert 'iteration limit' in res.message
 
 
@@ -57,7 +58,7 @@ def test_non_finite_model_is_reported():
         return float('nan'), np.zeros(2), np.zeros(1), np.ones((1, 2))
 
     res = minimize_equality_sqp(fg, grad, np.zeros(2))
-    assert not res.success and res.status == 3
+    assert not res.success and res.status == SolverStatus.NUMERICAL_FAILURE
 
 
 def test_invalid_mode_raises():

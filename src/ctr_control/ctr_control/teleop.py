@@ -246,7 +246,7 @@ class TeleopController:
         elapsed = time.perf_counter() - t0
         c = self.counters
         c.ik_time_max_s = max(c.ik_time_max_s, elapsed)
-        c.ik_iterations_max = max(c.ik_iterations_max, result.iterations)
+        c.ik_iterations_max = max(c.ik_iterations_max, result.nit)
         if not result.success:
             c.ik_failures += 1
             c.last_problem = result.message

@@ -25,11 +25,14 @@ import math
 from numba import njit, prange
 import numpy as np
 
-STATUS_CONVERGED = 0
-STATUS_MAX_ITERATIONS = 1
-STATUS_SINGULAR = 2
-STATUS_STALLED = 3
-STATUS_NOT_FINITE = 4
+from ctr_models.results import SolverStatus
+
+# plain integers of the shared vocabulary (ctr_models.results), as numba compiles them
+STATUS_CONVERGED = int(SolverStatus.CONVERGED)
+STATUS_MAX_ITERATIONS = int(SolverStatus.ITERATION_LIMIT)
+STATUS_SINGULAR = int(SolverStatus.SINGULAR)
+STATUS_STALLED = int(SolverStatus.STALLED)
+STATUS_NOT_FINITE = int(SolverStatus.NUMERICAL_FAILURE)
 
 _FD_RELATIVE_STEP = 1e-7     # forward-difference Jacobian step, relative to 1 + |x|
 _MAX_HALVINGS = 12           # backtracking line search on ||r||

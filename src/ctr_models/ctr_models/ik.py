@@ -31,8 +31,15 @@ import numba
 import numpy as np
 
 from ctr_models.fourier import FourierModel, model_outputs
+from ctr_models.results import SolverResult, SolverStatus
 
-RUNNING, CONVERGED, STALLED, DEGENERATE, TIMED_OUT = 0, 1, 2, 3, -1
+# the kernels return plain integers of the shared vocabulary (ctr_models.results)
+CONVERGED = int(SolverStatus.CONVERGED)
+ITERATION_LIMIT = int(SolverStatus.ITERATION_LIMIT)   # also: a batch of the kernel ended
+STALLED = int(SolverStatus.STALLED)
+SINGULAR = int(SolverStatus.SINGULAR)
+DEGENERATE = int(SolverStatus.NUMERICAL_FAILURE)
+_STATUSES = tuple(SolverStatus)   # by value: a lookup is cheaper than SolverStatus(value)
 
 
 class IKInputError(ValueError):
@@ -45,30 +52,31 @@ class IKInputError(ValueError):
 
 
 _STATUS_TEXT = {
-    CONVERGED: 'converged',
-    STALLED: 'goal not reached (unreachable within the joint limits or a local minimum); '
-             'nearest configuration found',
-    RUNNING: 'iteration limit reached',
-    DEGENERATE: 'the model direction vanishes at the start configuration',
-    TIMED_OUT: 'time limit reached',
+    SolverStatus.CONVERGED: 'converged',
+    SolverStatus.STALLED: 'goal not reached (unreachable within the joint limits or a local '
+                          'minimum); nearest configuration found',
+    SolverStatus.SINGULAR: 'singular damped normal equations; nearest configuration found',
+    SolverStatus.ITERATION_LIMIT: 'iteration limit reached',
+    SolverStatus.NUMERICAL_FAILURE: 'the model direction vanishes at the start configuration',
+    SolverStatus.TIME_LIMIT: 'time limit reached',
 }
 
 
 @dataclass(frozen=True)
-class IKResult:
-    """Outcome of one IK solve (in the manner of scipy's OptimizeResult).
+class IKResult(SolverResult):
+    """Outcome of one IK solve (:class:`ctr_models.results.SolverResult`).
 
     ``joints`` is the solution, or for an unreachable goal the nearest reachable
-    configuration found (``success`` False); residuals are at ``joints``.
+    configuration found (``success`` False, ``status`` STALLED); residuals are at ``joints``.
     """
 
     success: bool
-    status: int
+    status: SolverStatus
     joints: np.ndarray
     position_residual: float       # m, |p(joints) - p_goal|
     direction_residual: float      # rad, angle between d(joints) and d_goal
-    iterations: int
-    evaluations: int
+    nit: int                       # LM iterations (all cold-start attempts together)
+    nfev: int                      # model evaluations
     elapsed_s: float
 
     @property
@@ -76,7 +84,7 @@ class IKResult:
         """Human-readable outcome (built on demand: the 1 kHz loop rarely needs it)."""
         return (f'{_STATUS_TEXT[self.status]}: position residual '
                 f'{self.position_residual * 1e3:.3g} mm, direction residual '
-                f'{math.degrees(self.direction_residual):.3g} deg after {self.iterations} '
+                f'{math.degrees(self.direction_residual):.3g} deg after {self.nit} '
                 f'iterations')
 
 
@@ -273,7 +281,7 @@ def lm_iterate(coefficients, order, omegas, u, lower, upper, step_limit, goal_p,
                 mat[i, i] += mu * max(jtj[i, i], 1e-12 * diag_max + 1e-300)
                 rhs[i] = -grad[i]
             if not _solve_free(mat, rhs, free, delta):
-                return STALLED, iteration, evaluations
+                return SINGULAR, iteration, evaluations
             # keep the step inside a box (rotations wrap: a huge step only lands on an alias)
             shrink = 1.0
             for i in range(k):
@@ -327,7 +335,7 @@ def lm_iterate(coefficients, order, omegas, u, lower, upper, step_limit, goal_p,
     if (_position_error(position, goal_p) <= tol_position
             and _direction_angle(direction, goal_d) <= tol_direction):
         return CONVERGED, max_iterations, evaluations
-    return RUNNING, max_iterations, evaluations
+    return ITERATION_LIMIT, max_iterations, evaluations
 
 
 class IKSolver:
@@ -518,7 +526,7 @@ class IKSolver:
                 break
             if attempt + 1 < self.cold_start_attempts \
                     and time.perf_counter() - start > self.time_limit_s:
-                best = (best[0], TIMED_OUT)   # attempts left untried
+                best = (best[0], SolverStatus.TIME_LIMIT)   # attempts left untried
                 break
         self._u[:] = self._wrapped_rotations(best[0])
         self._run_kernel(0)   # re-evaluate the model (and residuals) at the chosen coordinates
@@ -554,14 +562,14 @@ class IKSolver:
         settings[1] = self.position_tolerance
         settings[2] = self.direction_tolerance
         iterations = evaluations = 0
-        status = RUNNING
-        while status == RUNNING and iterations < self.max_iterations:
+        status = ITERATION_LIMIT
+        while status == ITERATION_LIMIT and iterations < self.max_iterations:
             batch = min(self.iterations_per_call, self.max_iterations - iterations)
             status, n_iter, n_eval = self._run_kernel(batch)
             iterations += n_iter
             evaluations += n_eval
-            if status == RUNNING and time.perf_counter() - start > self.time_limit_s:
-                return TIMED_OUT, iterations, evaluations
+            if status == ITERATION_LIMIT and time.perf_counter() - start > self.time_limit_s:
+                return int(SolverStatus.TIME_LIMIT), iterations, evaluations
         return status, iterations, evaluations
 
     def _run_kernel(self, iterations: int) -> tuple[int, int, int]:
@@ -574,5 +582,5 @@ class IKSolver:
         # state[2:4] hold the residuals at self._u (the last accepted evaluation)
         jm = self._joint_map
         joints = jm.joints_from_coordinates_matrix @ (self._u - jm.coordinates_from_joints_offset)
-        return IKResult(status == CONVERGED, status, joints, float(self._state[2]),
+        return IKResult(status == CONVERGED, _STATUSES[status], joints, float(self._state[2]),
                         float(self._state[3]), iterations, evaluations, elapsed)

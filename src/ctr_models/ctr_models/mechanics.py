@@ -53,16 +53,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ctr_models import _kernels
+from ctr_models.results import SolverResult, SolverStatus
 from ctr_models.tubeset import TubeSet
 
 __all__ = ['BatchResult', 'MechanicsError', 'MechanicsModel', 'MechanicsResult']
 
 _STATUS_MESSAGES = {
-    _kernels.STATUS_CONVERGED: 'converged',
-    _kernels.STATUS_MAX_ITERATIONS: 'maximum number of Newton iterations reached',
-    _kernels.STATUS_SINGULAR: 'singular shooting Jacobian',
-    _kernels.STATUS_STALLED: 'line search could not reduce the residual',
-    _kernels.STATUS_NOT_FINITE: 'residual is not finite',
+    SolverStatus.CONVERGED: 'converged',
+    SolverStatus.ITERATION_LIMIT: 'maximum number of Newton iterations reached',
+    SolverStatus.SINGULAR: 'singular shooting Jacobian',
+    SolverStatus.STALLED: 'line search could not reduce the residual',
+    SolverStatus.NUMERICAL_FAILURE: 'residual is not finite',
 }
 
 
@@ -73,13 +74,18 @@ class MechanicsError(ValueError):
     """Invalid input to the mechanics model; the message names the field."""
 
 
-@dataclass
-class MechanicsResult:
-    """Solution of one configuration (in the manner of scipy's OptimizeResult)."""
+@dataclass(slots=True)
+class MechanicsResult(SolverResult):
+    """Solution of one configuration (:class:`ctr_models.results.SolverResult`).
+
+    ``residual`` (1/m) is the largest boundary-condition residual; ``nit`` counts Newton
+    iterations, ``nfev`` residual evaluations (finite-difference Jacobians included).
+    """
 
     success: bool
+    status: SolverStatus
     message: str
-    iterations: int
+    nit: int
     residual: float
     s: np.ndarray
     positions: np.ndarray
@@ -92,13 +98,13 @@ class MechanicsResult:
     shooting_variables: np.ndarray
     tip_material_rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
     tube_ends: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    evaluations: int = 0
+    nfev: int = 0
     loaded: bool = False
     jacobian: np.ndarray | None = None     # shooting Jacobian, reused by warm starts
     jacobian_tag: tuple = ()
 
 
-@dataclass
+@dataclass(slots=True)
 class BatchResult:
     """Tip poses of a batch of unloaded solves."""
 
@@ -106,7 +112,7 @@ class BatchResult:
     tip_rotations: np.ndarray      # (M, 3, 3)
     success: np.ndarray            # (M,) bool
     residuals: np.ndarray          # (M,)
-    iterations: np.ndarray         # (M,)
+    nit: np.ndarray                # (M,) Newton iterations
     shooting_variables: np.ndarray  # (M, n): u_iz(0)
 
 
@@ -217,7 +223,7 @@ class MechanicsModel:
         out = BatchResult(tip_positions=np.empty((count, 3)),
                           tip_rotations=np.empty((count, 3, 3)),
                           success=np.empty(count, dtype=np.bool_),
-                          residuals=np.empty(count), iterations=np.empty(count, dtype=np.int64),
+                          residuals=np.empty(count), nit=np.empty(count, dtype=np.int64),
                           shooting_variables=np.empty((count, self.n_tubes)))
         if isinstance(warm_chain, bool) or not isinstance(warm_chain, (int, np.integer)) \
                 or warm_chain < 0:
@@ -226,7 +232,7 @@ class MechanicsModel:
         _kernels.solve_batch_unloaded(
             betas, alphas, sec_ends, sec_counts, sec_curv, bending, self._torsional, self.step,
             self.tol, self.max_iterations, int(warm_chain), out.tip_positions,
-            out.tip_rotations, out.success, out.residuals, out.iterations,
+            out.tip_rotations, out.success, out.residuals, out.nit,
             out.shooting_variables)
         return out
 
@@ -293,18 +299,19 @@ class MechanicsModel:
         tip_tube = max(i for i in range(n) if tube_end[i] >= tube_end.max() - 1e-12)
         frame_angle = out_y[-1, 17 + 4 * n]
         relative = out_y[-1, 17 + 3 * n + tip_tube] - frame_angle
-        success = status == _kernels.STATUS_CONVERGED
+        status = SolverStatus(status)
+        success = status == SolverStatus.CONVERGED
         message = _STATUS_MESSAGES[status]
         if success:
             message = f'converged in {iterations} Newton iterations (residual {residual:.2e} 1/m)'
         return MechanicsResult(
-            success=bool(success), message=message, iterations=int(iterations),
+            success=bool(success), status=status, message=message, nit=int(iterations),
             residual=float(residual), s=out_s.copy(), positions=positions, rotations=rotations,
             tip_position=positions[-1].copy(), tip_rotation=rotations[-1].copy(),
             torsion=torsion, twist=twist, base_torques=self._torsional * x[:n],
             shooting_variables=x.copy(),
             tip_material_rotation=rotations[-1] @ _rot_z(relative),
-            tube_ends=tube_end.copy(), evaluations=int(evaluations), loaded=loaded)
+            tube_ends=tube_end.copy(), nfev=int(evaluations), loaded=loaded)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -13,7 +13,7 @@ from ctr_models.tubeset import load_tubeset
 SEED002 = str(Path(__file__).resolve().parent / 'data' / 'seed002_bistable_three_tube.yaml')
 BETA = '-0.1,-0.15,-0.236'
 ALPHA = '0,1,-2'
-KEYS = {'tip_position', 'tip_rotation', 'base_torques', 'success', 'residual', 'iterations'}
+KEYS = {'tip_position', 'tip_rotation', 'base_torques', 'success', 'status', 'residual', 'nit'}
 
 
 def run_json(capsys, argv):
@@ -36,7 +36,7 @@ def test_negative_lists_parse_in_both_spellings_and_json_matches_library(capsys,
     assert np.allclose(report['tip_position'], expected.tip_position, atol=1e-14)
     assert np.allclose(report['tip_rotation'], expected.tip_rotation, atol=1e-14)
     assert np.allclose(report['base_torques'], expected.base_torques, atol=1e-16)
-    assert report['iterations'] == expected.iterations
+    assert report['nit'] == expected.nit and report['status'] == 'CONVERGED'
     assert report['residual'] <= 1e-10
 
 

@@ -61,6 +61,7 @@ def test_ik_reaches_a_reachable_goal(model_file, capsys):
                  '--json']) == 0
     result = json.loads(capsys.readouterr().out)
     assert result['success'] and result['position_residual_m'] < 1e-8
+    assert result['status'] == 'CONVERGED' and result['nit'] >= 1   # the status by name
     reached = model.evaluate(result['joints'])
     np.testing.assert_allclose(reached.position, goal.position, atol=1e-8)
     assert main(['ik', '--model', str(path), f'--position={position}',
@@ -75,6 +76,10 @@ def test_ik_unreachable_and_invalid(model_file, capsys):
                  '--max-iterations', '30']) == 1
     out = capsys.readouterr().out
     assert 'not reached' in out or 'iteration limit' in out
+    assert main(['ik', '--model', str(path), '--position', '0,0,5', '--direction', '0,0,1',
+                 '--max-iterations', '30', '--json']) == 1
+    result = json.loads(capsys.readouterr().out)
+    assert not result['success'] and result['status'] in ('STALLED', 'ITERATION_LIMIT')
     assert main(['ik', '--model', str(path), '--position', '0,0,0.2',
                  '--direction', '0,0,0']) == 2
     assert 'goal_direction' in capsys.readouterr().err

@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 from test_fourier import fitted_arc_model, random_model
 
-from ctr_models.ik import CONVERGED, TIMED_OUT, IKInputError, IKSolver
+from ctr_models.ik import IKInputError, IKSolver
+from ctr_models.results import SolverStatus
 
 
 @pytest.fixture(scope='module')
@@ -65,7 +66,7 @@ def test_warm_start_tracks_a_1khz_path_in_few_iterations(model, solver):
     for goal in goals[1:]:
         result = solver.solve(goal.position, goal.direction)
         assert result.success, result.message
-        iterations.append(result.iterations)
+        iterations.append(result.nit)
     assert max(iterations) <= 3
 
 
@@ -75,7 +76,7 @@ def test_unreachable_goal_returns_the_nearest_configuration(model):
     goal_p, goal_d = np.array([0.0, 0.0, 0.6]), np.array([0.0, 0.0, 1.0])
     result = ik.solve(goal_p, goal_d)
     assert not result.success
-    assert result.status != CONVERGED
+    assert result.status != SolverStatus.CONVERGED
     assert 'not reached' in result.message or 'limit' in result.message
     u = jm.joints_to_coordinates(result.joints)
     lower, upper = jm.coordinate_bounds()
@@ -102,7 +103,7 @@ def test_solutions_are_deterministic(model):
     c = first.solve(goal.position, goal.direction)
     np.testing.assert_array_equal(a.joints, b.joints)
     np.testing.assert_array_equal(a.joints, c.joints)
-    assert a.iterations == b.iterations == c.iterations
+    assert a.nit == b.nit == c.nit
 
 
 def test_time_limit_is_reported(model):
@@ -111,8 +112,8 @@ def test_time_limit_is_reported(model):
     goal = model.evaluate(random_joints(model, np.random.default_rng(14)))
     far = model.joint_map.coordinates_to_joints([2.0, -0.04, -2.0, 0.5, 0.01])
     result = ik.solve(goal.position, goal.direction, initial_joints=far)
-    assert result.status == TIMED_OUT and not result.success
-    assert 'time limit' in result.message and result.iterations == 1
+    assert result.status == SolverStatus.TIME_LIMIT and not result.success
+    assert 'time limit' in result.message and result.nit == 1
 
 
 def test_set_model_swaps_coefficients(model):
@@ -170,6 +171,6 @@ def test_time_limit_holds_per_solve_for_a_cold_start(model):
     start = time.perf_counter()
     result = ik.solve((5.0, 0.0, 0.0), (0.0, 0.0, 1.0))      # unreachable
     elapsed = time.perf_counter() - start
-    assert result.status == TIMED_OUT and not result.success
+    assert result.status == SolverStatus.TIME_LIMIT and not result.success
     # one attempt alone may run up to the cap: 64 capped attempts would take >= 12.8 ms
     assert elapsed < 5e-3

@@ -306,7 +306,7 @@ def test_warm_start_gives_the_cold_start_answer(seed002):
     for result in (warm, warm_vector, cold):
         assert result.success, result.message
         assert result.residual <= seed002.tol
-    assert warm.evaluations < cold.evaluations
+    assert warm.nfev < cold.nfev
     assert np.allclose(warm.tip_position, cold.tip_position, atol=1e-11)
     assert np.allclose(warm_vector.tip_position, cold.tip_position, atol=1e-11)
     assert np.allclose(warm.shooting_variables, cold.shooting_variables, atol=1e-9)
@@ -334,7 +334,7 @@ def test_snapping_configuration_converges_through_continuation(seed002):
     result = seed002.solve(beta, alpha)
     assert result.success, result.message
     assert result.residual <= seed002.tol
-    assert result.evaluations > 100                   # it did need the fallback paths
+    assert result.nfev > 100                   # it did need the fallback paths
     for i, end in enumerate(result.tube_ends):
         assert abs(result.torsion[i, result.s <= end + 1e-12][-1]) < 1e-9
     assert abs(result.base_torques.sum()) < 1e-12
@@ -391,7 +391,7 @@ def test_warm_chained_batch_matches_cold_batch_where_the_solution_is_unique(seed
     warm = seed002.solve_batch(betas, alphas, warm_chain=6)
     assert cold.success.all() and warm.success.all()
     assert np.allclose(warm.tip_positions, cold.tip_positions, atol=1e-11)
-    assert warm.iterations[1:].sum() < cold.iterations[1:].sum()
+    assert warm.nit[1:].sum() < cold.nit[1:].sum()
 
 
 def test_invalid_loads_and_settings_name_the_field(seed002):

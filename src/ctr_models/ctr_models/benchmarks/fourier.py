@@ -104,7 +104,7 @@ def _square(model, order: int, repeats: int) -> None:
         t0 = clock()
         result = solver.solve(goal, square.direction)
         samples[k] = clock() - t0
-        iterations[k] = result.iterations
+        iterations[k] = result.nit
         failures += not result.success
         worst_position = max(worst_position, result.position_residual)
         worst_direction = max(worst_direction, result.direction_residual)

@@ -109,7 +109,7 @@ def run(args) -> int:
     print(summarize(samples).format('mechanics solve, cold start'))
     failures = sum(not r.success for r in cold)
     print(f'  cold: {failures} of {repeats} did not converge; median '
-          f'{np.median([r.iterations for r in cold]):.0f} Newton iterations')
+          f'{np.median([r.nit for r in cold]):.0f} Newton iterations')
 
     _warm_path(model, space, repeats * 4)
     _loaded(model, betas[:max(repeats // 2, 1)], alphas[:max(repeats // 2, 1)])
@@ -136,7 +136,7 @@ def _warm_path(model, space, steps: int) -> None:
         t0 = clock()
         result = model.solve(betas[k], alphas[k], warm_start=previous)
         samples.append(clock() - t0)
-        iterations.append(result.evaluations)
+        iterations.append(result.nfev)
         failures += not result.success
         previous = result if result.success else previous
     print(summarize(samples).format('mechanics solve, warm start (1 kHz path)'))
@@ -178,7 +178,7 @@ def _batch(model, space, points: int) -> None:
         print(f'{f"solve_batch {count} solves, {label}":<44s} wall {wall:8.2f} s  '
               f'({1e3 * wall / count:.3f} ms per solve, {numba.get_num_threads()} threads)')
         print(f'  {label}: {int((~batch.success).sum())} of {count} did not converge; median '
-              f'{np.median(batch.iterations):.0f} Newton iterations')
+              f'{np.median(batch.nit):.0f} Newton iterations')
     cold, warm = results.values()
     both = cold.success & warm.success
     gap = np.linalg.norm(cold.tip_positions[both] - warm.tip_positions[both], axis=1)

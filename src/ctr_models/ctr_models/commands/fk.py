@@ -6,11 +6,11 @@ theta_2 = 90 deg singularity), 2 on invalid input (bad options, tube-set file, c
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 import numpy as np
 
+from ctr_models import json_util as strict_json
 from ctr_models.cli_util import float_list
 
 EXIT_OK = 0
@@ -62,14 +62,14 @@ def run(args) -> int:
             model = MechanicsModel(tubeset, step=args.step)
             result = model.solve(args.beta, args.alpha, tip_force=args.force,
                                  tip_moment=args.moment)
-            report = {'model': 'mechanics',
-                      'residual': result.residual if np.isfinite(result.residual) else None,
-                      'iterations': result.iterations,
+            report = {'model': 'mechanics', **result.summary(),
+                      'residual': result.residual,
                       'base_torques': result.base_torques.tolist()}
         else:
             model = FastModel(tubeset, segment_length=args.segment_length)
             result = model.evaluate(args.beta, args.alpha, args.base_torque)
-            report = {'model': 'fast', 'residual': None, 'iterations': 0,
+            # not iterative: no status of the solver vocabulary, no iterations
+            report = {'model': 'fast', 'status': None, 'residual': None, 'nit': 0, 'nfev': 1,
                       'segments': result.segments,
                       'base_torques': list(args.base_torque)}
     except ValueError as error:       # TubeSetError, MechanicsError, FastModelError
@@ -80,7 +80,7 @@ def run(args) -> int:
         'tip_position': _finite_or_none(result.tip_position),
         'tip_rotation': _finite_or_none(result.tip_rotation)})
     if args.json:
-        print(json.dumps(report))
+        print(strict_json.dumps(report))
     else:
         print(_human_report(tubeset, report))
     if not result.success:
@@ -128,5 +128,5 @@ def _human_report(tubeset, report: dict) -> str:
                                                             report['base_torques'])))
     residual = report['residual']
     lines.append(f'residual: {"n/a" if residual is None else f"{residual:.3e} 1/m"}  '
-                 f'iterations: {report["iterations"]}')
+                 f'iterations: {report["nit"]}')
     return '\n'.join(lines)

@@ -1,11 +1,11 @@
 """``ctr-models ik``: joints reaching a tip position and direction on a Fourier model."""
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 import sys
 
+from ctr_models import json_util as strict_json
 from ctr_models.cli_util import float_list
 
 
@@ -45,12 +45,11 @@ def run(args) -> int:
         return 2
     names = model.joint_map.joint_names
     if args.json:
-        print(json.dumps({
-            'success': result.success, 'status': result.status, 'message': result.message,
+        print(strict_json.dumps({
+            **result.summary(),
             'joint_names': list(names), 'joints': result.joints.tolist(),
             'position_residual_m': result.position_residual,
             'direction_residual_rad': result.direction_residual,
-            'iterations': result.iterations, 'evaluations': result.evaluations,
         }, indent=2))
     else:
         print(result.message)
