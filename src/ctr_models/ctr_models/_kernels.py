@@ -25,6 +25,7 @@ import math
 from numba import njit, prange
 import numpy as np
 
+from ctr_models._linalg import solve_in_place
 from ctr_models.results import SolverStatus
 
 # plain integers of the shared vocabulary (ctr_models.results), as numba compiles them
@@ -38,6 +39,7 @@ _FD_RELATIVE_STEP = 1e-7     # forward-difference Jacobian step, relative to 1 +
 _MAX_HALVINGS = 12           # backtracking line search on ||r||
 _MIN_CONTINUATION_STEP = 1.0 / 64.0
 _BREAK_TOL = 1e-12           # m: breakpoints closer than this are merged
+_SINGULAR_PIVOT = 1e-13      # shooting Jacobian singular: a pivot below this x its largest entry
 
 
 # ----------------------------------------------------------------------------------------------
@@ -388,42 +390,6 @@ def _loaded_residual(x, beta, alpha, torsional, grid, tube1_present, force, mome
 # Newton iteration with forward-difference Jacobian and backtracking
 
 @njit(cache=True)
-def _solve_linear(a, b, out):
-    """Solve a x = b by Gaussian elimination with partial pivoting; False if singular."""
-    m = b.shape[0]
-    mat = a.copy()
-    rhs = b.copy()
-    scale = 0.0
-    for i in range(m):
-        for j in range(m):
-            scale = max(scale, abs(mat[i, j]))
-    if scale == 0.0 or not np.isfinite(scale):
-        return False
-    for col in range(m):
-        pivot = col
-        for row in range(col + 1, m):
-            if abs(mat[row, col]) > abs(mat[pivot, col]):
-                pivot = row
-        if abs(mat[pivot, col]) <= 1e-13 * scale:
-            return False
-        if pivot != col:
-            for j in range(m):
-                mat[col, j], mat[pivot, j] = mat[pivot, j], mat[col, j]
-            rhs[col], rhs[pivot] = rhs[pivot], rhs[col]
-        for row in range(col + 1, m):
-            factor = mat[row, col] / mat[col, col]
-            for j in range(col, m):
-                mat[row, j] -= factor * mat[col, j]
-            rhs[row] -= factor * rhs[col]
-    for row in range(m - 1, -1, -1):
-        acc = rhs[row]
-        for j in range(row + 1, m):
-            acc -= mat[row, j] * out[j]
-        out[row] = acc / mat[row, row]
-    return True
-
-
-@njit(cache=True)
 def _max_abs(v):
     out = 0.0
     for j in range(v.shape[0]):
@@ -610,6 +576,7 @@ def _newton(x0, loaded, beta, alpha, torsional, grid, tube1_present, force, mome
     x_trial = np.empty(n if not loaded else m)
     dz = np.empty(m)
     neg_r = np.empty(m)
+    mat = np.empty((m, m))
     norm = _reduced_residual(z, loaded, beta, alpha, torsional, grid, tube1_present, force,
                              moment, torque_tube, x_trial, r_full, y_torsion, work_torsion,
                              y_full, work_full, r)
@@ -630,7 +597,9 @@ def _newton(x0, loaded, beta, alpha, torsional, grid, tube1_present, force, mome
             return x, norm, iterations, STATUS_MAX_ITERATIONS, evaluations, jac
         for row in range(m):
             neg_r[row] = -r[row]
-        solved = _solve_linear(jac, neg_r, dz)
+            for j in range(m):
+                mat[row, j] = jac[row, j]       # the solve overwrites mat and neg_r
+        solved = solve_in_place(mat, neg_r, dz, _SINGULAR_PIVOT)
         accepted = False
         step = 1.0
         if solved:

@@ -30,6 +30,7 @@ import time
 import numba
 import numpy as np
 
+from ctr_models._linalg import solve_in_place
 from ctr_models.fourier import FourierModel, model_outputs
 from ctr_models.results import SolverResult, SolverStatus
 
@@ -123,7 +124,7 @@ def _direction_angle(direction, goal_d):  # pragma: no cover - jit
 
 @numba.njit(cache=True)
 def _solve_free(mat, rhs, free, delta):  # pragma: no cover - jit
-    """Solve mat[free, free] delta[free] = rhs[free] in place (Gauss, partial pivoting)."""
+    """Solve mat[free, free] delta[free] = rhs[free] in place; delta is 0 where not free."""
     k = rhs.shape[0]
     for i in range(k):
         if not free[i]:
@@ -132,28 +133,7 @@ def _solve_free(mat, rhs, free, delta):  # pragma: no cover - jit
                 mat[j, i] = 0.0
             mat[i, i] = 1.0
             rhs[i] = 0.0
-    for col in range(k):
-        pivot = col
-        for row in range(col + 1, k):
-            if abs(mat[row, col]) > abs(mat[pivot, col]):
-                pivot = row
-        if mat[pivot, col] == 0.0:
-            return False
-        if pivot != col:
-            for j in range(k):
-                mat[col, j], mat[pivot, j] = mat[pivot, j], mat[col, j]
-            rhs[col], rhs[pivot] = rhs[pivot], rhs[col]
-        for row in range(col + 1, k):
-            factor = mat[row, col] / mat[col, col]
-            for j in range(col, k):
-                mat[row, j] -= factor * mat[col, j]
-            rhs[row] -= factor * rhs[col]
-    for i in range(k - 1, -1, -1):
-        acc = rhs[i]
-        for j in range(i + 1, k):
-            acc -= mat[i, j] * delta[j]
-        delta[i] = acc / mat[i, i]
-    return True
+    return solve_in_place(mat, rhs, delta, 0.0)   # singular only for an exactly zero pivot
 
 
 def work_layout(m, width, size):
