@@ -22,6 +22,7 @@ import numpy as np
 import yaml
 
 from cppr_solver.profiles import Profile, ProfileError, parse_profile
+from ctr_models.errors import CtrInputError
 
 __all__ = ['CaseError', 'CaseSpec', 'SegmentSpec', 'SlotDesign', 'TubeSpec', 'load_case',
            'case_from_dict']
@@ -53,7 +54,7 @@ _CaseLoader.add_implicit_resolver(
     list('-+0123456789.'))
 
 
-class CaseError(ValueError):
+class CaseError(CtrInputError):
     """Invalid case content; the message names the offending field."""
 
 

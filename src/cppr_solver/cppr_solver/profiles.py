@@ -24,10 +24,12 @@ from typing import Any
 
 import numpy as np
 
+from ctr_models.errors import CtrInputError
+
 __all__ = ['Profile', 'ProfileError', 'parse_profile']
 
 
-class ProfileError(ValueError):
+class ProfileError(CtrInputError):
     """A profile description is invalid; the message names the field."""
 
 

@@ -21,10 +21,11 @@ from typing import Any
 
 import yaml
 
+from ctr_models.errors import CtrInputError
 from ctr_models.yaml_util import safe_load as yaml12_load
 
 
-class ParameterError(ValueError):
+class ParameterError(CtrInputError):
     """A parameter value (from a file, the command line or a default) is invalid."""
 
     def __init__(self, field: str, reason: str, source: str | None = None):

@@ -28,8 +28,8 @@ from ctr_common.loop_stats import RateLimiter, RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
-from ctr_control.estimation import JointHistory
-from ctr_control.messages import joint_positions, stamp_seconds
+from ctr_control.estimation import JointHistory, JointHistoryError
+from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_control.qos import MODEL_QOS
 from ctr_interfaces.msg import FourierModel as FourierModelMsg
 from ctr_models.fourier import FourierModel, FourierModelError
@@ -114,9 +114,10 @@ class AdaptiveEstimatorNode(Node):
         self._published_version = model.version
 
     def _on_joints(self, msg: JointState) -> None:
-        joints = joint_positions(msg, self.joint_names)
-        if isinstance(joints, str):
-            self.last_problem = joints
+        try:
+            joints = joint_positions(msg, self.joint_names)
+        except JointStateError as refused:
+            self.last_problem = str(refused)
             return
         if not self.history.add(stamp_seconds(msg.header.stamp), joints):
             self.last_problem = 'joint state out of order: dropped'
@@ -124,10 +125,11 @@ class AdaptiveEstimatorNode(Node):
     def _on_tip(self, msg: PoseStamped) -> None:
         if not self.adapting:
             return
-        joints = self.history.at(stamp_seconds(msg.header.stamp))
-        if isinstance(joints, str):
+        try:
+            joints = self.history.at(stamp_seconds(msg.header.stamp))
+        except JointHistoryError as unpaired:
             self.unpaired += 1
-            self.last_problem = joints
+            self.last_problem = str(unpaired)
             return
         p = msg.pose.position
         start = time.perf_counter()

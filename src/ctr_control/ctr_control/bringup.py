@@ -54,6 +54,7 @@ import traceback
 
 import yaml
 
+from ctr_models.errors import CtrRuntimeError
 from ctr_models.yaml_util import safe_load as yaml12_load
 
 # env.sh exports CTR_CONFIG_DIR (the repository's config/); the fallback is the
@@ -63,7 +64,7 @@ CONFIG_DIR = Path(os.environ.get('CTR_CONFIG_DIR',
 DEFAULT_CONFIG = CONFIG_DIR / 'bringup.yaml'
 
 
-class BringupError(RuntimeError):
+class BringupError(CtrRuntimeError):
     """The bring-up file is invalid or a node could not be started."""
 
 

@@ -4,12 +4,18 @@ The EM tracker samples the tip at 240 Hz; the driver publishes joint states at i
 motor-loop rate. RLS (seed 002, eqs 5-7) needs the joints *at the instant of each tip
 sample*: :class:`JointHistory` keeps the recent joint samples in a ring buffer and
 interpolates linearly at the tip sample's time stamp. A tip sample older than the buffer
-or newer than the newest joints by more than ``max_extrapolation_s`` is refused (it would
-pair a tip with the wrong configuration).
+or newer than the newest joints by more than ``max_extrapolation_s`` is refused with a
+:class:`JointHistoryError` (it would pair a tip with the wrong configuration).
 """
 from __future__ import annotations
 
 import numpy as np
+
+from ctr_models.errors import CtrInputError
+
+
+class JointHistoryError(CtrInputError):
+    """No joints known at the asked time (none yet, or outside the history); says why."""
 
 
 class JointHistory:
@@ -17,7 +23,7 @@ class JointHistory:
 
     def __init__(self, n_joints: int, capacity: int = 512, max_extrapolation_s: float = 0.01):
         if n_joints < 1 or capacity < 2:
-            raise ValueError('need n_joints >= 1 and capacity >= 2')
+            raise JointHistoryError('need n_joints >= 1 and capacity >= 2')
         self._t = np.full(capacity, -np.inf)
         self._q = np.zeros((capacity, n_joints))
         self._next = 0
@@ -40,17 +46,19 @@ class JointHistory:
         self._count = min(self._count + 1, self.capacity)
         return True
 
-    def at(self, t: float) -> np.ndarray | str:
-        """Joints at time ``t`` (interpolated), or why they are not known."""
+    def at(self, t: float) -> np.ndarray:
+        """Return the joints at time ``t`` (interpolated); JointHistoryError when not known."""
         if self._count == 0:
-            return 'no joint samples yet'
+            raise JointHistoryError('no joint samples yet')
         order = (np.arange(self._count) + self._next - self._count) % self.capacity
         times = self._t[order]
         if t < times[0]:
-            return f'tip sample {times[0] - t:.4f} s older than the joint history'
+            raise JointHistoryError(f'tip sample {times[0] - t:.4f} s older than the joint '
+                                    'history')
         if t >= times[-1]:
             if t - times[-1] > self.max_extrapolation_s:
-                return f'tip sample {t - times[-1]:.4f} s newer than the newest joints'
+                raise JointHistoryError(f'tip sample {t - times[-1]:.4f} s newer than the '
+                                        'newest joints')
             return self._q[order[-1]].copy()
         k = int(np.searchsorted(times, t, side='right'))
         t0, t1 = times[k - 1], times[k]

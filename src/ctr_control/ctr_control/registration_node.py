@@ -55,7 +55,7 @@ from ctr_control.em_registration import (
     save_registration,
 )
 from ctr_control.ingest import matrix_to_quaternion
-from ctr_control.messages import joint_positions, stamp_seconds
+from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_models.joints import seed002_joint_map
 from ctr_models.mechanics import MechanicsModel
 from ctr_models.tubeset import TubeSetError, load_tubeset
@@ -167,9 +167,10 @@ class RegistrationNode(Node):
 
     # -- the procedure (a state machine on the goal timer) --------------------------------
     def _on_joints(self, msg: JointState) -> None:
-        joints = joint_positions(msg, self.joint_names)
-        if not isinstance(joints, str):
-            self._measured = joints
+        try:
+            self._measured = joint_positions(msg, self.joint_names)
+        except JointStateError:
+            pass        # an incomplete state: the station waits for the next one
 
     def _on_em(self, msg: PoseStamped) -> None:
         # only samples taken while the robot stood at the station: a loaded machine delivers

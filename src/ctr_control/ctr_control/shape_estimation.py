@@ -42,6 +42,8 @@ import time
 
 import numpy as np
 
+from ctr_control.messages import JointStateError
+from ctr_models.errors import CtrInputError
 from ctr_models.fast_model import FastModel, FastResult
 from ctr_models.joints import JointMap, seed002_joint_map
 from ctr_models.tubeset import TubeSet
@@ -55,7 +57,7 @@ __all__ = ['TORQUE_SOURCES', 'EstimateHistory', 'ShapeEstimate', 'ShapeEstimator
 TORQUE_SOURCES = ('ft', 'joint_effort')
 
 
-class TorqueSourceError(ValueError):
+class TorqueSourceError(CtrInputError):
     """A torque source that cannot determine the tube set's torsions; the message says why."""
 
 
@@ -117,25 +119,27 @@ def base_torques_from_efforts(efforts, balance: bool = True, friction=None, velo
     return tau, residual
 
 
-def joint_efforts(msg, names) -> np.ndarray | str:
-    """Return the efforts of ``names`` (in order) in a sensor_msgs/JointState, or why not.
+def joint_efforts(msg, names) -> np.ndarray:
+    """Return the efforts of ``names`` (in order) in a sensor_msgs/JointState.
 
-    Refused: a message without one of ``names``, without efforts (a driver that maps no
-    torque actual value), with name and effort arrays of different lengths, or with a
-    non-finite effort of one of ``names`` (a drive that reports none: NaN).
+    Refused with a :class:`ctr_control.messages.JointStateError`: a message without one of
+    ``names``, without efforts (a driver that maps no torque actual value), with name and
+    effort arrays of different lengths, or with a non-finite effort of one of ``names`` (a
+    drive that reports none: NaN).
     """
     if len(msg.effort) == 0:
-        return 'joint state without efforts (no drive torque mapped)'
+        raise JointStateError('joint state without efforts (no drive torque mapped)')
     if len(msg.effort) != len(msg.name):
-        return f'joint state with {len(msg.name)} names but {len(msg.effort)} efforts'
+        raise JointStateError(f'joint state with {len(msg.name)} names but '
+                              f'{len(msg.effort)} efforts')
     index = {name: i for i, name in enumerate(msg.name)}
     missing = [n for n in names if n not in index]
     if missing:
-        return f'joint state without {missing}'
+        raise JointStateError(f'joint state without {missing}')
     values = np.array([msg.effort[index[n]] for n in names], dtype=float)
     bad = np.flatnonzero(~np.isfinite(values))
     if bad.size:
-        return f'joint state with a non-finite effort of {names[int(bad[0])]}'
+        raise JointStateError(f'joint state with a non-finite effort of {names[int(bad[0])]}')
     return values
 
 

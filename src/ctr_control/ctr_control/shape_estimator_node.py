@@ -41,7 +41,7 @@ from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
 from ctr_control.ingest import matrix_to_quaternion
-from ctr_control.messages import joint_positions, stamp_seconds
+from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_control.shape_estimation import (
     TORQUE_SOURCES,
     EstimateHistory,
@@ -172,17 +172,19 @@ class ShapeEstimatorNode(Node):
 
     # -- inputs --------------------------------------------------------------------------
     def _on_joints(self, msg: JointState) -> None:
-        joints = joint_positions(msg, self.joint_names)
-        if isinstance(joints, str):
-            self._drop(joints)
+        try:
+            joints = joint_positions(msg, self.joint_names)
+        except JointStateError as refused:
+            self._drop(str(refused))
             return
         self._joints = joints
         self._joints_rx = self._now()
         if self.params.torque_source != 'joint_effort':
             return
-        efforts = joint_efforts(msg, self.rotation_names)
-        if isinstance(efforts, str):
-            self._drop(efforts)
+        try:
+            efforts = joint_efforts(msg, self.rotation_names)
+        except JointStateError as refused:
+            self._drop(str(refused))
             return
         velocities = (joint_velocities(msg, self.rotation_names) if self.friction.any()
                       else None)

@@ -34,7 +34,7 @@ from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
 from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime
 from ctr_control.ingest import RigidTransform, matrix_to_quaternion
-from ctr_control.messages import joint_positions, stamp_seconds
+from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_control.sim_robot import SampleClock, SensorNoise, SimulatedRobot
 from ctr_models.joints import seed002_joint_map
 from ctr_models.mechanics import MechanicsModel
@@ -119,10 +119,11 @@ class SimRobotNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_joints(self, msg: JointState) -> None:
-        joints = joint_positions(msg, self.joint_names)
-        if isinstance(joints, str):
+        try:
+            joints = joint_positions(msg, self.joint_names)
+        except JointStateError as refused:
             self.bad_joint_messages += 1
-            self.last_problem = joints
+            self.last_problem = str(refused)
             return
         self._joints = joints
         self._joints_stamp = msg.header.stamp

@@ -38,6 +38,7 @@ import time
 import numpy as np
 
 from ctr_control.bringup import CONFIG_DIR, NodeEntry, Supervisor, load_bringup
+from ctr_models.errors import CtrRuntimeError
 
 # What the bag records: the master's goals (1 kHz), the measured joints, the tracker, the
 # registered and the true tip, the models, the registration and the diagnostics. Not the
@@ -137,7 +138,7 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
-class ExperimentAbort(RuntimeError):
+class ExperimentAbort(CtrRuntimeError):
     """A step of the protocol failed; the message says which."""
 
 

@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from ctr_control.messages import joint_positions, stamp_seconds
+from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 
 # stream name -> (topic, message type) of what the trace receives (deserialised)
 TRACE_TOPICS = {
@@ -68,8 +68,9 @@ class TraceRecorder:
 
     def on_joints(self, stream: str, msg) -> None:
         """Keep a JointState's positions in the robot's joint order (bad ones are skipped)."""
-        joints = joint_positions(msg, self.joint_names)
-        if isinstance(joints, str):
+        try:
+            joints = joint_positions(msg, self.joint_names)
+        except JointStateError:
             return
         if stream == 'true_joints':
             self._true_joints = joints

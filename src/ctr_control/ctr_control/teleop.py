@@ -33,11 +33,12 @@ import time
 
 import numpy as np
 
+from ctr_models.errors import CtrInputError
 from ctr_models.fourier import FourierModel
 from ctr_models.ik import IKInputError, IKResult, IKSolver
 
 
-class TeleopSettingsError(ValueError):
+class TeleopSettingsError(CtrInputError):
     """A setting of the teleoperation loop that cannot be used; ``field`` names it."""
 
     def __init__(self, field: str, reason: str):

@@ -44,7 +44,7 @@ from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
 from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime, describe_current_thread
 from ctr_control.ingest import quaternion_z_axis
-from ctr_control.messages import joint_positions, stamp_seconds
+from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_control.qos import COMMAND_QOS, MODEL_QOS
 from ctr_control.teleop import TeleopController, TeleopSettingsError
 from ctr_interfaces.msg import FourierModel as FourierModelMsg
@@ -196,17 +196,19 @@ class TeleopNode(Node):
             self._off_goal_since = None
 
     def _on_joints(self, msg: JointState) -> None:
-        joints = joint_positions(msg, self.joint_names)
-        if isinstance(joints, str):
-            self.controller.counters.last_problem = joints
+        try:
+            joints = joint_positions(msg, self.joint_names)
+        except JointStateError as refused:
+            self.controller.counters.last_problem = str(refused)
             return
         self.controller.set_measured_joints(joints)
 
     def _on_joint_goal(self, msg: JointState) -> None:
-        goal = joint_positions(msg, self.joint_names)
-        if isinstance(goal, str):
+        try:
+            goal = joint_positions(msg, self.joint_names)
+        except JointStateError as refused:
             self.controller.counters.invalid_goals += 1
-            self.controller.counters.last_problem = f'joint goal dropped: {goal}'
+            self.controller.counters.last_problem = f'joint goal dropped: {refused}'
             return
         self._joint_goal = goal
         self._joint_goal_time = self._now()

@@ -40,6 +40,7 @@ import time
 import numpy as np
 
 from ctr_common.paths import resolve_config_path
+from ctr_models.errors import CtrInputError
 from ctr_models.fast_model import FastModel
 from ctr_models.mechanics import MechanicsModel
 from ctr_models.timing import machine_description, summarize
@@ -54,7 +55,7 @@ JSON_KEYS = ('angles_deg', 'error_vs_tracker_mm', 'linearization_loss_mm',
              'solve_time_median_ms')
 
 
-class ExperimentError(ValueError):
+class ExperimentError(CtrInputError):
     """Invalid experiment input; the message names the field."""
 
 

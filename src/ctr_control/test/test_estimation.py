@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ctr_control.estimation import JointHistory
+from ctr_control.estimation import JointHistory, JointHistoryError
 
 
 def test_linear_interpolation_between_samples():
@@ -18,11 +18,14 @@ def test_linear_interpolation_between_samples():
 
 def test_refuses_what_it_cannot_know():
     h = JointHistory(1, capacity=4, max_extrapolation_s=0.005)
-    assert 'no joint samples' in h.at(0.0)
+    with pytest.raises(JointHistoryError, match='no joint samples'):
+        h.at(0.0)
     for k in range(6):
         h.add(0.01 * k, [k])
-    assert 'older than' in h.at(0.015)       # dropped out of the buffer
-    assert 'newer than' in h.at(0.07)
+    with pytest.raises(JointHistoryError, match='older than'):
+        h.at(0.015)                          # dropped out of the buffer
+    with pytest.raises(JointHistoryError, match='newer than'):
+        h.at(0.07)
     assert h.at(0.053) == pytest.approx([5.0])   # small extrapolation: newest joints
 
 

@@ -4,7 +4,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from ctr_control.messages import joint_positions, stamp_seconds
+from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
+from ctr_models.errors import CtrError, CtrInputError
 
 
 def test_positions_in_requested_order_extra_joints_ignored():
@@ -18,8 +19,12 @@ def test_positions_in_requested_order_extra_joints_ignored():
     (['a', 'b'], [1.0, np.nan], 'non-finite'),
 ])
 def test_incomplete_or_bad_state_refused_with_reason(names, positions, reason):
-    result = joint_positions(SimpleNamespace(name=names, position=positions), ['a', 'b'])
-    assert isinstance(result, str) and reason in result
+    with pytest.raises(JointStateError) as refused:
+        joint_positions(SimpleNamespace(name=names, position=positions), ['a', 'b'])
+    assert reason in str(refused.value)
+    # one project hierarchy, and still a ValueError for bad input
+    assert isinstance(refused.value, CtrInputError) and isinstance(refused.value, CtrError)
+    assert isinstance(refused.value, ValueError)
 
 
 def test_stamp_seconds():

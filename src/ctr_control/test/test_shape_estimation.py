@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from ctr_control.ingest import RigidTransform
+from ctr_control.messages import JointStateError
 from ctr_control.shape_estimation import (
     EstimateHistory,
     ShapeEstimator,
@@ -73,13 +74,17 @@ def test_joint_efforts_by_name_and_bad_messages_named():
                                 'tube2_rotation'], effort=[3.0, float('nan'), 1.0, 2.0])
     assert joint_efforts(msg, names) == pytest.approx([1.0, 2.0, 3.0])   # translation NaN ok
     msg.effort = []
-    assert 'without efforts' in joint_efforts(msg, names)
+    with pytest.raises(JointStateError, match='without efforts'):
+        joint_efforts(msg, names)
     msg.effort = [1.0, 2.0]
-    assert '4 names but 2 efforts' in joint_efforts(msg, names)
+    with pytest.raises(JointStateError, match='4 names but 2 efforts'):
+        joint_efforts(msg, names)
     msg.effort = [float('nan'), 0.0, 1.0, 2.0]
-    assert 'non-finite effort of tube3_rotation' in joint_efforts(msg, names)
+    with pytest.raises(JointStateError, match='non-finite effort of tube3_rotation'):
+        joint_efforts(msg, names)
     msg.name, msg.effort = ['tube1_rotation', 'tube2_rotation'], [0.0, 0.0]
-    assert "without ['tube3_rotation']" in joint_efforts(msg, names)
+    with pytest.raises(JointStateError, match=r"without \['tube3_rotation'\]"):
+        joint_efforts(msg, names)
     msg.velocity = []
     assert joint_velocities(msg, names[:2]) is None            # no velocities: none used
     msg.velocity = [0.5, -0.25]

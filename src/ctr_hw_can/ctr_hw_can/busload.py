@@ -25,6 +25,7 @@ from ctr_hw_can.codec import (
     SYNC_LENGTH,
     TPDO1_LENGTH,
 )
+from ctr_models.errors import CtrInputError
 
 FRAME_OVERHEAD_BITS = 47
 STUFFED_OVERHEAD_BITS = 34          # SOF .. CRC: the part of the frame that is bit-stuffed
@@ -32,7 +33,7 @@ WORST_CASE_STUFFING_FACTOR = 1.2    # design card: worst-case stuffing about +20
 DEFAULT_LOAD_LIMIT = 0.70
 
 
-class BusLoadError(ValueError):
+class BusLoadError(CtrInputError):
     """A configuration whose bus load exceeds the limit; ``field`` names the parameter."""
 
     def __init__(self, field: str, reason: str):

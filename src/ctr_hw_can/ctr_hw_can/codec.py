@@ -24,6 +24,7 @@ from typing import NamedTuple
 import can
 
 from ctr_hw_can import cia402 as co
+from ctr_models.errors import CtrInputError
 
 RPDO1_LENGTH = 6
 TPDO1_LENGTH = 8          # the default feedback layout (statusword, position, torque)
@@ -48,7 +49,7 @@ FRAME_ERROR_REASONS = (
 )
 
 
-class FrameError(ValueError):
+class FrameError(CtrInputError):
     """A received frame that does not belong to the protocol; ``reason`` names why."""
 
     def __init__(self, reason: str, detail: str):

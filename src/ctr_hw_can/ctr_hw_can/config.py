@@ -23,6 +23,7 @@ from typing import Any
 
 from ctr_hw_can import cia402 as co
 from ctr_hw_can.busload import DEFAULT_LOAD_LIMIT
+from ctr_models.errors import CtrInputError
 
 JOINT_KINDS = ('rotation', 'translation')
 SEED002_JOINT_NAMES = ('tube1_rotation', 'tube2_rotation', 'tube3_rotation',
@@ -42,7 +43,7 @@ def default_eds_path() -> Path:
     return config_dir() / 'devices' / 'cia402_velocity_drive.eds'
 
 
-class ConfigError(ValueError):
+class ConfigError(CtrInputError):
     """An invalid configuration value; ``field`` names the parameter."""
 
     def __init__(self, field: str, reason: str):

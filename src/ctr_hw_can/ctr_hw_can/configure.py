@@ -37,6 +37,7 @@ from canopen.objectdictionary import ODArray, ODRecord, ODVariable
 from ctr_hw_can import cia402 as co
 from ctr_hw_can import codec
 from ctr_hw_can.config import DriveDescription, JointConfig
+from ctr_models.errors import CtrRuntimeError
 
 # Extra room between the driver's joint limits and the drive's own software limits (0x607D),
 # velocity limit (0x607F) and profile acceleration (0x6083): the drive's are the last line,
@@ -46,7 +47,7 @@ VELOCITY_LIMIT_FACTOR = 1.5
 ACCELERATION_FACTOR = 2.0
 
 
-class ConfigurationError(RuntimeError):
+class ConfigurationError(CtrRuntimeError):
     """A refused configuration step; ``text`` names the drive, step, object and abort code."""
 
     def __init__(self, drive: str, step: str, detail: str, abort_code: int | None = None):

@@ -24,10 +24,11 @@ from ctr_hw_can.config import (
     JointConfig,
     config_dir,
 )
+from ctr_models.errors import CtrInputError
 from ctr_models.yaml_util import safe_load
 
 
-class DescriptionError(ValueError):
+class DescriptionError(CtrInputError):
     """An invalid robot or bus description; the message names the file and the field."""
 
     def __init__(self, path: Path | str, field: str, reason: str):

@@ -3,8 +3,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from ctr_models.errors import CtrInputError
 
-class CommandError(ValueError):
+
+class CommandError(CtrInputError):
     """A rejected joint command; ``field`` names what is wrong."""
 
     def __init__(self, field: str, reason: str):

@@ -24,9 +24,10 @@ from canopen.objectdictionary import (
 )
 
 from ctr_hw_can import cia402 as co
+from ctr_models.errors import CtrError
 
 
-class SdoAbort(Exception):
+class SdoAbort(CtrError):
     """An SDO access refused with a CiA 301 abort ``code``."""
 
     def __init__(self, code: int, detail: str = ''):

@@ -35,13 +35,14 @@ import math
 import numpy as np
 
 from ctr_models import _kernels_fast
+from ctr_models.errors import CtrInputError
 from ctr_models.mechanics import _section_tables, _vector
 from ctr_models.tubeset import TubeSet
 
 __all__ = ['FastModel', 'FastModelError', 'FastResult', 'euler_rotation']
 
 
-class FastModelError(ValueError):
+class FastModelError(CtrInputError):
     """Invalid input to the fast model; the message names the field."""
 
 

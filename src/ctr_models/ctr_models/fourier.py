@@ -38,6 +38,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from ctr_models.errors import CtrInputError
 from ctr_models.joints import JointMap
 
 OUTPUT_NAMES = ('x', 'y', 'z', 'dx', 'dy', 'dz')
@@ -45,7 +46,7 @@ DATASET_FORMAT = 1   # bump when the dataset layout or its generation changes
 MODEL_FORMAT = 1
 
 
-class FourierModelError(ValueError):
+class FourierModelError(CtrInputError):
     """Invalid model content, file or evaluation input; ``field`` names the culprit."""
 
     def __init__(self, field: str, reason: str):

@@ -31,6 +31,7 @@ import numba
 import numpy as np
 
 from ctr_models._linalg import solve_in_place
+from ctr_models.errors import CtrInputError
 from ctr_models.fourier import FourierModel, model_outputs
 from ctr_models.results import SolverResult, SolverStatus
 
@@ -43,7 +44,7 @@ DEGENERATE = int(SolverStatus.NUMERICAL_FAILURE)
 _STATUSES = tuple(SolverStatus)   # by value: a lookup is cheaper than SolverStatus(value)
 
 
-class IKInputError(ValueError):
+class IKInputError(CtrInputError):
     """Invalid goal or initial guess; ``field`` names the culprit."""
 
     def __init__(self, field: str, reason: str):

@@ -39,8 +39,10 @@ import math
 
 import numpy as np
 
+from ctr_models.errors import CtrInputError
 
-class JointConfigError(ValueError):
+
+class JointConfigError(CtrInputError):
     """Invalid joint-map configuration or joint vector; ``field`` names the culprit."""
 
     def __init__(self, field: str, reason: str):

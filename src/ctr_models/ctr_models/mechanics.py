@@ -53,6 +53,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ctr_models import _kernels
+from ctr_models.errors import CtrInputError
 from ctr_models.results import SolverResult, SolverStatus
 from ctr_models.tubeset import TubeSet
 
@@ -70,7 +71,7 @@ _STATUS_MESSAGES = {
 _NO_JACOBIAN = np.empty((0, 0))
 
 
-class MechanicsError(ValueError):
+class MechanicsError(CtrInputError):
     """Invalid input to the mechanics model; the message names the field."""
 
 

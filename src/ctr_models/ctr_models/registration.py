@@ -22,8 +22,10 @@ import math
 
 import numpy as np
 
+from ctr_models.errors import CtrInputError
 
-class RegistrationInputError(ValueError):
+
+class RegistrationInputError(CtrInputError):
     """Invalid registration input; ``field`` names the culprit."""
 
     def __init__(self, field: str, reason: str):

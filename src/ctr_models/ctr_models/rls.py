@@ -55,6 +55,7 @@ import math
 import numba
 import numpy as np
 
+from ctr_models.errors import CtrInputError
 from ctr_models.fourier import (
     OUTPUT_NAMES,
     FourierModel,
@@ -66,7 +67,7 @@ ACCEPTED, REJECTED, CLAMPED, NUMERICAL_RESET = 0, 1, 2, 3
 DEFAULT_TRACE_FACTOR = 100.0   # default trace_limit = factor * sigma * P when kappa < 1
 
 
-class RLSInputError(ValueError):
+class RLSInputError(CtrInputError):
     """Invalid estimator setting or measurement; ``field`` names the culprit."""
 
     def __init__(self, field: str, reason: str):

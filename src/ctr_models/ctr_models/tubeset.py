@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ctr_models.errors import CtrInputError
 from ctr_models.yaml_util import safe_load as _yaml_load
 
 __all__ = ['Section', 'Tube', 'TubeSet', 'TubeSetError', 'load_tubeset']
@@ -49,7 +50,7 @@ _TUBE_KEYS = _TUBE_REQUIRED | _TUBE_DIRECT | _TUBE_MATERIAL | _TUBE_GEOMETRY | {
 _SECTION_KEYS = {'length', 'precurvature'}
 
 
-class TubeSetError(ValueError):
+class TubeSetError(CtrInputError):
     """Invalid tube-set content; the message names the tube and the field."""
 
 
