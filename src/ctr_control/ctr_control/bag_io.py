@@ -12,7 +12,7 @@ way rosbag2's MCAP plugin writes them, channels encoded ``cdr``, chunk indexes a
   (as ``ros2 bag record`` does); :meth:`BagRecorder.write_event` adds an experiment event
   (``/experiment/events``, std_msgs/String with a JSON object) at a given time.
 - :func:`read_bag` returns every topic's messages deserialised (rosbags' typestore), with
-  the receive times; :func:`bag_summary` what ``ros2 bag info`` would print.
+  the receive times; :func:`read_events` the experiment events.
 
 rclpy is imported only by :class:`BagRecorder` (reading needs no ROS).
 """
@@ -153,22 +153,16 @@ def read_bag(path, topics=None) -> dict[str, list[tuple[int, object]]]:
     return dict(out)
 
 
-def read_events(path) -> list[dict]:
-    """Return the experiment events of a bag (JSON objects with ``stamp_ns`` added)."""
+def read_events(bag) -> list[dict]:
+    """Return the experiment events (JSON objects with ``stamp_ns`` added) of a bag.
+
+    ``bag``: the bag's directory, or what :func:`read_bag` returned for it (then the events
+    topic must have been among the topics read).
+    """
+    messages = bag if isinstance(bag, dict) else read_bag(bag, [EVENTS_TOPIC])
     events = []
-    for stamp, msg in read_bag(path, [EVENTS_TOPIC]).get(EVENTS_TOPIC, []):
+    for stamp, msg in messages.get(EVENTS_TOPIC, []):
         event = json.loads(msg.data)
         event['stamp_ns'] = stamp
         events.append(event)
     return events
-
-
-def bag_summary(path) -> dict:
-    """Return what ``ros2 bag info`` shows: storage, duration, message count, topics with types."""
-    from rosbags.rosbag2 import Reader
-
-    with Reader(Path(path)) as reader:
-        return {'storage': 'mcap', 'duration_s': reader.duration * 1e-9,
-                'messages': reader.message_count,
-                'topics': {c.topic: {'type': c.msgtype, 'count': c.msgcount}
-                           for c in reader.connections}}

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ctr_control.ingest import RigidTransform, matrix_to_quaternion, quaternion_to_matrix
+from ctr_control.geometry import RigidTransform, matrix_to_quaternion, quaternion_to_matrix
 from ctr_models.registration import RegistrationInputError, register_by_rotation_circle
 
 

@@ -33,7 +33,8 @@ import time
 import numpy as np
 
 from ctr_common.paths import resolve_config_path
-from ctr_control.ingest import RigidTransform, TipPositionFilter
+from ctr_control.geometry import RigidTransform
+from ctr_control.ingest import TipPositionFilter
 from ctr_control.sim_robot import SensorNoise, SimulatedRobot
 from ctr_control.teleop import TeleopController
 from ctr_models.cli_util import float_list, join_negative_values

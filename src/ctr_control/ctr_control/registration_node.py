@@ -54,7 +54,7 @@ from ctr_control.em_registration import (
     fit_registration,
     save_registration,
 )
-from ctr_control.ingest import matrix_to_quaternion
+from ctr_control.geometry import matrix_to_quaternion
 from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_models.joints import seed002_joint_map
 from ctr_models.mechanics import MechanicsModel

@@ -29,13 +29,8 @@ from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_statu
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_control.em_registration import load_registration
-from ctr_control.ingest import (
-    RigidTransform,
-    TipPositionFilter,
-    WrenchBias,
-    matrix_to_quaternion,
-    quaternion_to_matrix,
-)
+from ctr_control.geometry import RigidTransform, matrix_to_quaternion, quaternion_to_matrix
+from ctr_control.ingest import TipPositionFilter, WrenchBias
 from ctr_control.messages import stamp_seconds
 
 

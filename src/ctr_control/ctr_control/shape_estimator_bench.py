@@ -37,7 +37,7 @@ import time
 import numpy as np
 
 from ctr_common.paths import resolve_config_path
-from ctr_control.ingest import RigidTransform
+from ctr_control.geometry import RigidTransform
 from ctr_control.sim_robot import SimulatedRobot
 from ctr_control.stack_bench import cpu_seconds
 from ctr_models.joints import seed002_joint_map

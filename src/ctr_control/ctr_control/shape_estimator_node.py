@@ -40,7 +40,7 @@ from ctr_common.loop_stats import RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
-from ctr_control.ingest import matrix_to_quaternion
+from ctr_control.geometry import matrix_to_quaternion
 from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_control.shape_estimation import (
     TORQUE_SOURCES,

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ctr_control.ingest import RigidTransform, matrix_to_quaternion
+from ctr_control.geometry import RigidTransform, matrix_to_quaternion
 from ctr_models.joints import JointMap
 from ctr_models.mechanics import MechanicsModel, MechanicsResult
 

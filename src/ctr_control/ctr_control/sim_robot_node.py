@@ -33,7 +33,7 @@ from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
 from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime
-from ctr_control.ingest import RigidTransform, matrix_to_quaternion
+from ctr_control.geometry import RigidTransform, matrix_to_quaternion
 from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_control.sim_robot import SampleClock, SensorNoise, SimulatedRobot
 from ctr_models.joints import seed002_joint_map

@@ -44,7 +44,7 @@ def _stamp_ns(header) -> int:
 
 
 def _rotation(q) -> np.ndarray:
-    from ctr_control.ingest import quaternion_to_matrix
+    from ctr_control.geometry import quaternion_to_matrix
     return quaternion_to_matrix(q)
 
 
@@ -73,18 +73,14 @@ def _counter_in(values: list[tuple[int, dict]], key: str, start: int, end: int) 
 
 def analyse(directory) -> dict:
     """Read the bag of ``directory``; return the stack's traces, phases and figures."""
-    from ctr_control.bag_io import EVENTS_TOPIC, read_bag
+    from ctr_control.bag_io import EVENTS_TOPIC, read_bag, read_events
 
     directory = Path(directory)
     bag = read_bag(directory / 'bag', [EVENTS_TOPIC, '/registration/transform', '/sim/tip_pose',
                                        '/haptic/measured_cp', '/ctr/kinematic_model',
                                        '/diagnostics', '/ctr/joint_states', '/em_tracker/raw',
                                        '/ctr/tip_measured'])
-    events = []
-    for stamp, msg in bag.get(EVENTS_TOPIC, []):
-        event = json.loads(msg.data)
-        event['stamp_ns'] = stamp
-        events.append(event)
+    events = read_events(bag)
     run = next((e for e in events if e['event'] == 'run'), None)
     if run is None:
         raise ValueError(f'{directory / "bag"}: no run event on {EVENTS_TOPIC}: not a bag of '

@@ -43,7 +43,7 @@ from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
 from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime, describe_current_thread
-from ctr_control.ingest import quaternion_z_axis
+from ctr_control.geometry import quaternion_z_axis
 from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_control.qos import COMMAND_QOS, MODEL_QOS
 from ctr_control.teleop import TeleopController, TeleopSettingsError

@@ -4,14 +4,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ctr_control.ingest import (
+from ctr_control.geometry import (
     RigidTransform,
-    TipPositionFilter,
-    WrenchBias,
     matrix_to_quaternion,
     quaternion_to_matrix,
     quaternion_z_axis,
 )
+from ctr_control.ingest import TipPositionFilter, WrenchBias
 
 
 def _rot_z(a):

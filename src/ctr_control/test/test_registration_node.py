@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from ctr_control.em_registration import load_registration
-from ctr_control.ingest import RigidTransform, quaternion_to_matrix
+from ctr_control.geometry import RigidTransform, quaternion_to_matrix
 
 pytestmark = pytest.mark.ros
 

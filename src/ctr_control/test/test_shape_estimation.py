@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from ctr_control.ingest import RigidTransform
+from ctr_control.geometry import RigidTransform
 from ctr_control.messages import JointStateError
 from ctr_control.shape_estimation import (
     EstimateHistory,

@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from ctr_control.ingest import RigidTransform
+from ctr_control.geometry import RigidTransform
 from ctr_control.shape_estimation import default_joint_map
 from ctr_control.sim_robot import SimulatedRobot
 from ctr_models.mechanics import MechanicsModel

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ctr_control.ingest import RigidTransform, quaternion_to_matrix
+from ctr_control.geometry import RigidTransform, quaternion_to_matrix
 from ctr_control.sim_robot import SampleClock, SensorNoise, SimulatedRobot
 from ctr_models.joints import seed002_joint_map
 from ctr_models.mechanics import MechanicsModel

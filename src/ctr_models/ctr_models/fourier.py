@@ -276,13 +276,6 @@ class FourierModel:
                             self.metadata)
 
     # -- evaluation --------------------------------------------------------------------------
-    def regressor(self, variables: Sequence[float]) -> np.ndarray:
-        """Return phi(v) (eq 3) for one vector of model variables."""
-        v = np.asarray(variables, dtype=float)
-        if v.shape != (self.joint_map.n_variables,):
-            raise FourierModelError('variables', f'expected {self.joint_map.n_variables} values')
-        return design_matrix(v[None, :], self.order, self.omegas)[0]
-
     def local_outputs(self, variables: np.ndarray) -> np.ndarray:
         """Return raw y(v) (N, 6) in tube 1's frame for (N, m) model variables."""
         return design_matrix(variables, self.order, self.omegas) @ self.coefficients.T

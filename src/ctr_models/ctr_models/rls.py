@@ -184,11 +184,6 @@ class RecursiveLeastSquares:
         self._trace = -1.0 if trace_limit is None else float(trace_limit)
 
     @property
-    def n_outputs(self) -> int:
-        """Number of output coordinates sharing M."""
-        return self._c.shape[0]
-
-    @property
     def n_coefficients(self) -> int:
         """Coefficients per output (P)."""
         return self._c.shape[1]
