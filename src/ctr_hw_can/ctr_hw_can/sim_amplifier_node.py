@@ -21,7 +21,7 @@ from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, declare_parameters
 from ctr_hw_can.config import ConfigError, dynamics_from_parameters, sim_joints_from_parameters
 from ctr_hw_can.description import DescriptionError, described_joints
-from ctr_hw_can.driver_node import BaseTorqueInput, joint_state, open_bus, torque_models
+from ctr_hw_can.node_common import BaseTorqueInput, joint_state, open_bus, torque_models
 from ctr_hw_can.ros_parameters import DRIVER_DEFAULTS, SIM_AMPLIFIER_PARAMETERS
 from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
 

@@ -1,0 +1,95 @@
+"""What the two hardware nodes share (``can_motor_driver`` and ``sim_amplifier``).
+
+Opening the python-can bus, building sensor_msgs/JointState, the simulated drives' load
+torque input (``/sim/base_torques``) and their torque measurement models from the ``sim_*``
+parameters. ROS glue (it imports the message types, not rclpy's node machinery): kept here
+so that neither node imports the other.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import can
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+
+from ctr_common.params import ParameterError
+
+__all__ = ['BaseTorqueInput', 'joint_state', 'open_bus', 'torque_models']
+
+
+def open_bus(interface: str, channel: str, bitrate: int) -> can.BusABC:
+    """Open a python-can bus; raise ParameterError naming ``interface`` when it cannot."""
+    try:
+        if interface == 'virtual':
+            return can.Bus(interface='virtual', channel=channel)
+        return can.Bus(interface=interface, channel=channel, bitrate=bitrate)
+    except (can.CanError, OSError, ValueError, ImportError) as error:
+        raise ParameterError('interface', f'cannot open python-can interface {interface!r} '
+                             f'channel {channel!r}: {error}') from None
+
+
+def joint_state(names, positions, velocities, stamp, efforts=()) -> JointState:
+    """Build a sensor_msgs/JointState."""
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.name = list(names)
+    msg.position = [float(q) for q in positions]
+    msg.velocity = [float(v) for v in velocities]
+    msg.effort = [float(e) for e in efforts]
+    return msg
+
+
+class BaseTorqueInput:
+    """Feed ``/sim/base_torques`` to the simulated drives' load torque.
+
+    sensor_msgs/JointState, effort by joint name (N m); absent or stale input leaves the load
+    at 0 (a note in the diagnostics, not a fault).
+    """
+
+    def __init__(self, node, bank, joints, stale_after_s: float = 0.5):
+        self.bank = bank
+        self.node_of = {j.name: j.node_id for j in joints}
+        self.stale_after_s = stale_after_s
+        self.last = None
+        self.rejected = ''
+        node.create_subscription(JointState, '/sim/base_torques', self._on_torques,
+                                 qos_profile_sensor_data)
+
+    def _on_torques(self, msg: JointState) -> None:
+        if len(msg.name) != len(msg.effort):
+            self.rejected = (f'{len(msg.name)} names but {len(msg.effort)} efforts: '
+                             'message ignored')
+            return
+        loads = {}
+        for name, effort in zip(msg.name, msg.effort):
+            if name in self.node_of and math.isfinite(effort):
+                loads[self.node_of[name]] = effort
+        self.bank.set_loads(loads)
+        self.last = time.monotonic()
+
+    def status_note(self) -> str:
+        """Say whether the load torques are live (for the diagnostics)."""
+        if self.last is None:
+            return 'no /sim/base_torques received: load torque 0'
+        age = time.monotonic() - self.last
+        if age > self.stale_after_s:
+            self.bank.set_loads({n: 0.0 for n in self.node_of.values()})
+            return f'/sim/base_torques {age:.1f} s old: load torque 0'
+        return 'load torques from /sim/base_torques' + (
+            f' (last rejected: {self.rejected})' if self.rejected else '')
+
+
+def torque_models(p, joints):
+    """Return the simulated drives' torque measurement (friction, noise) from sim_* values."""
+    from ctr_hw_can.sim_amplifier import TorqueModel
+    columns = (p.sim_coulomb_friction, p.sim_viscous_friction, p.sim_torque_noise)
+    for name, column in zip(('sim_coulomb_friction', 'sim_viscous_friction',
+                             'sim_torque_noise'), columns):
+        if len(column) != len(joints):
+            raise ParameterError(name, f'needs one value per joint ({len(joints)}), got '
+                                 f'{len(column)}')
+    return [TorqueModel(coulomb=c, viscous=v, noise=n, seed=i,
+                        motor_torque_per_effort=j.motor_torque_per_effort)
+            for i, (j, c, v, n) in enumerate(zip(joints, *columns))]
