@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from filterpy.kalman import KalmanFilter
 import numpy as np
 
+from ctr_models.errors import CtrInputError
+
 
 @dataclass
 class FilterCounters:
@@ -132,6 +134,10 @@ class TipPositionFilter:
         return None
 
 
+class WrenchError(CtrInputError):
+    """An F/T sample that cannot be used (non-finite values)."""
+
+
 class WrenchBias:
     """Tare, bias removal and rotation into the base frame of an F/T sensor's wrench.
 
@@ -168,13 +174,16 @@ class WrenchBias:
         self._tare_sum[:] = 0.0
         self._tare_count = 0
 
-    def correct(self, raw) -> tuple[np.ndarray, bool] | str:
-        """Return (wrench in base frame without bias, saturated?) or why it was rejected."""
+    def correct(self, raw) -> tuple[np.ndarray, bool]:
+        """Return (wrench in base frame without bias, saturated?).
+
+        A non-finite sample raises :class:`WrenchError` and changes nothing but the counters.
+        """
         self.samples_seen += 1
         w = np.asarray(raw, dtype=float).reshape(6)
         if not np.all(np.isfinite(w)):
             self.rejected_nonfinite += 1
-            return 'non-finite wrench'
+            raise WrenchError('non-finite wrench')
         if self._tare_target:
             self._tare_sum += w
             self._tare_count += 1

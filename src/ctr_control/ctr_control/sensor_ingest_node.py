@@ -30,7 +30,7 @@ from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_control.em_registration import load_registration
 from ctr_control.geometry import RigidTransform, matrix_to_quaternion, quaternion_to_matrix
-from ctr_control.ingest import TipPositionFilter, WrenchBias
+from ctr_control.ingest import TipPositionFilter, WrenchBias, WrenchError
 from ctr_control.messages import stamp_seconds
 
 
@@ -136,11 +136,11 @@ class SensorIngestNode(Node):
     def _on_ft(self, msg: WrenchStamped) -> None:
         self._last_ft_rx = self._now()
         f, t = msg.wrench.force, msg.wrench.torque
-        result = self.wrench.correct([f.x, f.y, f.z, t.x, t.y, t.z])
-        if isinstance(result, str):
-            self.last_rejection = f'F/T sample dropped: {result}'
+        try:
+            w, saturated = self.wrench.correct([f.x, f.y, f.z, t.x, t.y, t.z])
+        except WrenchError as rejected:
+            self.last_rejection = f'F/T sample dropped: {rejected}'
             return
-        w, saturated = result
         self.saturated_samples += int(saturated)
         if self.wrench.taring:
             return  # the bias is being measured: nothing trustworthy to publish yet

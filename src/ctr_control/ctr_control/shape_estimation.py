@@ -43,16 +43,15 @@ import time
 import numpy as np
 
 from ctr_control.messages import JointStateError
-from ctr_models.errors import CtrInputError
+from ctr_models.errors import CtrError, CtrInputError
 from ctr_models.fast_model import FastModel, FastResult
 from ctr_models.joints import JointMap, seed002_joint_map
 from ctr_models.tubeset import TubeSet
 
 __all__ = ['TORQUE_SOURCES', 'EstimateHistory', 'ShapeEstimate', 'ShapeEstimator',
-           'TorqueSourceError', 'base_torques_from_efforts', 'base_torques_from_ft',
-           'check_torque_source', 'default_joint_map', 'joint_efforts', 'joint_velocities',
-           'required_torques',
-           'tube_sections']
+           'ShapeEstimateError', 'TorqueSourceError', 'base_torques_from_efforts',
+           'base_torques_from_ft', 'check_torque_source', 'default_joint_map', 'joint_efforts',
+           'joint_velocities', 'required_torques', 'tube_sections']
 
 TORQUE_SOURCES = ('ft', 'joint_effort')
 
@@ -81,33 +80,36 @@ def check_torque_source(source: str, n_tubes: int) -> None:
             f'tube, less the torque balance); use joint_effort (each rotation drive\'s torque)')
 
 
-def base_torques_from_ft(torque_z: float, n_tubes: int = 2) -> np.ndarray | str:
-    """Return the base torques of a tube pair from the F/T z torque at tube 1's base, or why not.
+def base_torques_from_ft(torque_z: float, n_tubes: int = 2) -> np.ndarray:
+    """Return the base torques of a tube pair from the F/T z torque at tube 1's base.
 
     The sensor reads tau_1; the balance gives tau_2 = -tau_1 (seed 000's Torque, eqs 14, 17).
+    Raises :class:`TorqueSourceError` for more than two tubes or a non-finite torque.
     """
     if n_tubes != 2:
-        return f'ft gives one torque, {n_tubes} tubes need {required_torques(n_tubes)}'
+        raise TorqueSourceError(f'ft gives one torque, {n_tubes} tubes need '
+                                f'{required_torques(n_tubes)}')
     if not math.isfinite(torque_z):
-        return f'F/T z torque is not finite ({torque_z!r})'
+        raise TorqueSourceError(f'F/T z torque is not finite ({torque_z!r})')
     return np.array([torque_z, -torque_z])
 
 
 def base_torques_from_efforts(efforts, balance: bool = True, friction=None, velocities=None,
-                              moving_speed: float = 0.0) -> tuple[np.ndarray, float] | str:
-    """Return (base torques, balance residual sum_i tau_i) from the drives' efforts, or why not.
+                              moving_speed: float = 0.0) -> tuple[np.ndarray, float]:
+    """Return (base torques, balance residual sum_i tau_i) from the drives' efforts.
 
     ``efforts`` (n,) are the rotation drives' torques on their tubes (N·m); tau_i = -effort_i.
     ``friction`` (n,): each drive's identified Coulomb friction (N·m); where ``velocities``
     (rad/s) are given and a joint turns faster than ``moving_speed``, the friction opposing
     its motion, friction_i sign(v_i), is taken off its effort first (at rest friction is
     unknown and stays in the estimate). With ``balance`` the torques are then projected onto
-    sum_i tau_i = 0 (equal weights).
+    sum_i tau_i = 0 (equal weights). A non-finite effort raises :class:`TorqueSourceError`.
     """
     e = np.asarray(efforts, dtype=float)
     bad = np.flatnonzero(~np.isfinite(e))
     if bad.size:
-        return f'effort of rotation joint {int(bad[0]) + 1} is not finite ({float(e[bad[0]])!r})'
+        raise TorqueSourceError(f'effort of rotation joint {int(bad[0]) + 1} is not finite '
+                                f'({float(e[bad[0]])!r})')
     if friction is not None and velocities is not None:
         v = np.asarray(velocities, dtype=float)
         moving = np.isfinite(v) & (np.abs(v) > moving_speed)
@@ -193,6 +195,13 @@ def tube_sections(outermost: np.ndarray) -> list[tuple[int, int, int]]:
     return runs
 
 
+class ShapeEstimateError(CtrError):
+    """No estimate at these joints and torques (the model refuses them, or its singularity).
+
+    Not a ValueError: valid input can meet the eq-11 singularity.
+    """
+
+
 class ShapeEstimator:
     """Run seed 000's fast model from joints and base torques; keep the last good estimate."""
 
@@ -209,19 +218,20 @@ class ShapeEstimator:
         self.failures = 0
         self.last_failure = ''
 
-    def estimate(self, joints, base_torques, stamp: float = 0.0) -> ShapeEstimate | str:
-        """Estimate the shape at ``joints`` seeded by ``base_torques``; return it, or why not.
+    def estimate(self, joints, base_torques, stamp: float = 0.0) -> ShapeEstimate:
+        """Estimate the shape at ``joints`` seeded by ``base_torques``.
 
-        A failure (a configuration the model refuses, the eq-11 singularity) keeps ``last``.
+        A failure (a configuration the model refuses, the eq-11 singularity) raises
+        :class:`ShapeEstimateError` saying why, and keeps ``last``.
         """
         t0 = time.perf_counter()
         try:
             beta, alpha, insertion = self.joint_map.to_mechanics(joints)
             fast = self.model.evaluate(beta, alpha, base_torques)
         except ValueError as exc:
-            return self._fail(str(exc))
+            raise self._fail(str(exc)) from None
         if not fast.success:
-            return self._fail(fast.message)
+            raise self._fail(fast.message)
         # The assembly's rigid insertion translates the model's frame along z (joints.py).
         shift = np.array([0.0, 0.0, insertion])
         result = ShapeEstimate(
@@ -233,10 +243,10 @@ class ShapeEstimator:
         self.last = result
         return result
 
-    def _fail(self, reason: str) -> str:
+    def _fail(self, reason: str) -> ShapeEstimateError:
         self.failures += 1
         self.last_failure = reason
-        return reason
+        return ShapeEstimateError(reason)
 
 
 class EstimateHistory:

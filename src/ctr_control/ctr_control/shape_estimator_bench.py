@@ -71,7 +71,11 @@ def offline_sweep(truth_file: str, nominal_file: str, count: int = 200,
     Returns one row per (segment length, estimator tubes, noise, friction) with the tip
     error's median/p99/max (mm) against the true robot and the solve-time median (ms).
     """
-    from ctr_control.shape_estimation import ShapeEstimator, base_torques_from_efforts
+    from ctr_control.shape_estimation import (
+        ShapeEstimateError,
+        ShapeEstimator,
+        base_torques_from_efforts,
+    )
 
     truth = load_tubeset(resolve_config_path(truth_file))
     nominal = load_tubeset(resolve_config_path(nominal_file))
@@ -96,9 +100,10 @@ def offline_sweep(truth_file: str, nominal_file: str, count: int = 200,
                         measured = (effort + friction * np.sign(v[:3])
                                     + rng.normal(scale=noise, size=3))
                         torques, _ = base_torques_from_efforts(measured)
-                        estimate = estimator.estimate(q, torques)
-                        if isinstance(estimate, str):
-                            raise RuntimeError(f'estimate at {q}: {estimate}')
+                        try:
+                            estimate = estimator.estimate(q, torques)
+                        except ShapeEstimateError as failed:
+                            raise RuntimeError(f'estimate at {q}: {failed}') from None
                         errors.append(np.linalg.norm(estimate.tip_position - tip))
                         times.append(estimate.solve_time_s)
                     e = np.array(errors) * 1e3

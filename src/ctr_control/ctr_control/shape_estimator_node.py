@@ -46,6 +46,7 @@ from ctr_control.shape_estimation import (
     TORQUE_SOURCES,
     EstimateHistory,
     ShapeEstimate,
+    ShapeEstimateError,
     ShapeEstimator,
     TorqueSourceError,
     base_torques_from_efforts,
@@ -160,7 +161,10 @@ class ShapeEstimatorNode(Node):
         """Compile (or load from the cache) the model's kernels before the first sample."""
         n = self.estimator.n_tubes
         joints = np.zeros(len(self.joint_names))
-        self.estimator.estimate(joints, np.zeros(n))
+        try:
+            self.estimator.estimate(joints, np.zeros(n))
+        except ShapeEstimateError:
+            pass            # compiled all the same; the first real sample decides
         self.estimator.last = None
 
     def _now(self) -> float:
@@ -229,9 +233,10 @@ class ShapeEstimatorNode(Node):
             self.skipped += 1
             return
         self._last_solve = start
-        estimate = self.estimator.estimate(joints, torques, stamp_seconds(stamp))
-        if isinstance(estimate, str):
-            self._drop(f'model: {estimate}')
+        try:
+            estimate = self.estimator.estimate(joints, torques, stamp_seconds(stamp))
+        except ShapeEstimateError as failed:
+            self._drop(f'model: {failed}')
             return
         self._solve_times.append(estimate.solve_time_s)
         self.estimates += 1

@@ -10,7 +10,7 @@ from ctr_control.geometry import (
     quaternion_to_matrix,
     quaternion_z_axis,
 )
-from ctr_control.ingest import TipPositionFilter, WrenchBias
+from ctr_control.ingest import TipPositionFilter, WrenchBias, WrenchError
 
 
 def _rot_z(a):
@@ -126,7 +126,8 @@ def test_wrench_tare_removes_bias_and_rotates():
     assert out == pytest.approx([0.0, 1.0, 0.0, 0.0, 0.0, 0.1], abs=1e-12)
     _, saturated = w.correct([11.0, 0, 0, 0, 0, 0])
     assert saturated
-    assert w.correct([np.inf, 0, 0, 0, 0, 0]) == 'non-finite wrench'
+    with pytest.raises(WrenchError, match='non-finite wrench'):
+        w.correct([np.inf, 0, 0, 0, 0, 0])
     assert w.bias == pytest.approx(bias)
     with pytest.raises(ValueError):
         w.start_tare(0)

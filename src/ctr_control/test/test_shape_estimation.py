@@ -11,6 +11,7 @@ from ctr_control.geometry import RigidTransform
 from ctr_control.messages import JointStateError
 from ctr_control.shape_estimation import (
     EstimateHistory,
+    ShapeEstimateError,
     ShapeEstimator,
     TorqueSourceError,
     base_torques_from_efforts,
@@ -53,8 +54,10 @@ def test_torques_needed_and_sources_refused_when_short():
 
 def test_ft_gives_the_pair_its_balanced_torques():
     assert base_torques_from_ft(0.012) == pytest.approx([0.012, -0.012])
-    assert 'not finite' in base_torques_from_ft(float('nan'))
-    assert 'need 2' in base_torques_from_ft(0.01, n_tubes=3)
+    with pytest.raises(TorqueSourceError, match='not finite'):
+        base_torques_from_ft(float('nan'))
+    with pytest.raises(TorqueSourceError, match='need 2'):
+        base_torques_from_ft(0.01, n_tubes=3)
 
 
 def test_efforts_are_the_opposite_of_the_tube_torques_and_projected_onto_the_balance():
@@ -65,7 +68,8 @@ def test_efforts_are_the_opposite_of_the_tube_torques_and_projected_onto_the_bal
     tau, residual = base_torques_from_efforts(efforts)
     assert sum(tau) == pytest.approx(0.0, abs=1e-15)
     assert tau == pytest.approx(np.array([-0.020, 0.015, 0.004]) + 0.001 / 3)
-    assert 'rotation joint 2' in base_torques_from_efforts([0.0, np.nan, 0.0])
+    with pytest.raises(TorqueSourceError, match='rotation joint 2'):
+        base_torques_from_efforts([0.0, np.nan, 0.0])
 
 
 def test_joint_efforts_by_name_and_bad_messages_named():
@@ -118,11 +122,12 @@ def test_failure_keeps_the_last_estimate(truth_robot):
     estimator = ShapeEstimator(tubeset)
     good = estimator.estimate(JOINTS[1], [0.01, -0.008, -0.002])
     assert good.success
-    reason = estimator.estimate([0.0, 2.0, 1.0, 0.0, 0.5], [0.01, -0.008, -0.002])
-    assert isinstance(reason, str) and 'beta' in reason     # tube 3 past the entry point
-    reason = estimator.estimate(JOINTS[1], [np.nan, 0.0, 0.0])
-    assert 'base_torques[0]' in reason
+    with pytest.raises(ShapeEstimateError, match='beta'):      # tube 3 past the entry point
+        estimator.estimate([0.0, 2.0, 1.0, 0.0, 0.5], [0.01, -0.008, -0.002])
+    with pytest.raises(ShapeEstimateError, match=r'base_torques\[0\]'):
+        estimator.estimate(JOINTS[1], [np.nan, 0.0, 0.0])
     assert estimator.last is good and estimator.failures == 2
+    assert 'base_torques[0]' in estimator.last_failure
 
 
 def test_tube_sections_join_at_the_tube_ends(truth_robot):
