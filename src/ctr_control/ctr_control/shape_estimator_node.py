@@ -40,12 +40,13 @@ from ctr_common.loop_stats import RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
-from ctr_control.ingest import matrix_to_quaternion
-from ctr_control.messages import joint_positions, stamp_seconds
+from ctr_control.geometry import matrix_to_quaternion
+from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_control.shape_estimation import (
     TORQUE_SOURCES,
     EstimateHistory,
     ShapeEstimate,
+    ShapeEstimateError,
     ShapeEstimator,
     TorqueSourceError,
     base_torques_from_efforts,
@@ -160,7 +161,10 @@ class ShapeEstimatorNode(Node):
         """Compile (or load from the cache) the model's kernels before the first sample."""
         n = self.estimator.n_tubes
         joints = np.zeros(len(self.joint_names))
-        self.estimator.estimate(joints, np.zeros(n))
+        try:
+            self.estimator.estimate(joints, np.zeros(n))
+        except ShapeEstimateError:
+            pass            # compiled all the same; the first real sample decides
         self.estimator.last = None
 
     def _now(self) -> float:
@@ -172,17 +176,19 @@ class ShapeEstimatorNode(Node):
 
     # -- inputs --------------------------------------------------------------------------
     def _on_joints(self, msg: JointState) -> None:
-        joints = joint_positions(msg, self.joint_names)
-        if isinstance(joints, str):
-            self._drop(joints)
+        try:
+            joints = joint_positions(msg, self.joint_names)
+        except JointStateError as refused:
+            self._drop(str(refused))
             return
         self._joints = joints
         self._joints_rx = self._now()
         if self.params.torque_source != 'joint_effort':
             return
-        efforts = joint_efforts(msg, self.rotation_names)
-        if isinstance(efforts, str):
-            self._drop(efforts)
+        try:
+            efforts = joint_efforts(msg, self.rotation_names)
+        except JointStateError as refused:
+            self._drop(str(refused))
             return
         velocities = (joint_velocities(msg, self.rotation_names) if self.friction.any()
                       else None)
@@ -227,9 +233,10 @@ class ShapeEstimatorNode(Node):
             self.skipped += 1
             return
         self._last_solve = start
-        estimate = self.estimator.estimate(joints, torques, stamp_seconds(stamp))
-        if isinstance(estimate, str):
-            self._drop(f'model: {estimate}')
+        try:
+            estimate = self.estimator.estimate(joints, torques, stamp_seconds(stamp))
+        except ShapeEstimateError as failed:
+            self._drop(f'model: {failed}')
             return
         self._solve_times.append(estimate.solve_time_s)
         self.estimates += 1

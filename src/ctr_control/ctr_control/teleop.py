@@ -33,11 +33,12 @@ import time
 
 import numpy as np
 
+from ctr_models.errors import CtrInputError
 from ctr_models.fourier import FourierModel
 from ctr_models.ik import IKInputError, IKResult, IKSolver
 
 
-class TeleopSettingsError(ValueError):
+class TeleopSettingsError(CtrInputError):
     """A setting of the teleoperation loop that cannot be used; ``field`` names it."""
 
     def __init__(self, field: str, reason: str):
@@ -246,7 +247,7 @@ class TeleopController:
         elapsed = time.perf_counter() - t0
         c = self.counters
         c.ik_time_max_s = max(c.ik_time_max_s, elapsed)
-        c.ik_iterations_max = max(c.ik_iterations_max, result.iterations)
+        c.ik_iterations_max = max(c.ik_iterations_max, result.nit)
         if not result.success:
             c.ik_failures += 1
             c.last_problem = result.message
