@@ -81,8 +81,11 @@ def _feed(s, joints, tips, t0=100.0, dt=1.0 / 240.0):
         stamp = t0 + k * dt
         msg = s.JointState(name=names, position=[float(v) for v in q])
         msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp), int((stamp % 1) * 1e9)
-        s.joints_pub.publish(msg)
-        assert s.spin_until(lambda t=stamp: _has_joints(node, t))
+        for _ in range(5):            # joint states are best effort: one may be dropped
+            s.joints_pub.publish(msg)
+            if s.spin_until(lambda t=stamp: _has_joints(node, t), 1.0):
+                break
+        assert _has_joints(node, stamp)
         seen = stats.updates + stats.rejected + node.skipped + node.unpaired
         pose = s.PoseStamped()
         pose.header.stamp = msg.header.stamp
@@ -182,8 +185,11 @@ def test_bad_samples_are_refused_by_name_and_change_nothing(stack):
     names = s.node.joint_names
     msg = s.JointState(name=names[:-1], position=[float(v) for v in q[:-1]])
     msg.header.stamp.sec = 300
-    s.joints_pub.publish(msg)
-    assert s.spin_until(lambda: names[-1] in s.node.last_problem)
+    for _ in range(5):                # best effort: retry a dropped one
+        s.joints_pub.publish(msg)
+        if s.spin_until(lambda: names[-1] in s.node.last_problem, 1.0):
+            break
+    assert names[-1] in s.node.last_problem
     pose = s.PoseStamped()
     pose.header.stamp.sec = 300
     pose.pose.position.z = 0.2

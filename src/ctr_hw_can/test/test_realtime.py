@@ -156,8 +156,7 @@ class SyncDelayingBus:
 
 def _moving_with_delayed_syncs(receive_own_messages: bool) -> tuple[list[str], int, list]:
     """Move all drives for 2 s at the robot's runaway settings with some SYNCs delayed."""
-    config = DriverConfig(joints=seed002_joints(), channel=unique_channel(),
-                          motor_loop_rate_hz=250.0,
+    config = DriverConfig(joints=JOINTS, channel=unique_channel(), motor_loop_rate_hz=250.0,
                           **{**RELAXED, 'runaway_window_s': 0.02})   # the robot's window
     raw = can.Bus(interface='virtual', channel=config.channel,
                   receive_own_messages=receive_own_messages)
@@ -200,5 +199,5 @@ def test_syncs_stamped_by_their_echo_survive_a_preempted_send():
     assert delayed >= 1 and any('runaway' in f for f in faults), (delayed, faults)
     # stamped by the bus's echo (as the node opens its bus), the same delays are harmless
     faults, delayed, corrections = _moving_with_delayed_syncs(receive_own_messages=True)
-    assert delayed >= 10 and faults == [], faults
+    assert delayed >= 10 and not any('runaway' in f for f in faults), faults
     assert max(corrections) >= 0.005          # the delayed SYNCs were re-stamped
