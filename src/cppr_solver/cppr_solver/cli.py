@@ -9,12 +9,13 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 import math
-import os
 from pathlib import Path
 import sys
 
 import numpy as np
 
+from ctr_common.paths import config_dir as shared_config_dir
+from ctr_common.paths import resolve_config_path
 from ctr_models import json_util as strict_json
 from ctr_models.cli_util import float_list, join_negative_values
 
@@ -24,17 +25,9 @@ EXIT_OK, EXIT_NOT_CONVERGED, EXIT_INVALID = 0, 1, 2
 NEGATIVE_OPTIONS = ('--q', '--tip-force', '--distributed', '--base', '--range')
 
 
-def _repo_config() -> Path:
-    return Path(__file__).resolve().parents[3] / 'config'
-
-
 def resolve_case_path(value: str) -> Path:
     """Return a case-file path as given if it exists, else under the config directory."""
-    path = Path(os.path.expanduser(value))
-    if path.is_absolute() or path.exists():
-        return path
-    base = Path(os.environ.get('CTR_CONFIG_DIR', _repo_config()))
-    return base / path
+    return resolve_config_path(value)
 
 
 def _add_load_options(parser: argparse.ArgumentParser) -> None:
@@ -235,7 +228,7 @@ def _cmd_bench(args) -> int:
     if args.config_dir:
         config_dir = Path(args.config_dir)
     else:
-        config_dir = Path(os.environ.get('CTR_CONFIG_DIR', _repo_config())) / 'cppr'
+        config_dir = shared_config_dir() / 'cppr'
     if not (config_dir / 'case1.yaml').exists():
         return _error(f'--config-dir: {config_dir} has no case1.yaml')
     report = run_benchmark(config_dir, quick=args.quick, baseline=not args.no_baseline,

@@ -54,13 +54,11 @@ import traceback
 
 import yaml
 
+from ctr_common.paths import config_dir
 from ctr_models.errors import CtrRuntimeError
 from ctr_models.yaml_util import safe_load as yaml12_load
 
-# env.sh exports CTR_CONFIG_DIR (the repository's config/); the fallback is the
-# source tree, which a --symlink-install build resolves to.
-CONFIG_DIR = Path(os.environ.get('CTR_CONFIG_DIR',
-                                 Path(__file__).resolve().parents[3] / 'config'))
+CONFIG_DIR = config_dir()          # ctr_common.paths: $CTR_CONFIG_DIR, else the source tree's
 DEFAULT_CONFIG = CONFIG_DIR / 'bringup.yaml'
 
 

@@ -17,10 +17,10 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 import math
-import os
 from pathlib import Path
 from typing import Any
 
+from ctr_common.paths import config_dir
 from ctr_hw_can import cia402 as co
 from ctr_hw_can.busload import DEFAULT_LOAD_LIMIT
 from ctr_models.errors import CtrInputError
@@ -30,12 +30,6 @@ SEED002_JOINT_NAMES = ('tube1_rotation', 'tube2_rotation', 'tube3_rotation',
                        'outer_translation', 'tube3_translation')
 
 
-def config_dir() -> Path:
-    """Return the repository's config/ (``CTR_CONFIG_DIR``, else the source tree's)."""
-    base = os.environ.get('CTR_CONFIG_DIR')
-    if base and Path(base).is_dir():
-        return Path(base)
-    return Path(__file__).resolve().parents[3] / 'config'
 
 
 def default_eds_path() -> Path:
