@@ -231,11 +231,7 @@ class MotorDriver:
     def __init__(self, config: DriverConfig, bus: can.BusABC,
                  clock: Callable[[], float] = time.monotonic):
         self.config = config.validate()
-        self.bus_load = check_bus_load(
-            len(config.joints), config.motor_loop_rate_hz, config.bitrate,
-            config.heartbeat_period_s, config.bus_load_limit,
-            [codec.PdoLayout(tuple(d.feedback)).length for d in config.drive_descriptions],
-            config.master_heartbeat_period_s)
+        self.bus_load = self.check_bus_load(config)
         self.bus = bus
         self.clock = clock
         self._window = max(3, math.ceil(5 * config.drive_lag_s / config.period_s) + 3)
@@ -285,6 +281,15 @@ class MotorDriver:
         # Feedback loss counts SYNCs without an answer, not wall time: a stall of this
         # process (no SYNC sent) is not a drive failure.
         self._max_unanswered = max(2, math.ceil(config.feedback_timeout_s / config.period_s))
+
+    @staticmethod
+    def check_bus_load(config: DriverConfig) -> BusLoadReport:
+        """Return the bus load of ``config``; raise BusLoadError above its limit (no bus)."""
+        return check_bus_load(
+            len(config.joints), config.motor_loop_rate_hz, config.bitrate,
+            config.heartbeat_period_s, config.bus_load_limit,
+            [codec.PdoLayout(tuple(d.feedback)).length for d in config.drive_descriptions],
+            config.master_heartbeat_period_s)
 
     # --- public API (thread-safe) -------------------------------------------------------------
 
@@ -519,6 +524,18 @@ class MotorDriver:
         """True when every drive reports operation enabled."""
         with self._lock:
             return self._all_enabled()
+
+    @property
+    def motion_stopped(self) -> bool:
+        """True when no drive is enabled to move: disabled, or held by quick stop / fault.
+
+        No stop ramp is pending and no enable is requested; a drive in quick stop active (an
+        e-stop or a fault latched) holds at zero velocity and counts as stopped.
+        """
+        with self._lock:
+            return (not self.enabled_requested and not self._stop_ramp
+                    and all(d.state is not co.DriveState.OPERATION_ENABLED
+                            or self.estop_latched or self.faults for d in self.drives))
 
     @property
     def stopped(self) -> bool:

@@ -1,29 +1,47 @@
-"""``can_motor_driver``: the CAN motor driver as a ROS 2 node (thin wrapper over MotorDriver).
+"""``can_motor_driver``: the CAN motor driver as a ROS 2 lifecycle node (over MotorDriver).
 
-Subscribes ``/ctr/joint_command`` (sensor_msgs/JointState: position set points and velocity
-feed-forward, by joint name; best effort, depth 1: only the newest matters). Publishes
-``/ctr/joint_states`` (sensor_msgs/JointState from the motor counts, stamped with the SYNC
-that sampled them, at the motor-loop rate, sensor-data QoS), ``/diagnostics`` (driver state
-and faults, bus load and counters, loop timing, one status per drive) and, with
-``simulate_amplifiers``, ``/sim/true_joint_states`` (the simulated drives' exact positions).
-Services (std_srvs/Trigger): ``~/estop``, ``~/reset``, ``~/enable``, ``~/disable``.
+Topic names are relative (they resolve in the node's namespace: ``ctr/joint_command`` is
+``/ctr/joint_command`` in the root namespace, ``/robot_a/ctr/joint_command`` under
+``/robot_a``). Subscribes ``ctr/joint_command`` (sensor_msgs/JointState: position set points
+and velocity feed-forward, by joint name; best effort, depth 1: only the newest matters;
+followed only while active). Publishes ``ctr/joint_states`` (sensor_msgs/JointState from the
+motor counts, stamped with the SYNC that sampled them, at the motor-loop rate, sensor-data QoS;
+inactive and active), ``/diagnostics`` (global: the lifecycle state, driver state and faults,
+bus load and counters, loop timing, one status per drive) and, with ``simulate_amplifiers``,
+``sim/true_joint_states`` (the simulated drives' exact positions).
+
+Lifecycle (``~/change_state``, ``~/get_state`` of lifecycle_msgs; docs/ctr_hw_can.md):
+
+- configure: open the bus, configure every drive by SDO (identity, PDOs, units, limits,
+  heartbeats), bring them to NMT operational, drives disabled; a refused step (the drive, the
+  object, the abort code) is logged, the bus closed, the node stays unconfigured (FAILURE);
+- activate: enable every drive and follow set points (FAILURE, drives disabled, if they do
+  not enable); deactivate: ramp to zero and disable (ERROR, then a quick stop, if they do not);
+- cleanup: NMT pre-operational, bus closed; shutdown (from any state, and on SIGINT/SIGTERM
+  through ``run_node``): ramp to zero, disable, bus closed; error: quick stop, bus closed.
+
+With ``auto_enable`` the node configures and activates itself at start (no lifecycle
+manager). Services (std_srvs/Trigger): ``~/estop`` (latch: quick stop, refuses enabling until
+``~/reset``; pressed while unconfigured it is applied at configure), ``~/reset``, and
+``~/enable`` / ``~/disable``, kept for operators without a lifecycle client: ``~/enable``
+activates an inactive node and re-enables the drives of an active one after ``~/reset``;
+``~/disable`` deactivates.
 
 The motor loop runs on its own thread (:class:`ctr_hw_can.runner.MotorLoopRunner`); with
 ``simulate_amplifiers`` the simulated drives run on another thread on the same bus.
-On SIGINT/SIGTERM (``run_node`` calls :meth:`CanMotorDriverNode.on_shutdown`) velocities
-ramp to zero and the drives are disabled before the process exits.
 """
 from __future__ import annotations
 
 from dataclasses import replace
+import functools
 import math
 import sys
-import threading
 import time
+import traceback
 
 import can
 from rclpy.duration import Duration
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -56,6 +74,21 @@ def open_bus(interface: str, channel: str, bitrate: int) -> can.BusABC:
                              f'channel {channel!r}: {error}') from None
 
 
+def _transition(callback):
+    """Log (with the traceback) an exception of a transition callback and return ERROR.
+
+    rclpy turns an exception of a transition callback into ERROR without a word.
+    """
+    @functools.wraps(callback)
+    def run(node, state):
+        try:
+            return callback(node, state)
+        except Exception:
+            node.get_logger().error(f'{callback.__name__} failed:\n{traceback.format_exc()}')
+            return TransitionCallbackReturn.ERROR
+    return run
+
+
 def joint_state(names, positions, velocities, stamp, efforts=()) -> JointState:
     """Build a sensor_msgs/JointState."""
     msg = JointState()
@@ -68,42 +101,47 @@ def joint_state(names, positions, velocities, stamp, efforts=()) -> JointState:
 
 
 class BaseTorqueInput:
-    """Feed ``/sim/base_torques`` to the simulated drives' load torque.
+    """Feed ``sim/base_torques`` to the simulated drives' load torque.
 
     sensor_msgs/JointState, effort by joint name (N m); absent or stale input leaves the load
-    at 0 (a note in the diagnostics, not a fault).
+    at 0 (a note in the diagnostics, not a fault). ``bank``: the simulated drives, while the
+    node is configured (None otherwise: input dropped).
     """
 
-    def __init__(self, node, bank, joints, stale_after_s: float = 0.5):
-        self.bank = bank
+    def __init__(self, node, joints, stale_after_s: float = 0.5):
+        self.bank = None
         self.node_of = {j.name: j.node_id for j in joints}
         self.stale_after_s = stale_after_s
         self.last = None
         self.rejected = ''
-        node.create_subscription(JointState, '/sim/base_torques', self._on_torques,
-                                 qos_profile_sensor_data)
+        self.topic = node.create_subscription(JointState, 'sim/base_torques', self._on_torques,
+                                              qos_profile_sensor_data).topic_name
 
     def _on_torques(self, msg: JointState) -> None:
         if len(msg.name) != len(msg.effort):
             self.rejected = (f'{len(msg.name)} names but {len(msg.effort)} efforts: '
                              'message ignored')
             return
+        bank = self.bank
+        if bank is None:
+            return
         loads = {}
         for name, effort in zip(msg.name, msg.effort):
             if name in self.node_of and math.isfinite(effort):
                 loads[self.node_of[name]] = effort
-        self.bank.set_loads(loads)
+        bank.set_loads(loads)
         self.last = time.monotonic()
 
     def status_note(self) -> str:
         """Say whether the load torques are live (for the diagnostics)."""
         if self.last is None:
-            return 'no /sim/base_torques received: load torque 0'
+            return f'no {self.topic} received: load torque 0'
         age = time.monotonic() - self.last
         if age > self.stale_after_s:
-            self.bank.set_loads({n: 0.0 for n in self.node_of.values()})
-            return f'/sim/base_torques {age:.1f} s old: load torque 0'
-        return 'load torques from /sim/base_torques' + (
+            if self.bank is not None:
+                self.bank.set_loads({n: 0.0 for n in self.node_of.values()})
+            return f'{self.topic} {age:.1f} s old: load torque 0'
+        return f'load torques from {self.topic}' + (
             f' (last rejected: {self.rejected})' if self.rejected else '')
 
 
@@ -121,8 +159,8 @@ def torque_models(p, joints):
             for i, (j, c, v, n) in enumerate(zip(joints, *columns))]
 
 
-class CanMotorDriverNode(Node):
-    """ROS 2 wrapper of :class:`ctr_hw_can.driver.MotorDriver` (see the module docstring)."""
+class CanMotorDriverNode(LifecycleNode):
+    """ROS 2 lifecycle wrapper of :class:`ctr_hw_can.driver.MotorDriver` (module docstring)."""
 
     NODE_NAME = 'can_motor_driver'
     PARAMETERS = DRIVER_PARAMETERS
@@ -132,51 +170,112 @@ class CanMotorDriverNode(Node):
         p = self.params = declare_parameters(self, self.PARAMETERS)
         values = vars(p)
         try:
-            self.config = driver_config_from_parameters(values)
+            config = driver_config_from_parameters(values)
             if p.robot_description:
                 joints, drives, master = described_joints(values, DRIVER_DEFAULTS)
-                self.config = replace(self.config, joints=joints, drives=drives,
-                                      master_node_id=master).validate()
-            dynamics = dynamics_from_parameters(values, self.config.joints)
+                config = replace(config, joints=joints, drives=drives,
+                                 master_node_id=master).validate()
+            self.dynamics = dynamics_from_parameters(values, config.joints)
+            self.torque = torque_models(p, config.joints) if p.simulate_amplifiers else None
+            # the lifecycle enables the drives (activate), never the driver by itself
+            self.config = replace(config, auto_enable=False)
+            self.bus_load = MotorDriver.check_bus_load(self.config)
         except ConfigError as error:
             raise ParameterError(error.field, error.reason) from None
         except DescriptionError as error:
             raise ParameterError(error.field, f'{error.path}: {error.reason}') from None
-        self.bus = open_bus(self.config.interface, self.config.channel, self.config.bitrate)
-        self.sim_bus = None
-        self.bank = None
-        try:
-            self.driver = MotorDriver(self.config, self.bus)
         except BusLoadError as error:
-            self.bus.shutdown()
             raise ParameterError(error.field, error.reason) from None
-        if p.simulate_amplifiers:
-            self.sim_bus = open_bus(self.config.interface, self.config.channel,
-                                    self.config.bitrate)
-            self.bank = SimulatedAmplifierBank.for_joints(
-                self.sim_bus, self.config.joints, dynamics, sync_timeout_s=p.sim_sync_timeout_s,
-                factory_defaults=p.sim_factory_defaults,
-                torque=torque_models(p, self.config.joints))
+        # opened by configure, closed by cleanup/shutdown/error
+        self.bus = self.sim_bus = self.bank = self.driver = self.runner = None
+        self.configure_error = ''
+        self._estop_pending = False          # e-stop pressed while unconfigured
+        self._accepting = False              # set points followed only while active
+        self.commands_ignored = 0            # set points received while not active
         self.commands_rejected_text = ''
         self._last_command: JointState | None = None    # the newest accepted set point
         self._loop_rate = RateWindow()
-        self.states_pub = self.create_publisher(JointState, '/ctr/joint_states',
+        # relative names: under a namespace (ctr-bringup --namespace) a second robot's stack
+        # has its own; /diagnostics stays global (ROS convention)
+        self.states_pub = self.create_publisher(JointState, 'ctr/joint_states',
                                                 qos_profile_sensor_data)
-        self.create_subscription(JointState, '/ctr/joint_command', self._on_command, COMMAND_QOS)
-        for name, handler in (('~/estop', self.driver.estop), ('~/reset', self.driver.reset),
-                              ('~/enable', self.driver.enable),
-                              ('~/disable', self.driver.disable)):
+        self.create_subscription(JointState, 'ctr/joint_command', self._on_command, COMMAND_QOS)
+        for name, handler in (('~/estop', self._estop), ('~/reset', self._reset),
+                              ('~/enable', self._enable), ('~/disable', self._disable)):
             self.create_service(Trigger, name, self._trigger(name, handler))
-        if self.bank is not None:
-            self.true_pub = self.create_publisher(JointState, '/sim/true_joint_states',
+        self.torques = None
+        if p.simulate_amplifiers:
+            self.true_pub = self.create_publisher(JointState, 'sim/true_joint_states',
                                                   qos_profile_sensor_data)
             self.create_timer(1.0 / p.true_state_rate_hz, self._publish_true_states)
-            self.torques = BaseTorqueInput(self, self.bank, self.config.joints)
+            self.torques = BaseTorqueInput(self, self.config.joints)
         self.create_timer(0.1, self._log_events)
         DiagnosticsTimer(self, self._diagnostics, p.diagnostics_period_s)
         self._realtime = (p.thread_priority, p.cpu_affinity, p.lock_memory)
         self.realtime_problems: list[str] = []
         self.loop_scheduling = 'not started'
+        self.get_logger().info(f'{self.bus_load.format()}; interface {self.config.interface} '
+                               f'channel {self.config.channel}'
+                               + (' with simulated amplifiers' if p.simulate_amplifiers else '')
+                               + ('; configuring and activating itself (auto_enable)'
+                                  if p.auto_enable else
+                                  '; unconfigured: waiting for the lifecycle transitions'))
+        if p.auto_enable:
+            self._autostart()
+
+    def _autostart(self) -> None:
+        """Configure then activate now (``auto_enable``: no lifecycle manager needed)."""
+        if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            if self.configure_error.startswith('interface:'):   # the bus cannot be opened:
+                raise ParameterError('interface', self.configure_error.split(': ', 1)[1])
+            return
+        self.trigger_activate()
+
+    @property
+    def lifecycle_state(self) -> str:
+        """The lifecycle state's label: unconfigured, inactive, active, finalized, ..."""
+        return self._state_machine.current_state[1]
+
+    # --- lifecycle transitions ---------------------------------------------------------------
+
+    @_transition
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Open the bus, configure every drive by SDO, bring them to NMT operational."""
+        self.configure_error = ''
+        try:
+            self._open()
+        except ParameterError as error:
+            return self._refuse_configure(str(error))
+        ok, message = self.driver.configure()
+        if ok:
+            self.driver.start()
+            ok, message = self._wait_started()
+        if not ok:
+            return self._refuse_configure(message)
+        self.get_logger().info('configured: drives operational and disabled '
+                               '(activate enables them)')
+        return TransitionCallbackReturn.SUCCESS
+
+    def _refuse_configure(self, reason: str) -> TransitionCallbackReturn:
+        self.configure_error = reason
+        self.get_logger().error(f'configure failed: {reason}; back to unconfigured, no drive '
+                                'enabled, bus closed')
+        self._release()
+        return TransitionCallbackReturn.FAILURE
+
+    def _open(self) -> None:
+        """Open the bus (and the simulated drives' bus), start the motor loop."""
+        cfg, p = self.config, self.params
+        self.bus = open_bus(cfg.interface, cfg.channel, cfg.bitrate)
+        self.driver = MotorDriver(cfg, self.bus)
+        if self._estop_pending:
+            self.driver.estop()
+        if p.simulate_amplifiers:
+            self.sim_bus = open_bus(cfg.interface, cfg.channel, cfg.bitrate)
+            self.bank = SimulatedAmplifierBank.for_joints(
+                self.sim_bus, cfg.joints, self.dynamics, sync_timeout_s=p.sim_sync_timeout_s,
+                factory_defaults=p.sim_factory_defaults, torque=self.torque)
+            self.torques.bank = self.bank
         # 4096 periods of statistics, as every loop of the stack (ctr_common.loop_stats): the
         # diagnostics describe the last 16 s at 250 Hz, not the start-up minutes ago
         self.runner = MotorLoopRunner(self.driver, on_sample=self._publish_sample,
@@ -185,26 +284,136 @@ class CanMotorDriverNode(Node):
         if self.bank is not None:
             self.bank.power_on()
             self.bank.start(thread_setup=self._setup_sim_thread)
+        # configuration by SDO blocks on each response while the motor-loop thread receives
         self.runner.start()
-        # configuration by SDO blocks on each response: on a thread of its own, while the
-        # motor-loop thread receives (and the executor publishes 'configuring')
-        self._bring_up_thread = threading.Thread(target=self._bring_up, name='drive-config',
-                                                 daemon=True)
-        self._bring_up_thread.start()
-        self.get_logger().info(f'{self.driver.bus_load.format()}; interface '
-                               f'{self.config.interface} channel {self.config.channel}'
-                               + (' with simulated amplifiers' if self.bank else ''))
 
-    def _bring_up(self) -> None:
-        ok, message = self.driver.configure()
+    def _wait_started(self) -> tuple[bool, str]:
+        """Wait until start-up brought every drive to NMT operational (or failed)."""
+        cfg = self.config
+        limit = time.monotonic() + len(cfg.joints) * cfg.startup_timeout_s + 1.0
+        while time.monotonic() < limit:
+            phase = self.driver.phase
+            if phase is Phase.RUNNING:
+                return True, 'running'
+            if phase is not Phase.STARTING or not self.runner.running:
+                break
+            time.sleep(0.005)
+        status = self.driver.status()
+        return False, (status.startup_error or f'start-up did not finish (driver '
+                       f'{status.phase.value}, motor loop '
+                       f'{"running" if self.runner.running else "stopped"})')
+
+    @_transition
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Enable every drive and follow set points; refused (inactive) if they do not enable."""
+        self._accepting = True
+        ok, message = self.driver.enable()
         if ok:
-            self.driver.start()
-        else:
-            self.get_logger().error(message)
+            ok, message = self._wait_enabled()
+        if not ok:
+            self._accepting = False
+            self.driver.disable()
+            self.get_logger().error(f'activate failed: {message}; drives disabled, inactive')
+            return TransitionCallbackReturn.FAILURE
+        self.get_logger().info('active: drives enabled, following set points')
+        return TransitionCallbackReturn.SUCCESS
+
+    def _wait_enabled(self) -> tuple[bool, str]:
+        limit = time.monotonic() + self.config.enable_timeout_s + 0.5
+        while time.monotonic() < limit and self.runner.running:
+            status = self.driver.status()
+            if status.faults or status.estop_latched:
+                return False, ('; '.join(f.text() for f in status.faults) if status.faults
+                               else 'e-stop latched')
+            if status.all_enabled:
+                return True, 'enabled'
+            time.sleep(0.005)
+        states = ', '.join(f'{d.name}: {d.drive_state}' for d in self.driver.status().drives)
+        return False, (f'drives not operation enabled within {self.config.enable_timeout_s:g} '
+                       f's ({states})')
+
+    @_transition
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop following set points, ramp to zero, disable; ERROR if the drives do not stop."""
+        self._accepting = False
+        self.driver.disable()
+        cfg = self.config
+        limit = time.monotonic() + cfg.shutdown_timeout_s + cfg.enable_timeout_s + 0.5
+        while time.monotonic() < limit and self.runner.running:
+            if self.driver.motion_stopped:
+                self.get_logger().info('inactive: drives ramped to zero and disabled')
+                return TransitionCallbackReturn.SUCCESS
+            time.sleep(self.config.period_s)
+        self.get_logger().error('deactivate: drives not disabled in time: stopping at once')
+        return TransitionCallbackReturn.ERROR       # -> on_error: quick stop, bus closed
+
+    @_transition
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Disable the drives (NMT pre-operational), stop the loop, close the bus."""
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState | None = None):
+        """Ramp to zero, disable the drives, stop the threads, close the bus (any state).
+
+        Called without ``state`` by ``run_node`` when the process stops: that takes the
+        lifecycle's shutdown transition (which calls this again with the state).
+        """
+        if state is None:
+            if self.lifecycle_state in ('unconfigured', 'inactive', 'active'):
+                self.trigger_shutdown()
+            else:                              # finalized, or between transitions
+                self._release(log_last_command=True)
+            return None
+        try:
+            self._accepting = False
+            self._release(log_last_command=True)
+        except Exception:
+            self.get_logger().error(f'shutdown failed:\n{traceback.format_exc()}')
+            return TransitionCallbackReturn.ERROR
+        return TransitionCallbackReturn.SUCCESS
+
+    @_transition
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """After a failed transition: stop at once, close the bus, back to unconfigured."""
+        self._accepting = False
+        if self.driver is not None and not self.driver.stopped:
+            self.driver.stop_now()
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _release(self, log_last_command: bool = False) -> None:
+        """Ramp to zero, disable the drives, stop the threads, close the buses (idempotent)."""
+        self._accepting = False
+        if log_last_command:
+            self._log_last_command()
+        if self.driver is None:
+            return
+        self.driver.request_shutdown()
+        limit = time.monotonic() + self.config.shutdown_timeout_s + \
+            self.config.enable_timeout_s + 0.5
+        while not self.driver.stopped and self.runner.running and time.monotonic() < limit:
+            time.sleep(self.config.period_s)
+        self.runner.stop()
+        if not self.driver.stopped:             # loop dead or drives not answering
+            self.driver.stop_now()
+        self._log_driver_events()
+        if self.bank is not None:
+            self.bank.stop()
+            self.sim_bus.shutdown()
+            self.torques.bank = None
+        self.bus.shutdown()
+        self.bus = self.sim_bus = self.bank = self.driver = self.runner = None
 
     # --- topics -----------------------------------------------------------------------------
 
     def _on_command(self, msg: JointState) -> None:
+        if not self._accepting:
+            self.commands_ignored += 1
+            self.get_logger().info(f'set point ignored: node is {self.lifecycle_state} (set '
+                                   'points are followed only while active)',
+                                   throttle_duration_sec=5.0)
+            return
         try:
             self.driver.set_named_command(msg.name, msg.position, msg.velocity)
             self._last_command = msg
@@ -223,16 +432,58 @@ class CanMotorDriverNode(Node):
                                             self._ros_stamp(sample.stamp), sample.efforts))
 
     def _publish_true_states(self) -> None:
-        self.true_pub.publish(joint_state(self.config.joint_names, self.bank.true_positions(),
-                                          self.bank.true_velocities(),
+        bank = self.bank
+        if bank is None:            # unconfigured: no simulated drives
+            return
+        self.true_pub.publish(joint_state(self.config.joint_names, bank.true_positions(),
+                                          bank.true_velocities(),
                                           self.get_clock().now().to_msg()))
 
     def _log_events(self) -> None:
+        if self.driver is None:
+            return
         self._log_driver_events()
         if self.runner.error is not None:
             raise RuntimeError(f'motor loop stopped: {self.runner.error!r}')
 
     # --- services ---------------------------------------------------------------------------
+
+    def _estop(self) -> tuple[bool, str]:
+        if self.driver is None:
+            self._estop_pending = True
+            return True, ('e-stop latched while unconfigured (no drive powered): applied at '
+                          'configure; call reset to clear')
+        self._estop_pending = False
+        return self.driver.estop()
+
+    def _reset(self) -> tuple[bool, str]:
+        if self.driver is None:
+            cleared = self._estop_pending
+            self._estop_pending = False
+            return True, ('unconfigured: ' + ('e-stop cleared; ' if cleared else '')
+                          + 'configure through ~/change_state')
+        return self.driver.reset()
+
+    def _enable(self) -> tuple[bool, str]:
+        """Activate an inactive node; in an active one re-enable the drives (after reset)."""
+        state = self.lifecycle_state
+        if state == 'active':
+            return self.driver.enable()
+        if state != 'inactive':
+            return False, f'cannot enable: node is {state} (configure it first)'
+        if self.trigger_activate() != TransitionCallbackReturn.SUCCESS:
+            return False, f'activate failed (node {self.lifecycle_state}): see the log'
+        return True, 'activated: drives enabled'
+
+    def _disable(self) -> tuple[bool, str]:
+        """Deactivate: ramp to zero and disable the drives."""
+        state = self.lifecycle_state
+        if state != 'active':
+            return True, f'drives already disabled (node {state})'
+        result = self.trigger_deactivate()
+        if result != TransitionCallbackReturn.SUCCESS:
+            return False, f'deactivate: {result.to_label()} (node {self.lifecycle_state})'
+        return True, 'deactivated: drives ramped to zero and disabled'
 
     def _trigger(self, name, handler):
         def serve(_request, response):
@@ -247,6 +498,16 @@ class CanMotorDriverNode(Node):
     # --- diagnostics ------------------------------------------------------------------------
 
     def _diagnostics(self):
+        if self.driver is None:
+            state = self.lifecycle_state
+            message = f'{state}: bus closed, no drive powered'
+            if self.configure_error:
+                message += f'; last configure failed: {self.configure_error}'
+            level = ERROR if self.configure_error else WARN
+            return [make_status(f'{self.NODE_NAME}: driver', level, message, {
+                'lifecycle_state': state, 'phase': 'closed',
+                'estop_latched': self._estop_pending, 'configure_error': self.configure_error,
+                'commands_ignored_not_active': self.commands_ignored})]
         status = self.driver.status()
         loop = self.runner.timing.summary()
         latencies = self.driver.take_latencies()
@@ -272,14 +533,19 @@ class CanMotorDriverNode(Node):
         else:
             message = (f'{status.phase.value}, drives '
                        + ('enabled' if status.all_enabled else 'disabled'))
-        values = {'phase': status.phase.value, 'enabled': status.all_enabled,
+        state = self.lifecycle_state
+        if state != 'active':
+            message = f'{state}: {message}'
+        values = {'lifecycle_state': state, 'phase': status.phase.value,
+                  'enabled': status.all_enabled,
                   'estop_latched': status.estop_latched,
                   'watchdog_active': status.watchdog_active,
                   'watchdog_trips': status.counters.watchdog_trips,
                   'setpoints_clipped': status.counters.setpoints_clipped,
                   'commands_rejected': status.counters.commands_rejected,
+                  'commands_ignored_not_active': self.commands_ignored,
                   'last_rejected_command': self.commands_rejected_text}
-        if self.bank is not None:
+        if self.torques is not None:
             values['sim_load_torque'] = self.torques.status_note()
         return make_status(f'{self.NODE_NAME}: driver', level, message, values)
 
@@ -340,23 +606,6 @@ class CanMotorDriverNode(Node):
                            hardware_id=f'canopen node {drive.node_id}')
 
     # --- shutdown ---------------------------------------------------------------------------
-
-    def on_shutdown(self) -> None:
-        """Ramp to zero, disable the drives, stop the threads, close the bus."""
-        self.driver.request_shutdown()
-        self._log_last_command()
-        limit = time.monotonic() + self.config.shutdown_timeout_s + \
-            self.config.enable_timeout_s + 0.5
-        while not self.driver.stopped and self.runner.running and time.monotonic() < limit:
-            time.sleep(self.config.period_s)
-        self.runner.stop()
-        if not self.driver.stopped:             # loop dead or drives not answering
-            self.driver.stop_now()
-        self._log_driver_events()
-        if self.bank is not None:
-            self.bank.stop()
-            self.sim_bus.shutdown()
-        self.bus.shutdown()
 
     def _log_last_command(self) -> None:
         msg = self._last_command

@@ -155,7 +155,8 @@ def _timing_specs() -> tuple[ParameterSpec, ...]:
         ParameterSpec('runaway_absolute_tolerance', c.runaway_absolute_tolerance,
                       'velocity plausibility and following error: dead band, fraction of '
                       'velocity_max', min=1e-4, max=1.0),
-        ParameterSpec('auto_enable', False, 'enable the drives once start-up succeeds'),
+        ParameterSpec('auto_enable', False, 'the driver node configures and activates itself '
+                      'at start (no lifecycle manager): the drives are enabled once started'),
         ParameterSpec('fault_on_error_frame', True, 'a CAN error frame stops all motion'),
         ParameterSpec('simulate_amplifiers', False, 'run simulated amplifiers in this process '
                       'on the same bus (how the stack runs without hardware)'),

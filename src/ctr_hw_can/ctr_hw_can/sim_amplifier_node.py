@@ -2,8 +2,8 @@
 
 Where SocketCAN exists, this node and ``can_motor_driver`` run as separate processes on
 ``vcan0``; the amplifiers answer the driver's protocol from a background thread and this
-node publishes their exact joint positions on ``/sim/true_joint_states``
-(sensor_msgs/JointState, sensor-data QoS) for the simulated robot and sensors. Where it
+node publishes their exact joint positions on ``sim/true_joint_states`` (relative: in the
+node's namespace; sensor_msgs/JointState, sensor-data QoS) for the simulated robot and sensors. Where it
 does not (these machines), run the amplifiers inside the driver instead
 (``can_motor_driver`` parameter ``simulate_amplifiers: true``): python-can's ``virtual``
 bus does not cross processes, so with ``interface: virtual`` this node only warns.
@@ -59,10 +59,11 @@ class SimAmplifierNode(Node):
             self.get_logger().warning(
                 "interface 'virtual' reaches only buses in this process: run the amplifiers "
                 'in can_motor_driver (simulate_amplifiers: true) instead')
-        self.true_pub = self.create_publisher(JointState, '/sim/true_joint_states',
+        self.true_pub = self.create_publisher(JointState, 'sim/true_joint_states',
                                               qos_profile_sensor_data)
         self.create_timer(1.0 / p.true_state_rate_hz, self._publish)
-        self.torques = BaseTorqueInput(self, self.bank, self.joints)
+        self.torques = BaseTorqueInput(self, self.joints)
+        self.torques.bank = self.bank
         DiagnosticsTimer(self, self._diagnostics, p.diagnostics_period_s)
         self.bank.power_on()
         self.bank.start()

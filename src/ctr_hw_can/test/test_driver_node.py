@@ -160,9 +160,10 @@ def test_joint_command_in_joint_states_out_and_estop(ros):
                           lambda: probe.command([0.0] * 5))
         assert probe.call(executor, 'disable').success
     finally:
+        bank = driver.bank                  # shutdown releases it (the bus is closed)
         driver.on_shutdown()
         executor.shutdown()
-        states = [a.state for a in driver.bank.amplifiers]
+        states = [a.state for a in bank.amplifiers]
         driver.destroy_node()
         probe.node.destroy_node()
     assert all(s is not co.DriveState.OPERATION_ENABLED for s in states)
