@@ -3,8 +3,8 @@
 Where SocketCAN exists, this node and ``can_motor_driver`` run as separate processes on
 ``vcan0``; the amplifiers answer the driver's protocol from a background thread and this
 node publishes their exact joint positions on ``sim/true_joint_states`` (relative: in the
-node's namespace; sensor_msgs/JointState, sensor-data QoS) for the simulated robot and sensors. Where it
-does not (these machines), run the amplifiers inside the driver instead
+node's namespace; sensor_msgs/JointState, sensor-data QoS) for the simulated robot and
+sensors. Where it does not (these machines), run the amplifiers inside the driver instead
 (``can_motor_driver`` parameter ``simulate_amplifiers: true``): python-can's ``virtual``
 bus does not cross processes, so with ``interface: virtual`` this node only warns.
 """
