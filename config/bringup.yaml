@@ -1,5 +1,8 @@
 # Nodes that `ctr-bringup` starts (each with --ros-args -r __node:=NAME --params-file FILE),
 # and what `ctr-bringup --smoke` checks. Paths are relative to this file.
+# Topic and service names are relative: they resolve in the stack's namespace (none here: the
+# root, so ctr/joint_command is /ctr/joint_command; `namespace: /robot_a` below, or
+# `ctr-bringup --namespace /robot_a`, puts the whole stack under /robot_a). /diagnostics is global.
 #
 # The simulated loop of seed 002: haptic master -> teleop (1 kHz IK) -> CAN driver (500 Hz
 # motor loop, simulated CiA 402 amplifiers on python-can's virtual bus, in-process) -> true
@@ -30,24 +33,28 @@ nodes:
   # loop faults the drives (as it should). Until it runs, teleop and sim_robot wait (WARN).
   # It also stops last (stop_last): once every other node has exited, so that teleop's final
   # zero-velocity set point reaches it before it ramps to zero and disables the drives.
+  # It is a lifecycle node (lifecycle): once up, ctr-bringup configures it (bus opened, drives
+  # configured by SDO) and activates it (drives enabled); at the stop it deactivates it (ramp to
+  # zero, drives disabled) before its SIGINT.
   - name: can_motor_driver
     executable: can_motor_driver
     params_file: can_motor_driver.yaml
     stop_last: true
+    lifecycle: true
 smoke:
   topics:
-    - {name: /haptic/measured_cp, type: geometry_msgs/msg/PoseStamped, count: 100}
-    - {name: /ctr/joint_command, type: sensor_msgs/msg/JointState, count: 100}
-    - {name: /ctr/joint_states, type: sensor_msgs/msg/JointState, count: 50}
-    - {name: /em_tracker/raw, type: geometry_msgs/msg/PoseStamped, count: 24}
-    - {name: /ctr/tip_measured, type: geometry_msgs/msg/PoseStamped, count: 24}
-    - {name: /ctr/base_wrench, type: geometry_msgs/msg/WrenchStamped, count: 10}
-    - {name: /ctr/kinematic_model, type: ctr_interfaces/msg/FourierModel, count: 5}
+    - {name: haptic/measured_cp, type: geometry_msgs/msg/PoseStamped, count: 100}
+    - {name: ctr/joint_command, type: sensor_msgs/msg/JointState, count: 100}
+    - {name: ctr/joint_states, type: sensor_msgs/msg/JointState, count: 50}
+    - {name: em_tracker/raw, type: geometry_msgs/msg/PoseStamped, count: 24}
+    - {name: ctr/tip_measured, type: geometry_msgs/msg/PoseStamped, count: 24}
+    - {name: ctr/base_wrench, type: geometry_msgs/msg/WrenchStamped, count: 10}
+    - {name: ctr/kinematic_model, type: ctr_interfaces/msg/FourierModel, count: 5}
   services:
-    - {name: /haptic_sim/restart, type: std_srvs/srv/Trigger}
-    - {name: /sensor_ingest/tare, type: std_srvs/srv/Trigger}
+    - {name: haptic_sim/restart, type: std_srvs/srv/Trigger}
+    - {name: sensor_ingest/tare, type: std_srvs/srv/Trigger}
     # Case 1 bent by 2 mm of push-pull: a real solve of the seed-001 model.
-    - name: /cppr/solve_shape
+    - name: cppr/solve_shape
       type: ctr_interfaces/srv/SolveCpprShape
       request: {actuation: [0.002, -0.002]}
   # The loops' rates over their last diagnostics window, against the configured rates.
@@ -63,4 +70,4 @@ smoke:
                    cppr_shape_service]
   # The robot's true tip must follow the master's square within 5 mm for 3 s (the first lap
   # from the start pose is 4-5 mm off at worst, later laps within about 1 mm).
-  tracking: {actual: /sim/tip_pose, goal: /haptic/measured_cp, within_m: 0.005, hold_s: 3.0}
+  tracking: {actual: sim/tip_pose, goal: haptic/measured_cp, within_m: 0.005, hold_s: 3.0}

@@ -46,22 +46,23 @@ nodes:
     executable: can_motor_driver
     params_file: can_motor_driver.yaml
     stop_last: true
+    lifecycle: true
 smoke:
   topics:
-    - {name: /haptic/measured_cp, type: geometry_msgs/msg/PoseStamped, count: 100}
-    - {name: /ctr/joint_command, type: sensor_msgs/msg/JointState, count: 100}
-    - {name: /ctr/joint_states, type: sensor_msgs/msg/JointState, count: 50}
-    - {name: /em_tracker/raw, type: geometry_msgs/msg/PoseStamped, count: 24}
-    - {name: /ctr/tip_measured, type: geometry_msgs/msg/PoseStamped, count: 24}
-    - {name: /ctr/base_wrench, type: geometry_msgs/msg/WrenchStamped, count: 10}
-    - {name: /ctr/kinematic_model, type: ctr_interfaces/msg/FourierModel, count: 5}
-    - {name: /ctr/tip_estimate, type: geometry_msgs/msg/PoseStamped, count: 50}
-    - {name: /ctr/shape, type: nav_msgs/msg/Path, count: 5}
+    - {name: haptic/measured_cp, type: geometry_msgs/msg/PoseStamped, count: 100}
+    - {name: ctr/joint_command, type: sensor_msgs/msg/JointState, count: 100}
+    - {name: ctr/joint_states, type: sensor_msgs/msg/JointState, count: 50}
+    - {name: em_tracker/raw, type: geometry_msgs/msg/PoseStamped, count: 24}
+    - {name: ctr/tip_measured, type: geometry_msgs/msg/PoseStamped, count: 24}
+    - {name: ctr/base_wrench, type: geometry_msgs/msg/WrenchStamped, count: 10}
+    - {name: ctr/kinematic_model, type: ctr_interfaces/msg/FourierModel, count: 5}
+    - {name: ctr/tip_estimate, type: geometry_msgs/msg/PoseStamped, count: 50}
+    - {name: ctr/shape, type: nav_msgs/msg/Path, count: 5}
   services:
-    - {name: /haptic_sim/restart, type: std_srvs/srv/Trigger}
-    - {name: /sensor_ingest/tare, type: std_srvs/srv/Trigger}
+    - {name: haptic_sim/restart, type: std_srvs/srv/Trigger}
+    - {name: sensor_ingest/tare, type: std_srvs/srv/Trigger}
     # Case 1 bent by 2 mm of push-pull: a real solve of the seed-001 model.
-    - name: /cppr/solve_shape
+    - name: cppr/solve_shape
       type: ctr_interfaces/srv/SolveCpprShape
       request: {actuation: [0.002, -0.002]}
   # The loops' rates over their last diagnostics window, against the configured rates.
@@ -78,4 +79,4 @@ smoke:
                    cppr_shape_service, shape_estimator]
   # The robot's true tip must follow the master's square within 5 mm for 3 s (the first lap
   # from the start pose is 4-5 mm off at worst, later laps within about 1 mm).
-  tracking: {actual: /sim/tip_pose, goal: /haptic/measured_cp, within_m: 0.005, hold_s: 3.0}
+  tracking: {actual: sim/tip_pose, goal: haptic/measured_cp, within_m: 0.005, hold_s: 3.0}

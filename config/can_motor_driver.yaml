@@ -57,7 +57,10 @@ can_motor_driver:
     # the robot's values). Simulation: wider, since the simulated drives share this process
     # and the machine (stalls of tens of ms showed following errors of 0.066 rad, 0.55 mm).
     following_error_windows: [0.2, 0.2, 0.2, 0.002, 0.002]
-    auto_enable: true              # simulation: enable once started (a robot: use ~/enable)
+    # A lifecycle node: ctr-bringup configures and activates it (config/bringup.yaml, lifecycle:
+    # true). auto_enable: true makes it configure and activate itself at start (no lifecycle
+    # manager, e.g. the node run on its own).
+    auto_enable: false
     fault_on_error_frame: true
     simulate_amplifiers: true
     # the simulated amplifiers stand in for hardware, which no controller preempts: above

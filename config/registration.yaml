@@ -18,7 +18,7 @@ registration:
     arrival_tolerance: [0.002, 0.002, 0.002, 0.0002, 0.0002]   # rad, m
     move_timeout_s: 30.0
     goal_rate_hz: 100.0
-    joint_goal_topic: /teleop/joint_goal
+    joint_goal_topic: teleop/joint_goal  # relative: in the namespace
     offset_d_from_design: true
     offset_d: 0.0
     radius_tolerance: 0.003        # m
@@ -27,6 +27,6 @@ registration:
     max_angle_rms_deg: 2.0
     min_samples_per_station: 20
     registration_file: ~/.ros/ctr_em_registration.yaml
-    reload_service: /sensor_ingest/reload_registration
+    reload_service: sensor_ingest/reload_registration
     frame_id: ctr_base
     tracker_frame_id: em_tracker

@@ -45,7 +45,8 @@ def reduced_bringup(tmp_path_factory):
         f'params_file: {CONFIG / "haptic_sim.yaml"}}}\n'
         f'  - {{name: teleop, executable: teleop, params_file: {CONFIG / "teleop.yaml"}}}\n'
         f'  - {{name: can_motor_driver, executable: can_motor_driver, '
-        f'params_file: {CONFIG / "can_motor_driver.yaml"}, stop_last: true}}\n')
+        f'params_file: {CONFIG / "can_motor_driver.yaml"}, stop_last: true, '
+        'lifecycle: true}\n')
     return path
 
 

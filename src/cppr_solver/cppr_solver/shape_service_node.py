@@ -94,8 +94,8 @@ class CpprShapeServiceNode(Node):
         self.requests = self.rejected = self.failed = self.internal_errors = 0
         self.last_message = 'no request yet'
         self._times = deque(maxlen=500)
-        self._shape_pub = self.create_publisher(Path, '/cppr/shape', SHAPE_QOS)
-        self.create_service(SolveCpprShape, '/cppr/solve_shape', self._on_request)
+        self._shape_pub = self.create_publisher(Path, 'cppr/shape', SHAPE_QOS)
+        self.create_service(SolveCpprShape, 'cppr/solve_shape', self._on_request)
         self._diagnostics = DiagnosticsTimer(self, self._status, p.diagnostics_period)
         self.get_logger().info(
             f'case {case.name!r} from {path} ({case.n_actuations} tubes); models built in '

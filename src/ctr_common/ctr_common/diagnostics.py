@@ -1,4 +1,10 @@
-"""Helpers to publish ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) at a low rate."""
+"""Helpers to publish ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) at a low rate.
+
+``/diagnostics`` is global (ROS convention: one aggregator for the machine). A node in a
+namespace other than the root prefixes its status names with it (``robot_a/`` before
+``can_motor_driver: driver``), so that two robots' stacks stay apart on the one topic; in the
+root namespace the names are unchanged.
+"""
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
@@ -15,6 +21,31 @@ def _format(value) -> str:
     if isinstance(value, float):
         return f'{value:.6g}'
     return str(value)
+
+
+def namespace_prefix(namespace: str) -> str:
+    """Return the status-name prefix of a node in ``namespace``: '' at the root, 'a/b/'."""
+    namespace = namespace.strip('/')
+    return f'{namespace}/' if namespace else ''
+
+
+def own_statuses(statuses, prefix: str) -> list:
+    """Keep the statuses of the nodes in the namespace of ``prefix``, names without it.
+
+    ``prefix`` from :func:`namespace_prefix`; '' keeps the root namespace's (unprefixed)
+    statuses only. Renames the kept statuses in place.
+    """
+    kept = []
+    for status in statuses:
+        node = status.name.partition(':')[0]
+        if prefix:
+            if not node.startswith(prefix):
+                continue
+            status.name = status.name[len(prefix):]
+        elif '/' in node:                # a node of another (namespaced) stack
+            continue
+        kept.append(status)
+    return kept
 
 
 def make_status(name: str, level: int, message: str,
@@ -39,6 +70,7 @@ class DiagnosticsTimer:
         self._node = node
         self._callback = callback
         self._publisher = node.create_publisher(DiagnosticArray, topic, 10)
+        self._prefix = namespace_prefix(node.get_namespace())
         self._timer = node.create_timer(period_s, self.publish)
         self._first = node.create_timer(0.01, self._publish_first)
 
@@ -52,6 +84,9 @@ class DiagnosticsTimer:
         msg = DiagnosticArray()
         msg.header.stamp = self._node.get_clock().now().to_msg()
         msg.status = list(self._callback())
+        if self._prefix:
+            for status in msg.status:
+                status.name = self._prefix + status.name
         self._publisher.publish(msg)
 
 

@@ -85,11 +85,11 @@ class AdaptiveEstimatorNode(Node):
         self._update_rate = RateWindow()
         self._limiter = RateLimiter(p.publish_rate_hz)
         self._published_version = -1
-        self.model_pub = self.create_publisher(FourierModelMsg, '/ctr/kinematic_model',
+        self.model_pub = self.create_publisher(FourierModelMsg, 'ctr/kinematic_model',
                                                MODEL_QOS)
-        self.create_subscription(JointState, '/ctr/joint_states', self._on_joints,
+        self.create_subscription(JointState, 'ctr/joint_states', self._on_joints,
                                  qos_profile_sensor_data)
-        self.create_subscription(PoseStamped, '/ctr/tip_measured', self._on_tip, 10)
+        self.create_subscription(PoseStamped, 'ctr/tip_measured', self._on_tip, 10)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/enable', self._on_enable)
         DiagnosticsTimer(self, self._diagnostics)

@@ -73,6 +73,8 @@ class BagRecorder:
         self._subscriptions = []
         for name, type_name, qos in list(topics) + [(EVENTS_TOPIC, 'std_msgs/msg/String',
                                                      None)]:
+            # a relative name is recorded as it resolves in the probe node's namespace
+            name = node.resolve_topic_name(name)
             self._connections[name] = self.writer.add_connection(
                 name, type_name, typestore=self.store,
                 offered_qos_profiles=[_rosbags_qos(qos)] if qos is not None else [])

@@ -14,7 +14,16 @@ in a bring-up file (``config/bringup.yaml``) as child processes, each with
   cleanly. Exit 0 only if all of it held.
 
 Nodes start one at a time, in file order: each must publish its first /diagnostics
-before the next starts.
+before the next starts. A node marked ``lifecycle: true`` (a ROS 2 managed node: the CAN
+driver) is then taken through its lifecycle by the standard services of lifecycle_msgs
+(``<node>/get_state``, ``<node>/change_state``): configure, then activate; a refused
+transition stops the bring-up, naming the node (the node logs why).
+
+``namespace: /robot_a`` in the bring-up file, or ``--namespace /robot_a`` (which wins), puts
+every node, the probe and the smoke checks under that namespace (``-r __ns:=``): the nodes use
+relative names, so a second robot's stack runs beside the first one without crossing. The
+global ``/diagnostics`` stays global; each node prefixes its status names with its namespace
+(``robot_a/can_motor_driver: driver``), and the probe keeps only its own namespace's.
 
 Stopping (Ctrl-C, SIGTERM or SIGHUP to the supervisor, or the end of a smoke run) is
 ordered and idempotent:
@@ -24,7 +33,8 @@ ordered and idempotent:
 - the nodes get SIGINT in two waves: first every node not marked ``stop_last``, then,
   once those have exited, the ``stop_last`` ones (the hardware driver): teleop's final
   zero-velocity set point reaches a driver that is still listening, and the driver's
-  ramp to zero and disable happen last;
+  ramp to zero and disable happen last; a lifecycle node that is active is deactivated
+  (ramp to zero, drives disabled) just before its signal;
 - a node is signalled once; one that has not exited ``stop_timeout_s`` later is killed
   (SIGKILL), which is reported and makes the run's status non-zero;
 - children start with SIGINT/SIGTERM/SIGHUP blocked, and each node unblocks them once its
@@ -40,10 +50,11 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import importlib
 import os
 from pathlib import Path
+import re
 import shutil
 import signal
 import subprocess
@@ -75,6 +86,30 @@ class NodeEntry:
     executable: str
     params_files: tuple[Path, ...] = ()   # in order: a later file overrides an earlier one
     stop_last: bool = False     # signalled only once every other node has exited
+    lifecycle: bool = False     # a managed node: configured and activated after it is up
+    namespace: str = ''         # '' (the root namespace) or '/robot_a'
+
+
+NAMESPACE = re.compile(r'(/[A-Za-z_][A-Za-z0-9_]*)+')
+TRANSITION_TIMEOUT_S = 120.0    # configure: every drive by SDO on a loaded machine
+
+
+def normalize_namespace(namespace: str, where: str = 'namespace') -> str:
+    """Return ``namespace`` as '' (root) or '/a/b'; raise BringupError if it is not valid."""
+    text = str(namespace).strip()
+    if text in ('', '/'):
+        return ''
+    text = '/' + text.strip('/')
+    if not NAMESPACE.fullmatch(text):
+        raise BringupError(f'{where}: {namespace!r} is not a ROS namespace (names of letters, '
+                           'digits and _ separated by /, not starting with a digit)')
+    return text
+
+
+def with_namespace(nodes: Sequence[NodeEntry], namespace: str) -> list[NodeEntry]:
+    """Return ``nodes`` put under ``namespace`` (validated; '' is the root namespace)."""
+    namespace = normalize_namespace(namespace, '--namespace')
+    return [replace(n, namespace=namespace) for n in nodes]
 
 
 @dataclass(frozen=True)
@@ -114,17 +149,21 @@ def load_bringup(path: Path) -> tuple[list[NodeEntry], list[Expectation], dict |
         raise BringupError(f'{path}: invalid YAML: {exc}') from None
     if not isinstance(data, dict) or not isinstance(data.get('nodes'), list):
         raise BringupError(f"{path}: expected a mapping with a 'nodes' list")
+    namespace = normalize_namespace(data.get('namespace') or '', f'{path}: namespace')
     nodes = []
     for i, entry in enumerate(data['nodes']):
         where = f'{path}: nodes[{i}]'
         if not isinstance(entry, dict) or not {'name', 'executable'} <= entry.keys():
             raise BringupError(f"{where}: needs 'name' and 'executable'")
         params_paths = _params_files(entry, where, path.parent)
-        stop_last = entry.get('stop_last', False)
-        if not isinstance(stop_last, bool):
-            raise BringupError(f'{where}.stop_last: expected true or false, got {stop_last!r}')
+        flags = {}
+        for key in ('stop_last', 'lifecycle'):
+            flags[key] = entry.get(key, False)
+            if not isinstance(flags[key], bool):
+                raise BringupError(f'{where}.{key}: expected true or false, got '
+                                   f'{flags[key]!r}')
         nodes.append(NodeEntry(str(entry['name']), str(entry['executable']), params_paths,
-                               stop_last))
+                               namespace=namespace, **flags))
     checks = []
     smoke = data.get('smoke') or {}
     for kind, key in (('topic', 'topics'), ('service', 'services')):
@@ -216,6 +255,8 @@ def _command(entry: NodeEntry) -> list[str]:
         raise BringupError(f'node {entry.name}: executable {entry.executable!r} is not on PATH '
                            '(source env.sh, or run tools/bootstrap.sh)')
     cmd = [exe, '--ros-args', '-r', f'__node:={entry.name}']
+    if entry.namespace:
+        cmd += ['-r', f'__ns:={entry.namespace}']
     for params in entry.params_files:
         cmd += ['--params-file', str(params)]
     return cmd
@@ -231,6 +272,8 @@ class Supervisor:
         self.stop_requested = stop_requested or threading.Event()
         self.stop_timeout_s = stop_timeout_s
         self.killed: list[str] = []
+        self.probe = None       # the DiagnosticsWatch given to start(): lifecycle calls
+        self._stopped: set[str] = set()     # signalled once (stop() is idempotent)
 
     def should_stop(self) -> bool:
         """Return True once a stop was requested or a node has exited."""
@@ -255,7 +298,81 @@ class Supervisor:
             self.processes[entry.name] = process
             print(f'[bringup] started {entry.name} (pid {process.pid})', flush=True)
             if probe is not None:
+                self.probe = probe
                 self._wait_ready(probe, entry.name, process, ready_timeout_s)
+                if entry.lifecycle and not self.stop_requested.is_set():
+                    self._bring_to_active(probe, entry.name, process)
+
+    def _call(self, probe, srv_type, service: str, request, process, timeout_s: float):
+        """Call ``service`` from the probe; None on a timeout or if ``process`` exited."""
+        client = probe.node.create_client(srv_type, service)
+        try:
+            deadline = time.monotonic() + timeout_s
+            while not client.service_is_ready():
+                if time.monotonic() > deadline or process.poll() is not None:
+                    return None
+                probe.spin_once(0.05)
+            future = client.call_async(request)
+            while not future.done():
+                if time.monotonic() > deadline or process.poll() is not None:
+                    return None
+                probe.spin_once(0.05)
+            return future.result()
+        finally:
+            probe.node.destroy_client(client)
+
+    def lifecycle_state(self, probe, name: str, process, timeout_s: float = 10.0) -> str | None:
+        """Return the lifecycle state's label of node ``name`` (``<name>/get_state``)."""
+        from lifecycle_msgs.srv import GetState
+
+        response = self._call(probe, GetState, f'{name}/get_state', GetState.Request(),
+                              process, timeout_s)
+        return None if response is None else response.current_state.label
+
+    def change_state(self, probe, name: str, process, transition: int,
+                     timeout_s: float = TRANSITION_TIMEOUT_S) -> bool | None:
+        """Take ``transition`` (lifecycle_msgs/Transition id); None: no answer in time."""
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+
+        response = self._call(probe, ChangeState, f'{name}/change_state',
+                              ChangeState.Request(transition=Transition(id=transition)),
+                              process, timeout_s)
+        return None if response is None else response.success
+
+    def _bring_to_active(self, probe, name: str, process) -> None:
+        """Configure (if unconfigured) and activate (if inactive) the lifecycle node ``name``."""
+        from lifecycle_msgs.msg import Transition
+
+        state = self.lifecycle_state(probe, name, process, 30.0)
+        for label, transition, word in (
+                ('unconfigured', Transition.TRANSITION_CONFIGURE, 'configure'),
+                ('inactive', Transition.TRANSITION_ACTIVATE, 'activate')):
+            if state != label:
+                continue
+            print(f'[bringup] {name}: lifecycle {word}', flush=True)
+            ok = self.change_state(probe, name, process, transition)
+            state = self.lifecycle_state(probe, name, process)
+            if not ok:
+                raise BringupError(f'node {name}: lifecycle {word} '
+                                   f'{"refused" if ok is False else "not answered"} (now '
+                                   f'{state or "unknown"}; its log says why)')
+        if state != 'active':
+            raise BringupError(f'node {name}: lifecycle state {state or "unknown"}, not active')
+        print(f'[bringup] {name}: lifecycle active', flush=True)
+
+    def _deactivate(self, name: str) -> None:
+        """Deactivate the lifecycle node ``name`` if it is active (its drives ramp and disable)."""
+        from lifecycle_msgs.msg import Transition
+
+        probe, process = self.probe, self.processes[name]
+        if probe is None or process.poll() is not None:
+            return
+        if self.lifecycle_state(probe, name, process, 5.0) != 'active':
+            return
+        ok = self.change_state(probe, name, process, Transition.TRANSITION_DEACTIVATE, 10.0)
+        print(f'[bringup] {name}: lifecycle deactivate '
+              + {True: 'done', False: 'refused', None: 'not answered'}[ok], flush=True)
 
     def _wait_ready(self, probe, name: str, process: subprocess.Popen, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
@@ -285,11 +402,15 @@ class Supervisor:
         first = [e.name for e in self.nodes if not e.stop_last and e.name in self.processes]
         last = [e.name for e in self.nodes if e.stop_last and e.name in self.processes]
         codes: dict[str, int] = {}
+        lifecycle = {e.name for e in self.nodes if e.lifecycle}
         for wave in (first, last):
             for name in wave:
                 process = self.processes[name]
-                if process.poll() is None:
+                if name in lifecycle and name not in self._stopped:
+                    self._deactivate(name)
+                if process.poll() is None and name not in self._stopped:
                     process.send_signal(signal.SIGINT)
+                self._stopped.add(name)
             deadline = time.monotonic() + self.stop_timeout_s
             for name in wave:
                 codes[name] = self._reap(name, deadline)
@@ -308,15 +429,22 @@ class Supervisor:
 
 
 class DiagnosticsWatch:
-    """A probe node that keeps the newest /diagnostics status of every status name."""
+    """A probe node that keeps the newest /diagnostics status of every status name.
 
-    def __init__(self, name: str = 'bringup_probe'):
+    In ``namespace`` (the stack's): its relative names resolve there, and it keeps only the
+    statuses of that namespace's nodes (prefixed ``robot_a/``: ctr_common.diagnostics), under
+    their names without the prefix; in the root namespace, only unprefixed ones.
+    """
+
+    def __init__(self, name: str = 'bringup_probe', namespace: str = ''):
         from diagnostic_msgs.msg import DiagnosticArray
         import rclpy
 
+        from ctr_common.diagnostics import namespace_prefix
         from ctr_common.node_runner import make_executor
 
-        self.node = rclpy.create_node(name)
+        self.node = rclpy.create_node(name, namespace=namespace or '/')
+        self.prefix = namespace_prefix(self.node.get_namespace())
         self.latest: dict[str, object] = {}
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_array, 50)
         # one executor for the probe's life (rclpy.spin_once(node) adds and removes the node
@@ -325,7 +453,9 @@ class DiagnosticsWatch:
         self.executor.add_node(self.node)
 
     def _on_array(self, msg) -> None:
-        for status in msg.status:
+        from ctr_common.diagnostics import own_statuses
+
+        for status in own_statuses(msg.status, self.prefix):
             self.latest[status.name] = status
 
     def spin_once(self, timeout_s: float) -> None:
@@ -367,7 +497,8 @@ def _check_topics_and_services(probe, checks, supervisor, deadline) -> bool:
             got = len(received[c.name])
             passed = got >= c.count
             sample = str(received[c.name][-1])[:160] + '...' if got else ''
-            print(f'[smoke] topic {c.name} ({c.type_name}): {got} messages '
+            print(f'[smoke] topic {node.resolve_topic_name(c.name)} ({c.type_name}): {got} '
+                  'messages '
                   f'{"OK" if passed else "MISSING"}' + (f'; last: {sample}' if got else ''),
                   flush=True)
         elif c.kind == 'service':
@@ -382,7 +513,7 @@ def _check_topics_and_services(probe, checks, supervisor, deadline) -> bool:
                 response = future.result()
                 passed = response is not None
             text = str(response)[:200] if response is not None else ''
-            print(f'[smoke] service {c.name} ({c.type_name}): '
+            print(f'[smoke] service {node.resolve_service_name(c.name)} ({c.type_name}): '
                   f'{"answered" if passed else "NO ANSWER"}' + (f': {text}' if text else ''),
                   flush=True)
         else:
@@ -513,6 +644,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='ctr-bringup', description=__doc__.split('\n')[0])
     parser.add_argument('--config', type=Path, default=DEFAULT_CONFIG,
                         help='bring-up file (default: config/bringup.yaml)')
+    parser.add_argument('--namespace', metavar='NS',
+                        help="put every node under this namespace (e.g. /robot_a; overrides "
+                             "the bring-up file's namespace): a second robot's stack")
     parser.add_argument('--smoke', action='store_true',
                         help='check the listed topics, services, tracking and diagnostics, '
                              'then stop')
@@ -543,6 +677,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(sig, lambda *_: stop_requested.set())
     try:
         nodes, checks, tracking, diagnostics_ok, rates = load_bringup(args.config)
+        if args.namespace is not None:
+            nodes = with_namespace(nodes, args.namespace)
     except BringupError as exc:
         print(f'ctr-bringup: error: {exc}', file=sys.stderr)
         return 2
@@ -550,7 +686,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    probe = DiagnosticsWatch()
+    namespace = nodes[0].namespace if nodes else ''
+    if namespace:
+        print(f'[bringup] namespace {namespace}', flush=True)
+    probe = DiagnosticsWatch(namespace=namespace)
     supervisor = Supervisor(nodes, stop_requested, args.stop_timeout)
     ok = True
     try:

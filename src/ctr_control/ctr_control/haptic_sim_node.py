@@ -84,7 +84,7 @@ class HapticSimNode(Node):
         self._held_at: float | None = 0.0 if p.trajectory == 'hold' else None
         self.stats = LoopStatistics(1.0 / p.rate_hz)
         self._rate = RateWindow()
-        self.publisher = self.create_publisher(PoseStamped, '/haptic/measured_cp',
+        self.publisher = self.create_publisher(PoseStamped, 'haptic/measured_cp',
                                                qos_profile_sensor_data)
         self.create_service(Trigger, '~/restart', self._on_restart)
         self.create_service(SetBool, '~/hold', self._on_hold)

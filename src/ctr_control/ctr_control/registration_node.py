@@ -92,7 +92,7 @@ class RegistrationNode(Node):
                       min=0.1, max=600.0),
         ParameterSpec('goal_rate_hz', 100.0, 'Joint goals streamed to teleop (Hz).',
                       min=10.0, max=1000.0),
-        ParameterSpec('joint_goal_topic', '/teleop/joint_goal', "Teleop's joint-goal input."),
+        ParameterSpec('joint_goal_topic', 'teleop/joint_goal', "Teleop's joint-goal input."),
         ParameterSpec('offset_d_from_design', True, "d from the design tube set's tip (else "
                       'offset_d).'),
         ParameterSpec('offset_d', 0.0, 'd (m) when offset_d_from_design is false.',
@@ -109,7 +109,7 @@ class RegistrationNode(Node):
                       'fails.', min=1, max=100000),
         ParameterSpec('registration_file', '~/.ros/ctr_em_registration.yaml',
                       "Where the transform is saved (sensor_ingest's registration_file)."),
-        ParameterSpec('reload_service', '/sensor_ingest/reload_registration',
+        ParameterSpec('reload_service', 'sensor_ingest/reload_registration',
                       "Called after saving ('' : none)."),
         ParameterSpec('frame_id', 'ctr_base', 'Parent frame of the published transform.'),
         ParameterSpec('tracker_frame_id', 'em_tracker', 'Child frame (the tracker).'),
@@ -137,7 +137,7 @@ class RegistrationNode(Node):
                                          math.radians(p.max_angle_rms_deg),
                                          p.min_samples_per_station)
         self.goal_pub = self.create_publisher(JointState, p.joint_goal_topic, 10)
-        self.transform_pub = self.create_publisher(TransformStamped, '/registration/transform',
+        self.transform_pub = self.create_publisher(TransformStamped, 'registration/transform',
                                                    TRANSFORM_QOS)
         # The service's own (default) group is busy while it waits for the procedure, so
         # what the procedure needs runs in a group of its own.
@@ -236,9 +236,9 @@ class RegistrationNode(Node):
         self._done = Future()
         self._state, self._since = 'move', self._now()
         group = self.procedure_group
-        subs = [self.create_subscription(JointState, '/ctr/joint_states', self._on_joints,
+        subs = [self.create_subscription(JointState, 'ctr/joint_states', self._on_joints,
                                          qos_profile_sensor_data, callback_group=group),
-                self.create_subscription(PoseStamped, '/em_tracker/raw', self._on_em,
+                self.create_subscription(PoseStamped, 'em_tracker/raw', self._on_em,
                                          qos_profile_sensor_data, callback_group=group)]
         timer = self.create_timer(1.0 / self.params.goal_rate_hz, self._tick,
                                   callback_group=group)

@@ -99,11 +99,11 @@ class SensorIngestNode(Node):
         self.last_rejection = ''
         self._last_em_rx: float | None = None
         self._last_ft_rx: float | None = None
-        self.tip_pub = self.create_publisher(PoseStamped, '/ctr/tip_measured', 10)
-        self.wrench_pub = self.create_publisher(WrenchStamped, '/ctr/base_wrench', 10)
-        self.create_subscription(PoseStamped, '/em_tracker/raw', self._on_em,
+        self.tip_pub = self.create_publisher(PoseStamped, 'ctr/tip_measured', 10)
+        self.wrench_pub = self.create_publisher(WrenchStamped, 'ctr/base_wrench', 10)
+        self.create_subscription(PoseStamped, 'em_tracker/raw', self._on_em,
                                  qos_profile_sensor_data)
-        self.create_subscription(WrenchStamped, '/ft_sensor/raw', self._on_ft,
+        self.create_subscription(WrenchStamped, 'ft_sensor/raw', self._on_ft,
                                  qos_profile_sensor_data)
         self.create_service(Trigger, '~/tare', self._on_tare)
         self.create_service(Trigger, '~/reload_registration', self._on_reload_registration)

@@ -202,7 +202,7 @@ def main(argv=None) -> int:
              'measuring': False}
     stamp_index: dict[int, int] = {}
     names = list(joint_map.joint_names)
-    pub = node.create_publisher(JointState, '/ctr/joint_states', qos_profile_sensor_data)
+    pub = node.create_publisher(JointState, 'ctr/joint_states', qos_profile_sensor_data)
 
     def tick():
         i = state['k'] % len(joints)
@@ -236,7 +236,7 @@ def main(argv=None) -> int:
             if status.name == 'shape_estimator: estimates':
                 state['diag'] = (status.message, {kv.key: kv.value for kv in status.values})
 
-    node.create_subscription(PoseStamped, '/ctr/tip_estimate', on_tip, qos_profile_sensor_data)
+    node.create_subscription(PoseStamped, 'ctr/tip_estimate', on_tip, qos_profile_sensor_data)
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
     node.create_timer(1.0 / args.rate, tick)
 

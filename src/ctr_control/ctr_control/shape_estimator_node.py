@@ -144,16 +144,16 @@ class ShapeEstimatorNode(Node):
         self.tracker_unpaired = 0
         self.history = EstimateHistory()
         self._rate = RateWindow()
-        self.tip_pub = self.create_publisher(PoseStamped, '/ctr/tip_estimate',
+        self.tip_pub = self.create_publisher(PoseStamped, 'ctr/tip_estimate',
                                              qos_profile_sensor_data)
-        self.path_pub = self.create_publisher(Path, '/ctr/shape', _VIEW_QOS)
-        self.marker_pub = self.create_publisher(MarkerArray, '/ctr/shape_markers', _VIEW_QOS)
-        self.create_subscription(JointState, '/ctr/joint_states', self._on_joints,
+        self.path_pub = self.create_publisher(Path, 'ctr/shape', _VIEW_QOS)
+        self.marker_pub = self.create_publisher(MarkerArray, 'ctr/shape_markers', _VIEW_QOS)
+        self.create_subscription(JointState, 'ctr/joint_states', self._on_joints,
                                  qos_profile_sensor_data)
         if p.torque_source == 'ft':
-            self.create_subscription(WrenchStamped, '/ctr/base_wrench', self._on_wrench,
+            self.create_subscription(WrenchStamped, 'ctr/base_wrench', self._on_wrench,
                                      qos_profile_sensor_data)
-        self.create_subscription(PoseStamped, '/ctr/tip_measured', self._on_tip, 10)
+        self.create_subscription(PoseStamped, 'ctr/tip_measured', self._on_tip, 10)
         DiagnosticsTimer(self, self._diagnostics)
 
     def _warm_up(self) -> None:
@@ -304,7 +304,7 @@ class ShapeEstimatorNode(Node):
         p = self.params
         name = 'shape_estimator: estimates'
         if self._torque_rx is None:
-            source = ('/ctr/base_wrench' if p.torque_source == 'ft'
+            source = ('ctr/base_wrench' if p.torque_source == 'ft'
                       else 'efforts in /ctr/joint_states')
             message = f'waiting for torques ({source})'
             if self.last_problem:

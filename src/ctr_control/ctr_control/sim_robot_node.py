@@ -101,14 +101,14 @@ class SimRobotNode(Node):
         self._em_rate = RateWindow()
         self.bad_joint_messages = 0
         self.last_problem = ''
-        self.tip_pub = self.create_publisher(PoseStamped, '/sim/tip_pose', 10)
-        self.em_pub = self.create_publisher(PoseStamped, '/em_tracker/raw',
+        self.tip_pub = self.create_publisher(PoseStamped, 'sim/tip_pose', 10)
+        self.em_pub = self.create_publisher(PoseStamped, 'em_tracker/raw',
                                             qos_profile_sensor_data)
-        self.ft_pub = self.create_publisher(WrenchStamped, '/ft_sensor/raw',
+        self.ft_pub = self.create_publisher(WrenchStamped, 'ft_sensor/raw',
                                             qos_profile_sensor_data)
-        self.torque_pub = self.create_publisher(JointState, '/sim/base_torques',
+        self.torque_pub = self.create_publisher(JointState, 'sim/base_torques',
                                                 qos_profile_sensor_data)
-        self.create_subscription(JointState, '/sim/true_joint_states', self._on_joints,
+        self.create_subscription(JointState, 'sim/true_joint_states', self._on_joints,
                                  qos_profile_sensor_data)
         self.create_timer(1.0 / p.ft_rate_hz, self._ft_tick)
         DiagnosticsTimer(self, self._diagnostics)

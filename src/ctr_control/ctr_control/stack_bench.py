@@ -42,17 +42,17 @@ ROBOT_PC_NODES = ('can_motor_driver', 'teleop', 'sensor_ingest', 'adaptive_estim
 # about a tenth of a core each, which the stack under test then lacks; their rates are the
 # publishing loops' own (haptic_sim: stylus, teleop) in the loop table.
 FAST_TOPICS = (
-    ('/haptic/measured_cp', 'geometry_msgs/msg/PoseStamped'),
-    ('/ctr/joint_command', 'sensor_msgs/msg/JointState'),
+    ('haptic/measured_cp', 'geometry_msgs/msg/PoseStamped'),
+    ('ctr/joint_command', 'sensor_msgs/msg/JointState'),
 )
 BENCH_TOPICS = (
-    ('/ctr/joint_states', 'sensor_msgs/msg/JointState'),
-    ('/sim/true_joint_states', 'sensor_msgs/msg/JointState'),
-    ('/em_tracker/raw', 'geometry_msgs/msg/PoseStamped'),
-    ('/ctr/tip_measured', 'geometry_msgs/msg/PoseStamped'),
-    ('/ft_sensor/raw', 'geometry_msgs/msg/WrenchStamped'),
-    ('/ctr/base_wrench', 'geometry_msgs/msg/WrenchStamped'),
-    ('/ctr/kinematic_model', 'ctr_interfaces/msg/FourierModel'),
+    ('ctr/joint_states', 'sensor_msgs/msg/JointState'),
+    ('sim/true_joint_states', 'sensor_msgs/msg/JointState'),
+    ('em_tracker/raw', 'geometry_msgs/msg/PoseStamped'),
+    ('ctr/tip_measured', 'geometry_msgs/msg/PoseStamped'),
+    ('ft_sensor/raw', 'geometry_msgs/msg/WrenchStamped'),
+    ('ctr/base_wrench', 'geometry_msgs/msg/WrenchStamped'),
+    ('ctr/kinematic_model', 'ctr_interfaces/msg/FourierModel'),
 )
 
 
@@ -187,6 +187,7 @@ class BenchRecorder:
     tip_points: list = field(default_factory=list)
     statuses: dict = field(default_factory=dict)
     first_values: dict = field(default_factory=dict)
+    tip_topic: str = '/sim/tip_pose'      # resolved in the probe's namespace
 
     def on_topic(self, name: str) -> None:
         """Count one message of ``name`` (raw: not deserialised)."""
@@ -267,11 +268,14 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
     from rclpy.qos import QoSProfile, qos_profile_sensor_data
     from std_srvs.srv import Trigger
 
+    from ctr_common.diagnostics import own_statuses
     from ctr_control.bringup import _import_type
 
     node = probe.node
     rec = BenchRecorder()
     topics = (FAST_TOPICS if all_topics else ()) + BENCH_TOPICS
+    # relative names (the probe's namespace: the stack's), reported as resolved
+    topics = tuple((node.resolve_topic_name(name), t) for name, t in topics)
     for name, type_name in topics:
         node.create_subscription(_import_type(type_name), name,
                                  lambda _msg, n=name: rec.on_topic(n),
@@ -289,12 +293,14 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
             trace.on_pose('tip', msg)
 
     def on_diagnostics(msg):
+        msg.status = own_statuses(msg.status, probe.prefix)    # this stack's only
         rec.on_diagnostics(msg)
         if trace is not None:
             trace.on_diagnostics(msg)
 
     tip_type = _import_type('geometry_msgs/msg/PoseStamped')
-    node.create_subscription(tip_type, '/sim/tip_pose', on_tip, QoSProfile(depth=50))
+    rec.tip_topic = node.resolve_topic_name('sim/tip_pose')
+    node.create_subscription(tip_type, rec.tip_topic, on_tip, QoSProfile(depth=50))
     diag_type = _import_type('diagnostic_msgs/msg/DiagnosticArray')
     node.create_subscription(diag_type, '/diagnostics', on_diagnostics, 100)
 
@@ -307,14 +313,14 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
     spin_for(settle_s)
     # another stack on the same ROS domain would mix its diagnostics and topics into ours
     foreign = {topic: node.count_publishers(topic) for topic in
-               ('/haptic/measured_cp', '/ctr/joint_command', '/ctr/joint_states')}
+               ('haptic/measured_cp', 'ctr/joint_command', 'ctr/joint_states')}
     foreign = {t: n for t, n in foreign.items() if n > 1}
     if foreign:
         print(f'[bench] WARNING: more than one publisher on {foreign}: another stack runs on '
               f'ROS_DOMAIN_ID {os.environ.get("ROS_DOMAIN_ID", "0")}; figures are mixed',
               file=sys.stderr, flush=True)
     square = haptic_square(nodes)
-    client = node.create_client(Trigger, '/haptic_sim/restart')
+    client = node.create_client(Trigger, 'haptic_sim/restart')
     if client.wait_for_service(timeout_sec=5.0):
         future = client.call_async(Trigger.Request())
         probe.executor.spin_until_future_complete(future, timeout_sec=5.0)
@@ -359,7 +365,7 @@ def _report(rec: BenchRecorder, nodes: dict, elapsed: float, probe_cpu_s: float,
     loops = {name: summarize_loop(snaps) for name, snaps in sorted(rec.loops.items())
              if len(snaps) >= 2}
     topics = {name: rec.topic_counts.get(name, 0) / elapsed for name, _ in topic_list}
-    topics['/sim/tip_pose'] = len(rec.tip_times) / elapsed   # received once, for tracking
+    topics[rec.tip_topic] = len(rec.tip_times) / elapsed   # received once, for tracking
     tracking: dict = {'samples': len(rec.tip_times), 'square': square}
     if rec.tip_times and square['trajectory'] == 'square':
         errors = distance_to_square(np.array(rec.tip_points), square['center'], square['side'])

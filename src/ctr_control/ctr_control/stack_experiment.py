@@ -25,7 +25,7 @@ for the stack's numbers. A progress bar per phase goes to stderr.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 import json
 import math
 import os
@@ -44,13 +44,13 @@ from ctr_control.bringup import CONFIG_DIR, NodeEntry, Supervisor, load_bringup
 # 500 Hz set points (/ctr/joint_command): receiving them costs the recorder about a tenth of
 # a core, which the stack lacks on a 2-core machine, and no figure of the report needs them.
 RECORDED = (
-    ('/haptic/measured_cp', 'geometry_msgs/msg/PoseStamped', 'sensor'),
-    ('/ctr/joint_states', 'sensor_msgs/msg/JointState', 'sensor'),
-    ('/em_tracker/raw', 'geometry_msgs/msg/PoseStamped', 'sensor'),
-    ('/ctr/tip_measured', 'geometry_msgs/msg/PoseStamped', 'reliable'),
-    ('/sim/tip_pose', 'geometry_msgs/msg/PoseStamped', 'reliable'),
-    ('/ctr/kinematic_model', 'ctr_interfaces/msg/FourierModel', 'latched'),
-    ('/registration/transform', 'geometry_msgs/msg/TransformStamped', 'latched'),
+    ('haptic/measured_cp', 'geometry_msgs/msg/PoseStamped', 'sensor'),
+    ('ctr/joint_states', 'sensor_msgs/msg/JointState', 'sensor'),
+    ('em_tracker/raw', 'geometry_msgs/msg/PoseStamped', 'sensor'),
+    ('ctr/tip_measured', 'geometry_msgs/msg/PoseStamped', 'reliable'),
+    ('sim/tip_pose', 'geometry_msgs/msg/PoseStamped', 'reliable'),
+    ('ctr/kinematic_model', 'ctr_interfaces/msg/FourierModel', 'latched'),
+    ('registration/transform', 'geometry_msgs/msg/TransformStamped', 'latched'),
     ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'reliable'),
 )
 LEFT_OUT = ('cppr_shape_service',)     # seed 001's service plays no part here
@@ -128,7 +128,7 @@ def experiment_nodes(directory: Path, options: StackOptions) -> list[NodeEntry]:
         if entry.name in overlays:
             files.append(_write(params / f'{entry.name}.yaml',
                                 _yaml(entry.name, overlays[entry.name])))
-        out.append(NodeEntry(entry.name, entry.executable, tuple(files), entry.stop_last))
+        out.append(replace(entry, params_files=tuple(files)))
     return out
 
 
@@ -242,13 +242,13 @@ def run_protocol(session: StackSession, options: StackOptions) -> None:
     period = trajectory.period
     session.event(event='run', experiment=options.experiment, settings=_settings(options),
                   period_s=period, trajectory=asdict(trajectory))
-    session.call('/adaptive_estimator/enable', SetBool, data=False)
+    session.call('adaptive_estimator/enable', SetBool, data=False)
     bar = _bar(options.registration_stations * (options.registration_dwell_s + 1.0),
                'registration', options.progress)
     session.event(event='registration_start')
     response = None
     try:
-        response = _call_with_progress(session, '/registration/register', Trigger, bar)
+        response = _call_with_progress(session, 'registration/register', Trigger, bar)
     finally:
         if bar is not None:
             bar.close()
@@ -260,8 +260,8 @@ def run_protocol(session: StackSession, options: StackOptions) -> None:
     if options.experiment == 'square':
         for run in options.runs:
             adapt = run == 'adaptive'
-            session.call('/adaptive_estimator/reset', Trigger)
-            session.call('/adaptive_estimator/enable', SetBool, data=adapt)
+            session.call('adaptive_estimator/reset', Trigger)
+            session.call('adaptive_estimator/enable', SetBool, data=adapt)
             _start_path(session, options)
             name = 'with adaptation' if adapt else 'without adaptation'
             bar = _bar(options.laps * period, f'square, {name}', options.progress)
@@ -273,11 +273,11 @@ def run_protocol(session: StackSession, options: StackOptions) -> None:
                 bar.close()
     else:
         from ctr_control.experiments import circle_protocol
-        session.call('/adaptive_estimator/reset', Trigger)
+        session.call('adaptive_estimator/reset', Trigger)
         _start_path(session, options)
         for k, phase in enumerate(circle_protocol(options.adaptive_laps)):
-            session.call('/adaptive_estimator/enable', SetBool, data=phase.adapt)
-            session.call('/sim_robot/tool', SetBool, data=phase.tool)
+            session.call('adaptive_estimator/enable', SetBool, data=phase.adapt)
+            session.call('sim_robot/tool', SetBool, data=phase.tool)
             bar = _bar(phase.laps * period, f'circle: {phase.name}', options.progress)
             session.event(event='phase_start', run='circle', name=phase.name, adapt=phase.adapt,
                           tool=phase.tool, laps=phase.laps, run_start=k == 0)
@@ -285,7 +285,7 @@ def run_protocol(session: StackSession, options: StackOptions) -> None:
             session.event(event='phase_end', run='circle', name=phase.name)
             if bar is not None:
                 bar.close()
-        session.call('/sim_robot/tool', SetBool, data=False)
+        session.call('sim_robot/tool', SetBool, data=False)
 
 
 def _call_with_progress(session, name, srv_type, bar):
@@ -317,10 +317,10 @@ def _call_with_progress(session, name, srv_type, bar):
 def _start_path(session: StackSession, options: StackOptions) -> None:
     """Master to the path's start, held, while the robot gets there; then trace."""
     from std_srvs.srv import SetBool, Trigger
-    session.call('/haptic_sim/hold', SetBool, data=True)
-    session.call('/haptic_sim/restart', Trigger)
+    session.call('haptic_sim/hold', SetBool, data=True)
+    session.call('haptic_sim/restart', Trigger)
     # after the registration's joint-space motion teleop holds until engaged again
-    session.call('/teleop/engage', SetBool, timeout_s=30.0, data=True)
+    session.call('teleop/engage', SetBool, timeout_s=30.0, data=True)
     session.spin_for(options.settle_s)
     # The robot may need longer: teleop's cold-start IK gives rotations within a turn of
     # zero, and a robot wound up by laps around its axis unwinds at the velocity limit (the
@@ -341,7 +341,7 @@ def _start_path(session: StackSession, options: StackOptions) -> None:
     if streak < 3:
         print(f'[experiment] the robot did not settle at the start within {waited:.0f} s; '
               'starting anyway (recorded in the bag)', file=sys.stderr, flush=True)
-    session.call('/haptic_sim/hold', SetBool, data=False)
+    session.call('haptic_sim/hold', SetBool, data=False)
 
 
 def _settings(options: StackOptions) -> dict:

@@ -30,12 +30,12 @@ from ctr_control.messages import joint_positions, stamp_seconds
 
 # stream name -> (topic, message type) of what the trace receives (deserialised)
 TRACE_TOPICS = {
-    'goal': ('/haptic/measured_cp', 'geometry_msgs/msg/PoseStamped'),
-    'command': ('/ctr/joint_command', 'sensor_msgs/msg/JointState'),   # q, then v_ff
-    'joints': ('/ctr/joint_states', 'sensor_msgs/msg/JointState'),
-    'true_joints': ('/sim/true_joint_states', 'sensor_msgs/msg/JointState'),
-    'tip_measured': ('/ctr/tip_measured', 'geometry_msgs/msg/PoseStamped'),
-    'model': ('/ctr/kinematic_model', 'ctr_interfaces/msg/FourierModel'),
+    'goal': ('haptic/measured_cp', 'geometry_msgs/msg/PoseStamped'),
+    'command': ('ctr/joint_command', 'sensor_msgs/msg/JointState'),   # q, then v_ff
+    'joints': ('ctr/joint_states', 'sensor_msgs/msg/JointState'),
+    'true_joints': ('sim/true_joint_states', 'sensor_msgs/msg/JointState'),
+    'tip_measured': ('ctr/tip_measured', 'geometry_msgs/msg/PoseStamped'),
+    'model': ('ctr/kinematic_model', 'ctr_interfaces/msg/FourierModel'),
 }
 STATUS_PREFIXES = ('teleop', 'can_motor_driver', 'adaptive_estimator', 'sensor_ingest',
                    'sim_robot')

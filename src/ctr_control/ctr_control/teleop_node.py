@@ -121,16 +121,16 @@ class TeleopNode(Node):
         self.rejected_models = 0
         self.stats = LoopStatistics(1.0 / p.rate_hz)
         self._command = JointState(name=self.joint_names)
-        self.command_pub = self.create_publisher(JointState, '/ctr/joint_command', COMMAND_QOS)
-        self.create_subscription(JointState, '/ctr/joint_states', self._on_joints,
+        self.command_pub = self.create_publisher(JointState, 'ctr/joint_command', COMMAND_QOS)
+        self.create_subscription(JointState, 'ctr/joint_states', self._on_joints,
                                  qos_profile_sensor_data)
-        self.create_subscription(FourierModelMsg, '/ctr/kinematic_model', self._on_model,
+        self.create_subscription(FourierModelMsg, 'ctr/kinematic_model', self._on_model,
                                  MODEL_QOS)
-        self.create_subscription(PoseStamped, '/haptic/measured_cp', self._on_haptic,
+        self.create_subscription(PoseStamped, 'haptic/measured_cp', self._on_haptic,
                                  qos_profile_sensor_data)
         # The measured (registered, filtered) tip against the goal of its instant: how well
         # the loop really tracks, which the IK residual (model space) cannot tell.
-        self.create_subscription(PoseStamped, '/ctr/tip_measured', self._on_tip,
+        self.create_subscription(PoseStamped, 'ctr/tip_measured', self._on_tip,
                                  qos_profile_sensor_data)
         self._goals: deque[tuple[float, np.ndarray]] = deque(maxlen=512)
         self.tip_error_m = float('nan')

@@ -19,7 +19,8 @@ def test_shipped_bringup_lists_the_loop_with_the_driver_last():
     assert set(diagnostics_ok) <= set(names)
     kinds = {c.kind for c in checks}
     assert kinds == {'topic', 'service'}
-    assert tracking == {'actual': '/sim/tip_pose', 'goal': '/haptic/measured_cp',
+    # relative names: /sim/tip_pose and /haptic/measured_cp in the root namespace
+    assert tracking == {'actual': 'sim/tip_pose', 'goal': 'haptic/measured_cp',
                         'within_m': 0.005, 'hold_s': 3.0}
 
 

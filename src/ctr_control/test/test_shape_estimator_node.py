@@ -267,6 +267,6 @@ def test_bringup_with_the_estimator_is_the_shipped_stack_plus_it():
     assert [n for n in names if n != 'shape_estimator'] == [n.name for n in base_nodes]
     assert names.index('shape_estimator') < names.index('can_motor_driver')   # driver last
     topics = {c.name for c in checks}
-    assert topics - {c.name for c in base_checks} == {'/ctr/tip_estimate', '/ctr/shape'}
+    assert topics - {c.name for c in base_checks} == {'ctr/tip_estimate', 'ctr/shape'}
     assert set(ok) - set(base_ok) == {'shape_estimator'}
     assert 'shape_estimator: estimates' in rates.statuses
