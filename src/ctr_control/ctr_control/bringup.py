@@ -620,8 +620,12 @@ def run_smoke(checks: Sequence[Expectation], tracking: dict | None,
 
 
 def _supervise(supervisor: Supervisor, probe) -> bool:
-    """Run until a stop request; False if a node exited. Reports status changes."""
-    levels: dict[str, int] = {}
+    """Run until a stop request; False if a node exited. Reports status changes.
+
+    A status is printed when first seen and whenever its level, or the lifecycle state it
+    reports (``lifecycle_state``), changes.
+    """
+    levels: dict[str, tuple] = {}
     while not supervisor.stop_requested.is_set():
         dead = supervisor.exited()
         if dead:
@@ -632,10 +636,13 @@ def _supervise(supervisor: Supervisor, probe) -> bool:
         probe.spin_once(0.1)
         for name, status in probe.latest.items():
             level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
-            if levels.get(name) != level:       # first seen, or changed
+            # a lifecycle node's change of state is reported too (its level may stay OK)
+            lifecycle = next((kv.value for kv in status.values if kv.key == 'lifecycle_state'),
+                             None)
+            if levels.get(name) != (level, lifecycle):       # first seen, or changed
                 word = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}.get(level, str(level))
                 print(f'[bringup] {name}: {word}: {status.message}', flush=True)
-            levels[name] = level
+            levels[name] = (level, lifecycle)
     return True
 
 
