@@ -59,6 +59,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 import traceback
@@ -249,15 +250,36 @@ def describe_exit(code: int) -> str:
     return f'status {code} (error)'
 
 
-def _command(entry: NodeEntry) -> list[str]:
+def namespaced_params_file(path: Path, name: str, namespace: str, directory: Path) -> Path:
+    """Copy parameter file ``path`` into ``directory`` with its node keys fully qualified.
+
+    rcl applies a file's ``haptic_sim:`` section to the node ``/haptic_sim`` only, not to
+    ``/robot_a/haptic_sim``; the copy names the section ``/robot_a/haptic_sim:`` (only
+    top-level keys ``name:`` and ``/name:`` change; ``/**`` patterns already match).
+    """
+    pattern = re.compile(rf'^/?{re.escape(name)}:(?=\s|$)', re.MULTILINE)
+    text = pattern.sub(f'{namespace}/{name}:', path.read_text(encoding='utf-8'))
+    target = directory / f'{namespace.strip("/").replace("/", "_")}_{name}_{path.name}'
+    index = 1
+    while target.exists():           # two files of one node with the same base name
+        target = target.with_name(f'{index}_{target.name}')
+        index += 1
+    target.write_text(text, encoding='utf-8')
+    return target
+
+
+def _command(entry: NodeEntry, params_dir: Path | None = None) -> list[str]:
     exe = shutil.which(entry.executable)
     if exe is None:
         raise BringupError(f'node {entry.name}: executable {entry.executable!r} is not on PATH '
                            '(source env.sh, or run tools/bootstrap.sh)')
     cmd = [exe, '--ros-args', '-r', f'__node:={entry.name}']
+    files = entry.params_files
     if entry.namespace:
         cmd += ['-r', f'__ns:={entry.namespace}']
-    for params in entry.params_files:
+        files = [namespaced_params_file(f, entry.name, entry.namespace, params_dir)
+                 for f in files]
+    for params in files:
         cmd += ['--params-file', str(params)]
     return cmd
 
@@ -274,6 +296,7 @@ class Supervisor:
         self.killed: list[str] = []
         self.probe = None       # the DiagnosticsWatch given to start(): lifecycle calls
         self._stopped: set[str] = set()     # signalled once (stop() is idempotent)
+        self._params_dir: Path | None = None   # namespaced copies of the parameter files
 
     def should_stop(self) -> bool:
         """Return True once a stop was requested or a node has exited."""
@@ -292,7 +315,9 @@ class Supervisor:
             if self.stop_requested.is_set():
                 print('[bringup] stop requested: not starting the remaining nodes', flush=True)
                 return
-            process = subprocess.Popen(_command(entry), env=os.environ.copy(),
+            if entry.namespace and self._params_dir is None:
+                self._params_dir = Path(tempfile.mkdtemp(prefix='ctr-bringup-params-'))
+            process = subprocess.Popen(_command(entry, self._params_dir), env=os.environ.copy(),
                                        stdin=subprocess.DEVNULL, process_group=0,
                                        preexec_fn=_child_setup)
             self.processes[entry.name] = process
@@ -414,6 +439,9 @@ class Supervisor:
             deadline = time.monotonic() + self.stop_timeout_s
             for name in wave:
                 codes[name] = self._reap(name, deadline)
+        if self._params_dir is not None:
+            shutil.rmtree(self._params_dir, ignore_errors=True)
+            self._params_dir = None
         return codes
 
     def _reap(self, name: str, deadline: float) -> int:

@@ -192,7 +192,8 @@ class RegistrationNode(Node):
         now = self._now()
         if self._measured is None:
             if now - self._since > self.params.move_timeout_s:
-                self._finish('no /ctr/joint_states received: is the driver running?')
+                self._finish(f'no {self.resolve_topic_name("ctr/joint_states")} received: is '
+                             'the driver running?')
             return
         if self._start is None:
             self._start = self.plan.start_near(self._measured)

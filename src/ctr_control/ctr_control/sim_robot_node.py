@@ -202,7 +202,8 @@ class SimRobotNode(Node):
             'rate_configured_hz': self.params.em_rate_hz, 'rate_in_window_hz': rate,
             'samples': self.em_samples})
         if self._joints_rx is None:
-            return [make_status('sim_robot', WARN, 'waiting for /sim/true_joint_states',
+            return [make_status('sim_robot', WARN, 'waiting for '
+                                f'{self.resolve_topic_name("sim/true_joint_states")}',
                                 values), tracker]
         age = self._now() - self._joints_rx
         if age > self.params.joint_timeout_s:

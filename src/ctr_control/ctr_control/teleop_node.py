@@ -335,7 +335,7 @@ class TeleopNode(Node):
         """Level and message of the control status: OK only while the goals are reached."""
         p = self.params
         if self.controller.command is None:
-            return WARN, 'waiting for /ctr/joint_states'
+            return WARN, f'waiting for {self.resolve_topic_name("ctr/joint_states")}'
         if self._joint_goal is not None:
             return WARN, 'joint-space motion (~/joint_goal): not following the master'
         if not self.controller.engaged:
@@ -351,7 +351,8 @@ class TeleopNode(Node):
         if off_for > p.tracking_warn_after_s:
             problems.append(f'tip {self.tip_error_m * 1e3:.2f} mm from the goal for '
                             f'{off_for:.0f} s (tolerance {p.tracking_tolerance * 1e3:.2f} mm)')
-        tip = ('tip error n/a (no /ctr/tip_measured)' if tip_stale else
+        tip_topic = self.resolve_topic_name('ctr/tip_measured')
+        tip = (f'tip error n/a (no {tip_topic})' if tip_stale else
                f'tip error {self.tip_error_m * 1e3:.2f} mm')
         if problems:
             return WARN, '; '.join(problems) + f'; {tip}'

@@ -250,6 +250,7 @@ class CanMotorDriverNode(LifecycleNode):
         if ok:
             self.driver.start()
             ok, message = self._wait_started()
+        self._log_driver_events()
         if not ok:
             return self._refuse_configure(message)
         self.get_logger().info('configured: drives operational and disabled '

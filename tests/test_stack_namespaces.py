@@ -1,0 +1,213 @@
+"""Two robots' stacks under two namespaces on one machine and one ROS domain do not cross.
+
+Two reduced stacks (haptic master, teleop, CAN driver with simulated amplifiers: the motion
+path) run under ``/robot_a`` (the bring-up file's ``namespace`` key) and ``/robot_b``
+(``ctr-bringup --namespace``). Robot B's master holds still (``trajectory: hold``) while robot
+A's traces its square, so each driver's joints show whose set points it follows. A bare
+``/ctr/joint_command`` publisher (the root namespace's name) reaches neither driver, a set
+point on ``/robot_a/ctr/joint_command`` reaches robot A's only, and each driver's last set
+point at the stop is its own teleop's final one.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import re
+import signal
+import subprocess
+import time
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+CONFIG = REPO_ROOT / 'config'
+NAMES = ['tube1_rotation', 'tube2_rotation', 'tube3_rotation', 'outer_translation',
+         'tube3_translation']
+
+pytestmark = pytest.mark.ros
+
+
+def bringup_file(path: Path, namespace_key: str = '', hold: bool = False) -> Path:
+    haptic = [str(CONFIG / 'haptic_sim.yaml')]
+    if hold:
+        overlay = path.with_name(path.stem + '_hold.yaml')
+        overlay.write_text('haptic_sim:\n  ros__parameters:\n    trajectory: hold\n')
+        haptic.append(str(overlay))
+    path.write_text(
+        (f'namespace: {namespace_key}\n' if namespace_key else '') +
+        'nodes:\n'
+        f'  - {{name: haptic_sim, executable: haptic_sim, params_files: {haptic}}}\n'
+        f'  - {{name: teleop, executable: teleop, params_file: {CONFIG / "teleop.yaml"}}}\n'
+        f'  - {{name: can_motor_driver, executable: can_motor_driver, '
+        f'params_file: {CONFIG / "can_motor_driver.yaml"}, stop_last: true, '
+        'lifecycle: true}\n')
+    return path
+
+
+class Stack:
+    """One ``ctr-bringup`` in a session of its own, output to a file."""
+
+    def __init__(self, args: list[str], env: dict, log: Path):
+        self.log = log
+        self._file = log.open('w')
+        self.process = subprocess.Popen(['ctr-bringup', *args], env=env, stdout=self._file,
+                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                        start_new_session=True)
+
+    def text(self) -> str:
+        return self.log.read_text(errors='replace')
+
+    def wait_for(self, pattern: str, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if re.search(pattern, self.text()):
+                return
+            if self.process.poll() is not None:
+                break
+            time.sleep(0.1)
+        self.kill()
+        pytest.fail(f'{pattern!r} not seen within {timeout_s} s; log:\n{self.text()[-4000:]}')
+
+    def stop(self) -> int:
+        self.process.send_signal(signal.SIGINT)
+        try:
+            code = self.process.wait(60)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            pytest.fail(f'ctr-bringup did not stop within 60 s:\n{self.text()[-4000:]}')
+        self._file.close()
+        return code
+
+    def kill(self) -> None:
+        try:
+            os.killpg(self.process.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        for pid in re.findall(r'started \w+ \(pid (\d+)\)', self.text()):
+            try:
+                os.kill(int(pid), signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+def span(samples, index):
+    values = [s[index] for s in samples]
+    return max(values) - min(values)
+
+
+def test_two_namespaced_stacks_do_not_cross(node_env, rclpy_context, tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+
+    file_a = bringup_file(tmp_path / 'a.yaml', namespace_key='/robot_a')
+    file_b = bringup_file(tmp_path / 'b.yaml', hold=True)
+    stacks = {}
+    try:
+        for key, args in (('a', ['--config', str(file_a)]),
+                          ('b', ['--config', str(file_b), '--namespace', '/robot_b'])):
+            stacks[key] = Stack(args, node_env, tmp_path / f'{key}.log')
+            stacks[key].wait_for(r'\[bringup\] can_motor_driver: driver: OK: running, drives '
+                                 'enabled', 150)
+        for key in 'ab':
+            assert f'[bringup] namespace /robot_{key}' in stacks[key].text()
+
+        node = rclpy.create_node('namespace_probe', context=rclpy_context)
+        executor = SingleThreadedExecutor(context=rclpy_context)
+        executor.add_node(node)
+        joints = {'a': [], 'b': []}
+        drivers = {}
+        for key in 'ab':
+            node.create_subscription(JointState, f'/robot_{key}/ctr/joint_states',
+                                     lambda m, k=key: joints[k].append(tuple(m.position)),
+                                     qos_profile_sensor_data)
+
+        def on_diagnostics(msg):
+            for status in msg.status:
+                for key in 'ab':
+                    if status.name == f'robot_{key}/can_motor_driver: driver':
+                        drivers[key] = (status.message,
+                                        {kv.key: kv.value for kv in status.values})
+        node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 50)
+
+        def spin(seconds, every=None):
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                if every is not None:
+                    every()
+                executor.spin_once(timeout_sec=0.01)
+
+        # the graph: each namespace's set points have one publisher (its teleop) and one
+        # subscriber (its driver); the root namespace's name has neither
+        end = time.monotonic() + 20.0
+        counts = None
+        while time.monotonic() < end:
+            counts = {key: (node.count_publishers(f'/robot_{key}/ctr/joint_command'),
+                            node.count_subscribers(f'/robot_{key}/ctr/joint_command'))
+                      for key in 'ab'}
+            if counts == {'a': (1, 1), 'b': (1, 1)}:
+                break
+            spin(0.1)
+        assert counts == {'a': (1, 1), 'b': (1, 1)}, counts
+        assert node.count_publishers('/ctr/joint_command') == 0
+        assert node.count_subscribers('/ctr/joint_command') == 0
+        assert node.count_publishers('/ctr/joint_states') == 0
+
+        # robot A follows its moving master, robot B its master that holds still
+        spin(2.0)                               # B's teleop converges on the held pose
+        joints['a'].clear()
+        joints['b'].clear()
+        spin(3.0)
+        assert len(joints['a']) > 20 and len(joints['b']) > 20, {
+            k: len(v) for k, v in joints.items()}
+        assert max(span(joints['a'], i) for i in range(3)) > 0.02      # rad: moving
+        assert max(span(joints['b'], i) for i in range(3)) < 2e-3      # rad: still
+        assert max(span(joints['b'], i) for i in (3, 4)) < 2e-5        # m
+        assert drivers.keys() == {'a', 'b'}, drivers
+        for key in 'ab':
+            message, values = drivers[key]
+            assert message == 'running, drives enabled', (key, message)
+            assert values['lifecycle_state'] == 'active'
+            assert values['commands_rejected'] == '0', (key, values)
+
+        # a set point the drivers refuse (a joint missing): on the bare root-namespace name it
+        # reaches neither; on /robot_a's it reaches robot A's driver only
+        bad = JointState(name=NAMES[:4], position=[0.0] * 4)
+        for topic, rejected in (('/ctr/joint_command', {'a': '0', 'b': '0'}),
+                                ('/robot_a/ctr/joint_command', {'a': 'more', 'b': '0'})):
+            publisher = node.create_publisher(JointState, topic, QoSProfile(depth=1))
+            spin(1.5, lambda p=publisher: p.publish(bad))
+            spin(2.5)                           # two diagnostics periods
+            node.destroy_publisher(publisher)
+            seen = {key: drivers[key][1]['commands_rejected'] for key in 'ab'}
+            for key in 'ab':
+                if rejected[key] == 'more':
+                    assert int(seen[key]) > 0, (topic, seen)
+                else:
+                    assert seen[key] == '0', (topic, seen)
+        executor.remove_node(node)
+        node.destroy_node()
+
+        codes = {key: stacks[key].stop() for key in 'ab'}
+    finally:
+        for stack in stacks.values():
+            if stack.process.poll() is None:
+                stack.kill()
+    finals = {}
+    for key in 'ab':
+        text = stacks[key].text()
+        assert codes[key] == 0, text[-4000:]
+        assert 'shutdown complete: drives disabled' in text, text[-4000:]
+        assert 'can_motor_driver: lifecycle deactivate done' in text, text[-4000:]
+        published = re.search(r'\[robot_\w\.teleop\]: final set point \(zero velocity\) '
+                              r'published, stamp (\d+\.\d+)', text)
+        received = re.search(r'\[robot_\w\.can_motor_driver\]: shutdown: last set point '
+                             r'received has stamp (\d+\.\d+)', text)
+        assert published and received, text[-4000:]
+        assert f'[robot_{key}.teleop]' in published.group(0)
+        assert received.group(1) == published.group(1), (key, received.group(0),
+                                                         published.group(0))
+        finals[key] = published.group(1)
+    assert finals['a'] != finals['b']
