@@ -80,3 +80,73 @@ def test_parameter_files_in_order_and_named_when_missing(tmp_path):
                     'params_files: [sim.yaml]}\n')
     with pytest.raises(BringupError, match='not both'):
         load_bringup(path)
+
+
+def test_shipped_bringup_marks_the_driver_as_the_lifecycle_node():
+    nodes, *_ = load_bringup(CONFIG / 'bringup.yaml')
+    assert [n.name for n in nodes if n.lifecycle] == ['can_motor_driver']
+    assert all(n.namespace == '' for n in nodes)          # the root namespace by default
+
+
+def test_lifecycle_must_be_a_boolean(tmp_path):
+    path = tmp_path / 'b.yaml'
+    path.write_text('nodes:\n  - {name: a, executable: a, lifecycle: 1}\n')
+    with pytest.raises(BringupError, match=r'nodes\[0\]\.lifecycle'):
+        load_bringup(path)
+
+
+def test_namespace_key_and_option_are_validated_and_normalised(tmp_path):
+    from ctr_control.bringup import with_namespace
+
+    path = tmp_path / 'b.yaml'
+    path.write_text('namespace: robot_a\nnodes:\n  - {name: a, executable: a}\n')
+    nodes, *_ = load_bringup(path)
+    assert nodes[0].namespace == '/robot_a'
+    assert with_namespace(nodes, '/robot_b/arm/')[0].namespace == '/robot_b/arm'
+    assert with_namespace(nodes, '/')[0].namespace == ''
+    path.write_text('namespace: 2robot\nnodes:\n  - {name: a, executable: a}\n')
+    with pytest.raises(BringupError, match=r'namespace: .2robot. is not a ROS namespace'):
+        load_bringup(path)
+    with pytest.raises(BringupError, match='--namespace'):
+        with_namespace(nodes, '/robot a')
+
+
+def test_namespaced_parameter_file_names_the_node_fully(tmp_path):
+    from ctr_control.bringup import _command, namespaced_params_file
+
+    source = tmp_path / 'teleop.yaml'
+    source.write_text('# teleop:\nteleop:\n  ros__parameters:\n    teleop: 1\n'
+                      'teleop_other:\n  ros__parameters: {}\n/**:\n  ros__parameters: {}\n')
+    out = tmp_path / 'out'
+    out.mkdir()
+    copy = namespaced_params_file(source, 'teleop', '/robot_a', out)
+    assert copy.read_text() == ('# teleop:\n/robot_a/teleop:\n  ros__parameters:\n'
+                                '    teleop: 1\nteleop_other:\n  ros__parameters: {}\n'
+                                '/**:\n  ros__parameters: {}\n')
+    assert source.read_text().startswith('# teleop:\nteleop:')       # the original is kept
+    # the node's command line: the namespace remap and the copied file
+    path = tmp_path / 'b.yaml'
+    path.write_text(f'namespace: /robot_a\nnodes:\n  - {{name: teleop, executable: python3, '
+                    f'params_file: {source}}}\n')
+    nodes, *_ = load_bringup(path)
+    command = _command(nodes[0], out)
+    assert command[1:] == ['--ros-args', '-r', '__node:=teleop', '-r', '__ns:=/robot_a',
+                           '--params-file', command[-1]]
+    assert Path(command[-1]).parent == out and Path(command[-1]) != copy
+
+
+def test_status_names_carry_a_non_root_namespace():
+    DiagnosticStatus = pytest.importorskip(
+        'diagnostic_msgs.msg', reason='needs the ROS messages: source env.sh').DiagnosticStatus
+    from ctr_common.diagnostics import namespace_prefix, own_statuses
+
+    assert namespace_prefix('/') == '' and namespace_prefix('/robot_a') == 'robot_a/'
+
+    def statuses():
+        return [DiagnosticStatus(name=n) for n in (
+            'can_motor_driver: driver', 'robot_a/can_motor_driver: driver',
+            'robot_b/can_motor_driver: driver', 'teleop')]
+    assert [s.name for s in own_statuses(statuses(), '')] == ['can_motor_driver: driver',
+                                                               'teleop']
+    assert [s.name for s in own_statuses(statuses(), 'robot_a/')] == [
+        'can_motor_driver: driver']
