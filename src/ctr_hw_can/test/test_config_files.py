@@ -50,8 +50,9 @@ def test_driver_file_matches_library_defaults():
     assert SEED002_OPERATING_LIMITS['z'] == (joints[3].position_min, joints[3].position_max)
     assert joints[4].position_min == pytest.approx(
         SEED002_OPERATING_LIMITS['z'][0] + SEED002_OPERATING_LIMITS['l_3'][0])
-    # Simulation on a shared 2-core machine: 250 Hz loop and relaxed timeouts.
-    assert config == DriverConfig(joints=joints, drives=drives, auto_enable=True,
+    # Simulation on a shared 2-core machine: 250 Hz loop and relaxed timeouts. A lifecycle
+    # node that ctr-bringup configures and activates: auto_enable off.
+    assert config == DriverConfig(joints=joints, drives=drives, auto_enable=False,
                                   motor_loop_rate_hz=250.0,
                                   command_timeout_s=0.1, heartbeat_timeout_s=1.0,
                                   feedback_timeout_s=0.2, master_heartbeat_timeout_s=2.0,
