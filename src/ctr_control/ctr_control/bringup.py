@@ -567,6 +567,8 @@ def _check_tracking(probe, spec: dict, supervisor, deadline) -> bool:
     probe.node.create_subscription(PoseStamped, spec['goal'], keep('goal'),
                                    qos_profile_sensor_data)
     within, hold = float(spec['within_m']), float(spec['hold_s'])
+    spec = dict(spec, actual=probe.node.resolve_topic_name(spec['actual']),
+                goal=probe.node.resolve_topic_name(spec['goal']))
     since = None
     best = float('inf')
     while time.monotonic() < deadline and not supervisor.should_stop():

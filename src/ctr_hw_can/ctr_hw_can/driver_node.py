@@ -311,6 +311,7 @@ class CanMotorDriverNode(LifecycleNode):
         ok, message = self.driver.enable()
         if ok:
             ok, message = self._wait_enabled()
+        self._log_driver_events()        # the executor (and its log timer) waited meanwhile
         if not ok:
             self._accepting = False
             self.driver.disable()
@@ -342,6 +343,7 @@ class CanMotorDriverNode(LifecycleNode):
         limit = time.monotonic() + cfg.shutdown_timeout_s + cfg.enable_timeout_s + 0.5
         while time.monotonic() < limit and self.runner.running:
             if self.driver.motion_stopped:
+                self._log_driver_events()
                 self.get_logger().info('inactive: drives ramped to zero and disabled')
                 return TransitionCallbackReturn.SUCCESS
             time.sleep(self.config.period_s)
