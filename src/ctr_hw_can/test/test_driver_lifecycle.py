@@ -39,7 +39,9 @@ TARGET = [0.2, -0.15, 0.1, 0.005, 0.01]
 
 @pytest.fixture(scope='module')
 def ros():
-    rclpy.init(domain_id=1 + (os.getpid() + 7) % 100)
+    # the session's own DDS domain (conftest.py): another stack on this machine publishes
+    # /ctr/joint_command on its domain and would drive these drives
+    rclpy.init(domain_id=int(os.environ['ROS_DOMAIN_ID']))
     yield
     rclpy.shutdown()
 
@@ -166,7 +168,9 @@ def test_each_transition_and_what_it_does_to_the_drives(ros):
         assert h.amp_states() == [co.DriveState.OPERATION_ENABLED] * 5
         assert h.spin_until(lambda: near(h.bank.true_positions(), TARGET),
                             every=lambda: h.command(TARGET)), h.bank.true_positions()
-        assert h.driver._diagnostics()[0].message == 'running, drives enabled'
+        status = h.driver._diagnostics()[0]
+        assert {kv.key: kv.value for kv in status.values}['lifecycle_state'] == 'active'
+        assert not status.message.startswith(('inactive', 'unconfigured')), status.message
 
         # deactivate: ramped to zero and disabled; set points ignored again
         assert h.change_state(Transition.TRANSITION_DEACTIVATE)
