@@ -328,60 +328,74 @@ class Supervisor:
                 if entry.lifecycle and not self.stop_requested.is_set():
                     self._bring_to_active(probe, entry.name, process)
 
-    def _call(self, probe, srv_type, service: str, request, process, timeout_s: float):
-        """Call ``service`` from the probe; None on a timeout or if ``process`` exited."""
+    def _call(self, probe, srv_type, service: str, request, process, timeout_s: float,
+              stoppable: bool = False):
+        """Call ``service`` from the probe; None on a timeout or if ``process`` exited.
+
+        ``stoppable``: also give up (None) once a stop is requested (while starting).
+        """
         client = probe.node.create_client(srv_type, service)
+
+        def give_up() -> bool:
+            return (time.monotonic() > deadline or process.poll() is not None
+                    or (stoppable and self.stop_requested.is_set()))
         try:
             deadline = time.monotonic() + timeout_s
             while not client.service_is_ready():
-                if time.monotonic() > deadline or process.poll() is not None:
+                if give_up():
                     return None
                 probe.spin_once(0.05)
             future = client.call_async(request)
             while not future.done():
-                if time.monotonic() > deadline or process.poll() is not None:
+                if give_up():
                     return None
                 probe.spin_once(0.05)
             return future.result()
         finally:
             probe.node.destroy_client(client)
 
-    def lifecycle_state(self, probe, name: str, process, timeout_s: float = 10.0) -> str | None:
+    def lifecycle_state(self, probe, name: str, process, timeout_s: float = 10.0,
+                        stoppable: bool = False) -> str | None:
         """Return the lifecycle state's label of node ``name`` (``<name>/get_state``)."""
         from lifecycle_msgs.srv import GetState
 
         response = self._call(probe, GetState, f'{name}/get_state', GetState.Request(),
-                              process, timeout_s)
+                              process, timeout_s, stoppable)
         return None if response is None else response.current_state.label
 
     def change_state(self, probe, name: str, process, transition: int,
-                     timeout_s: float = TRANSITION_TIMEOUT_S) -> bool | None:
+                     timeout_s: float = TRANSITION_TIMEOUT_S,
+                     stoppable: bool = False) -> bool | None:
         """Take ``transition`` (lifecycle_msgs/Transition id); None: no answer in time."""
         from lifecycle_msgs.msg import Transition
         from lifecycle_msgs.srv import ChangeState
 
         response = self._call(probe, ChangeState, f'{name}/change_state',
                               ChangeState.Request(transition=Transition(id=transition)),
-                              process, timeout_s)
+                              process, timeout_s, stoppable)
         return None if response is None else response.success
 
     def _bring_to_active(self, probe, name: str, process) -> None:
         """Configure (if unconfigured) and activate (if inactive) the lifecycle node ``name``."""
         from lifecycle_msgs.msg import Transition
 
-        state = self.lifecycle_state(probe, name, process, 30.0)
+        state = self.lifecycle_state(probe, name, process, 30.0, stoppable=True)
         for label, transition, word in (
                 ('unconfigured', Transition.TRANSITION_CONFIGURE, 'configure'),
                 ('inactive', Transition.TRANSITION_ACTIVATE, 'activate')):
             if state != label:
                 continue
             print(f'[bringup] {name}: lifecycle {word}', flush=True)
-            ok = self.change_state(probe, name, process, transition)
+            ok = self.change_state(probe, name, process, transition, stoppable=True)
+            if self.stop_requested.is_set():
+                return                          # stopping: stop() deactivates if needed
             state = self.lifecycle_state(probe, name, process)
             if not ok:
                 raise BringupError(f'node {name}: lifecycle {word} '
                                    f'{"refused" if ok is False else "not answered"} (now '
                                    f'{state or "unknown"}; its log says why)')
+        if self.stop_requested.is_set():
+            return
         if state != 'active':
             raise BringupError(f'node {name}: lifecycle state {state or "unknown"}, not active')
         print(f'[bringup] {name}: lifecycle active', flush=True)
