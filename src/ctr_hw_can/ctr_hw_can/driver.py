@@ -538,6 +538,23 @@ class MotorDriver:
                             or self.estop_latched or self.faults for d in self.drives))
 
     @property
+    def syncs_sent(self) -> int:
+        """Number of SYNCs sent so far (the number of the newest one)."""
+        with self._lock:
+            return self._syncs_sent
+
+    def motion_stopped_after(self, sync: int) -> bool:
+        """Tell whether :attr:`motion_stopped` holds on feedback newer than SYNC ``sync``.
+
+        Every started drive must have answered a SYNC at least two after ``sync`` (the
+        controlword sent with SYNC ``sync + 1`` is applied then, and its effect reported), so
+        that states read before a disable request cannot confirm it.
+        """
+        with self._lock:
+            return self.motion_stopped and all(d.answered_sync >= sync + 2
+                                               for d in self.drives if d.started)
+
+    @property
     def stopped(self) -> bool:
         """True once shutdown finished (or the driver never started)."""
         return self.phase in (Phase.STOPPED, Phase.IDLE)

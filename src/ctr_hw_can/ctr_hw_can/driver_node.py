@@ -338,11 +338,12 @@ class CanMotorDriverNode(LifecycleNode):
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Stop following set points, ramp to zero, disable; ERROR if the drives do not stop."""
         self._accepting = False
+        mark = self.driver.syncs_sent
         self.driver.disable()
         cfg = self.config
         limit = time.monotonic() + cfg.shutdown_timeout_s + cfg.enable_timeout_s + 0.5
         while time.monotonic() < limit and self.runner.running:
-            if self.driver.motion_stopped:
+            if self.driver.motion_stopped_after(mark):     # confirmed by fresh feedback
                 self._log_driver_events()
                 self.get_logger().info('inactive: drives ramped to zero and disabled')
                 return TransitionCallbackReturn.SUCCESS
