@@ -193,7 +193,8 @@ class CanMotorDriverNode(LifecycleNode):
         self._accepting = False              # set points followed only while active
         self.commands_ignored = 0            # set points received while not active
         self.commands_rejected_text = ''
-        self._last_command: JointState | None = None    # the newest accepted set point
+        self._last_command: JointState | None = None    # the newest set point received
+        self._last_command_note = ''                     # why it was not followed, if not
         self._loop_rate = RateWindow()
         # relative names: under a namespace (ctr-bringup --namespace) a second robot's stack
         # has its own; /diagnostics stays global (ROS convention)
@@ -412,7 +413,10 @@ class CanMotorDriverNode(LifecycleNode):
     # --- topics -----------------------------------------------------------------------------
 
     def _on_command(self, msg: JointState) -> None:
+        self._last_command = msg
+        self._last_command_note = ''
         if not self._accepting:
+            self._last_command_note = f' (ignored: node {self.lifecycle_state})'
             self.commands_ignored += 1
             self.get_logger().info(f'set point ignored: node is {self.lifecycle_state} (set '
                                    'points are followed only while active)',
@@ -420,8 +424,8 @@ class CanMotorDriverNode(LifecycleNode):
             return
         try:
             self.driver.set_named_command(msg.name, msg.position, msg.velocity)
-            self._last_command = msg
         except CommandError as error:
+            self._last_command_note = ' (rejected)'
             self.commands_rejected_text = str(error)
             self.get_logger().warning(f'joint command rejected: {error}',
                                       throttle_duration_sec=1.0)
@@ -619,7 +623,7 @@ class CanMotorDriverNode(LifecycleNode):
         speed = max((abs(v) for v in msg.velocity), default=0.0)
         self.get_logger().info(f'shutdown: last set point received has stamp '
                                f'{msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}, '
-                               f'largest velocity {speed:.3g}')
+                               f'largest velocity {speed:.3g}{self._last_command_note}')
 
     def _setup_sim_thread(self) -> None:
         """On the simulated amplifiers' thread: their priority (hardware's stand-in)."""
