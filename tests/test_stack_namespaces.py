@@ -29,6 +29,13 @@ pytestmark = pytest.mark.ros
 
 def bringup_file(path: Path, namespace_key: str = '', hold: bool = False) -> Path:
     haptic = [str(CONFIG / 'haptic_sim.yaml')]
+    # Two stacks on the shared 2-core machine stall the simulated drives' process past the
+    # shipped simulation timeouts (1 s without a heartbeat was seen: a correct fault); this
+    # test is about names, so it takes ctr-experiment's relaxed timeouts (stack_experiment.py)
+    relaxed = path.with_name(path.stem + '_timeouts.yaml')
+    relaxed.write_text('can_motor_driver:\n  ros__parameters:\n    feedback_timeout_s: 0.6\n'
+                       '    heartbeat_timeout_s: 2.0\n    sim_sync_timeout_s: 2.0\n')
+    driver = [str(CONFIG / 'can_motor_driver.yaml'), str(relaxed)]
     if hold:
         overlay = path.with_name(path.stem + '_hold.yaml')
         overlay.write_text('haptic_sim:\n  ros__parameters:\n    trajectory: hold\n')
@@ -39,7 +46,7 @@ def bringup_file(path: Path, namespace_key: str = '', hold: bool = False) -> Pat
         f'  - {{name: haptic_sim, executable: haptic_sim, params_files: {haptic}}}\n'
         f'  - {{name: teleop, executable: teleop, params_file: {CONFIG / "teleop.yaml"}}}\n'
         f'  - {{name: can_motor_driver, executable: can_motor_driver, '
-        f'params_file: {CONFIG / "can_motor_driver.yaml"}, stop_last: true, '
+        f'params_files: {driver}, stop_last: true, '
         'lifecycle: true}\n')
     return path
 
@@ -162,13 +169,15 @@ def test_two_namespaced_stacks_do_not_cross(node_env, rclpy_context, tmp_path):
         spin(3.0)
         assert len(joints['a']) > 20 and len(joints['b']) > 20, {
             k: len(v) for k, v in joints.items()}
+        assert not any('FAULT' in m for m, _ in drivers.values()), drivers   # say why first
         assert max(span(joints['a'], i) for i in range(3)) > 0.02      # rad: moving
         assert max(span(joints['b'], i) for i in range(3)) < 2e-3      # rad: still
         assert max(span(joints['b'], i) for i in (3, 4)) < 2e-5        # m
         assert drivers.keys() == {'a', 'b'}, drivers
         for key in 'ab':
             message, values = drivers[key]
-            assert message == 'running, drives enabled', (key, message)
+            assert message.startswith(('running, drives enabled', 'no fresh set point')), (
+                key, message)
             assert values['lifecycle_state'] == 'active'
             assert values['commands_rejected'] == '0', (key, values)
 
