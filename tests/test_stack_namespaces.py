@@ -125,6 +125,7 @@ def test_two_namespaced_stacks_do_not_cross(node_env, rclpy_context, tmp_path):
         executor = SingleThreadedExecutor(context=rclpy_context)
         executor.add_node(node)
         joints = {'a': [], 'b': []}
+        sent = {'a': set(), 'b': set()}       # stamps of each teleop's set points
         drivers = {}
         for key in 'ab':
             node.create_subscription(JointState, f'/robot_{key}/ctr/joint_states',
@@ -161,6 +162,12 @@ def test_two_namespaced_stacks_do_not_cross(node_env, rclpy_context, tmp_path):
         assert node.count_publishers('/ctr/joint_command') == 0
         assert node.count_subscribers('/ctr/joint_command') == 0
         assert node.count_publishers('/ctr/joint_states') == 0
+        for key in 'ab':                # from now on: each teleop's set points, by stamp
+            node.create_subscription(
+                JointState, f'/robot_{key}/ctr/joint_command',
+                lambda m, k=key: sent[k].add(f'{m.header.stamp.sec}.'
+                                             f'{m.header.stamp.nanosec:09d}'),
+                QoSProfile(depth=5000))
 
         # robot A follows its moving master, robot B its master that holds still
         spin(2.0)                               # B's teleop converges on the held pose
@@ -196,10 +203,15 @@ def test_two_namespaced_stacks_do_not_cross(node_env, rclpy_context, tmp_path):
                     assert int(seen[key]) > 0, (topic, seen)
                 else:
                     assert seen[key] == '0', (topic, seen)
+        # stop both, the probe still recording each teleop's set points (the final ones too)
+        for key in 'ab':
+            stacks[key].process.send_signal(signal.SIGINT)
+        end = time.monotonic() + 60.0
+        while time.monotonic() < end and any(s.process.poll() is None for s in stacks.values()):
+            executor.spin_once(timeout_sec=0.01)
+        codes = {key: stacks[key].stop() for key in 'ab'}     # reaped (already exited)
         executor.remove_node(node)
         node.destroy_node()
-
-        codes = {key: stacks[key].stop() for key in 'ab'}
     finally:
         for stack in stacks.values():
             if stack.process.poll() is None:
@@ -216,7 +228,12 @@ def test_two_namespaced_stacks_do_not_cross(node_env, rclpy_context, tmp_path):
                              r'received has stamp (\d+\.\d+)', text)
         assert published and received, text[-4000:]
         assert f'[robot_{key}.teleop]' in published.group(0)
-        assert received.group(1) == published.group(1), (key, received.group(0),
-                                                         published.group(0))
         finals[key] = published.group(1)
+        # the driver's last set point is one its own teleop sent, none of the other's
+        # (equal to teleop's final one is test_stack_shutdown.py's check: sent best effort
+        # just before teleop exits, it was seen lost under load here)
+        other = 'b' if key == 'a' else 'a'
+        assert received.group(1) in sent[key] | {published.group(1)}, (key, received.group(0))
+        assert received.group(1) not in sent[other], (key, received.group(0))
     assert finals['a'] != finals['b']
+    assert sent['a'] and sent['b'] and not sent['a'] & sent['b']
