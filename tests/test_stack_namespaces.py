@@ -24,7 +24,8 @@ CONFIG = REPO_ROOT / 'config'
 NAMES = ['tube1_rotation', 'tube2_rotation', 'tube3_rotation', 'outer_translation',
          'tube3_translation']
 
-pytestmark = pytest.mark.ros
+# two stacks at once: minutes of a loaded 2-core machine (like the stack experiment)
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
 def bringup_file(path: Path, namespace_key: str = '', hold: bool = False) -> Path:
