@@ -388,26 +388,31 @@ class CanMotorDriverNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _release(self, log_last_command: bool = False) -> None:
-        """Ramp to zero, disable the drives, stop the threads, close the buses (idempotent)."""
+        """Ramp to zero, disable the drives, stop the threads, close the buses (idempotent).
+
+        Also after a configure that failed half-way (a bus open, the motor loop not started).
+        """
         self._accepting = False
         if log_last_command:
             self._log_last_command()
-        if self.driver is None:
-            return
-        self.driver.request_shutdown()
-        limit = time.monotonic() + self.config.shutdown_timeout_s + \
-            self.config.enable_timeout_s + 0.5
-        while not self.driver.stopped and self.runner.running and time.monotonic() < limit:
-            time.sleep(self.config.period_s)
-        self.runner.stop()
-        if not self.driver.stopped:             # loop dead or drives not answering
-            self.driver.stop_now()
-        self._log_driver_events()
+        if self.driver is not None:
+            self.driver.request_shutdown()
+            limit = time.monotonic() + self.config.shutdown_timeout_s + \
+                self.config.enable_timeout_s + 0.5
+            while (self.runner is not None and self.runner.running
+                   and not self.driver.stopped and time.monotonic() < limit):
+                time.sleep(self.config.period_s)
+            if self.runner is not None:
+                self.runner.stop()
+            if not self.driver.stopped:             # loop dead or drives not answering
+                self.driver.stop_now()
+            self._log_driver_events()
         if self.bank is not None:
             self.bank.stop()
-            self.sim_bus.shutdown()
             self.torques.bank = None
-        self.bus.shutdown()
+        for bus in (self.sim_bus, self.bus):
+            if bus is not None:
+                bus.shutdown()
         self.bus = self.sim_bus = self.bank = self.driver = self.runner = None
 
     # --- topics -----------------------------------------------------------------------------
