@@ -297,6 +297,7 @@ class Supervisor:
         self.probe = None       # the DiagnosticsWatch given to start(): lifecycle calls
         self._stopped: set[str] = set()     # signalled once (stop() is idempotent)
         self._params_dir: Path | None = None   # namespaced copies of the parameter files
+        self._clients: dict[str, object] = {}   # service name -> the probe's client
 
     def should_stop(self) -> bool:
         """Return True once a stop was requested or a node has exited."""
@@ -332,48 +333,93 @@ class Supervisor:
               stoppable: bool = False):
         """Call ``service`` from the probe; None on a timeout or if ``process`` exited.
 
+        One client per service for the supervisor's life (a new client's first request can
+        be lost while discovery settles, even once the service reads as ready: seen here).
         ``stoppable``: also give up (None) once a stop is requested (while starting).
         """
-        client = probe.node.create_client(srv_type, service)
+        client = self._clients.get(service)
+        if client is None:
+            client = self._clients[service] = probe.node.create_client(srv_type, service)
 
         def give_up() -> bool:
             return (time.monotonic() > deadline or process.poll() is not None
                     or (stoppable and self.stop_requested.is_set()))
-        try:
-            deadline = time.monotonic() + timeout_s
-            while not client.service_is_ready():
-                if give_up():
-                    return None
-                probe.spin_once(0.05)
-            future = client.call_async(request)
-            while not future.done():
-                if give_up():
-                    return None
-                probe.spin_once(0.05)
-            return future.result()
-        finally:
-            probe.node.destroy_client(client)
+        deadline = time.monotonic() + timeout_s
+        while not client.service_is_ready():
+            if give_up():
+                return None
+            probe.spin_once(0.05)
+        future = client.call_async(request)
+        while not future.done():
+            if give_up():
+                client.remove_pending_request(future)
+                return None
+            probe.spin_once(0.05)
+        return future.result()
 
     def lifecycle_state(self, probe, name: str, process, timeout_s: float = 10.0,
                         stoppable: bool = False) -> str | None:
-        """Return the lifecycle state's label of node ``name`` (``<name>/get_state``)."""
+        """Return the lifecycle state's label of node ``name`` (``<name>/get_state``).
+
+        Asked again every 2 s until ``timeout_s`` (a request can be lost; asking is harmless);
+        None when the node did not answer (busy in a transition, or gone).
+        """
         from lifecycle_msgs.srv import GetState
 
-        response = self._call(probe, GetState, f'{name}/get_state', GetState.Request(),
-                              process, timeout_s, stoppable)
-        return None if response is None else response.current_state.label
+        deadline = time.monotonic() + timeout_s
+        while True:
+            response = self._call(probe, GetState, f'{name}/get_state', GetState.Request(),
+                                  process, min(2.0, max(0.1, deadline - time.monotonic())),
+                                  stoppable)
+            if response is not None:
+                return response.current_state.label
+            if time.monotonic() >= deadline or process.poll() is not None or (
+                    stoppable and self.stop_requested.is_set()):
+                return None
+
+    # (start, in transition, goal) state of each transition the supervisor takes
+    TRANSITION_STATES = {1: ('unconfigured', 'configuring', 'inactive'),      # configure
+                         3: ('inactive', 'activating', 'active'),             # activate
+                         4: ('active', 'deactivating', 'inactive')}           # deactivate
 
     def change_state(self, probe, name: str, process, transition: int,
                      timeout_s: float = TRANSITION_TIMEOUT_S,
                      stoppable: bool = False) -> bool | None:
-        """Take ``transition`` (lifecycle_msgs/Transition id); None: no answer in time."""
+        """Take ``transition`` (lifecycle_msgs/Transition id); None: no answer in time.
+
+        Without an answer within 5 s the node's state decides: the goal state is success,
+        the transition's own state (or no answer: the node is busy in it) means wait, the
+        start state means the request was lost: sent again (at most 3 times).
+        """
         from lifecycle_msgs.msg import Transition
         from lifecycle_msgs.srv import ChangeState
 
-        response = self._call(probe, ChangeState, f'{name}/change_state',
-                              ChangeState.Request(transition=Transition(id=transition)),
-                              process, timeout_s, stoppable)
-        return None if response is None else response.success
+        start, during, goal = self.TRANSITION_STATES[transition]
+        request = ChangeState.Request(transition=Transition(id=transition))
+        deadline = time.monotonic() + timeout_s
+        sends = 0
+        while time.monotonic() < deadline and process.poll() is None:
+            if stoppable and self.stop_requested.is_set():
+                return None
+            if sends < 3:
+                sends += 1
+                response = self._call(probe, ChangeState, f'{name}/change_state', request,
+                                      process, min(5.0, deadline - time.monotonic()),
+                                      stoppable)
+                if response is not None and response.success:
+                    return True
+            state = self.lifecycle_state(probe, name, process, 2.0, stoppable)
+            if state == goal:
+                return True
+            if response is not None and not response.success and state != during:
+                return False                    # refused (the node logged why)
+            if state == start and sends < 3:
+                print(f'[bringup] {name}: no answer to the transition, still {start}: '
+                      'sending it again', flush=True)
+                continue
+            sends = 3                           # in the transition, or busy: wait for it
+            probe.spin_once(0.1)
+        return None
 
     def _bring_to_active(self, probe, name: str, process) -> None:
         """Configure (if unconfigured) and activate (if inactive) the lifecycle node ``name``."""

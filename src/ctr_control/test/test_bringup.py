@@ -150,3 +150,49 @@ def test_status_names_carry_a_non_root_namespace():
                                                                'teleop']
     assert [s.name for s in own_statuses(statuses(), 'robot_a/')] == [
         'can_motor_driver: driver']
+
+
+class _Reply:
+    def __init__(self, success=None, label=None):
+        self.success = success
+        self.current_state = type('State', (), {'label': label})()
+
+
+class _Running:
+    def poll(self):
+        return None
+
+
+class _Probe:
+    def spin_once(self, _timeout):
+        pass
+
+
+@pytest.mark.parametrize('replies, expected, sends', [
+    # the first request lost (no answer, the node still unconfigured): sent again, done
+    ([None, 'unconfigured', True], True, 2),
+    # the answer lost, the node reached the goal: done, not sent again
+    ([None, 'inactive'], True, 1),
+    # refused: the node back to unconfigured; not sent again
+    ([False, 'unconfigured'], False, 1),
+    # busy in the transition (no answer to get_state either), then done
+    ([None, None, 'configuring', 'inactive'], True, 1),
+])
+def test_lifecycle_transition_survives_a_lost_request(replies, expected, sends, monkeypatch):
+    pytest.importorskip('lifecycle_msgs.srv', reason='needs lifecycle_msgs: source env.sh')
+    from ctr_control.bringup import Supervisor
+
+    supervisor = Supervisor([])
+    queue = list(replies)
+    sent = []
+
+    def fake_call(probe, srv_type, service, request, process, timeout_s, stoppable=False):
+        value = queue.pop(0) if queue else 'inactive'
+        if service.endswith('change_state'):
+            sent.append(service)
+            return None if value is None else _Reply(success=value)
+        return None if value is None else _Reply(label=value)
+    monkeypatch.setattr(supervisor, '_call', fake_call)
+    assert supervisor.change_state(_Probe(), 'driver', _Running(), 1, timeout_s=30.0) \
+        is expected
+    assert len(sent) == sends
