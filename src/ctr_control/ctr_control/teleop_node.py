@@ -125,16 +125,16 @@ class TeleopNode(Node):
         self.rejected_models = 0
         self.stats = LoopStatistics(1.0 / p.rate_hz)
         self._command = JointState(name=self.joint_names)
-        self.command_pub = self.create_publisher(JointState, '/ctr/joint_command', COMMAND_QOS)
-        self.create_subscription(JointState, '/ctr/joint_states', self._on_joints,
+        self.command_pub = self.create_publisher(JointState, 'ctr/joint_command', COMMAND_QOS)
+        self.create_subscription(JointState, 'ctr/joint_states', self._on_joints,
                                  qos_profile_sensor_data)
-        self.create_subscription(FourierModelMsg, '/ctr/kinematic_model', self._on_model,
+        self.create_subscription(FourierModelMsg, 'ctr/kinematic_model', self._on_model,
                                  MODEL_QOS)
-        self.create_subscription(PoseStamped, '/haptic/measured_cp', self._on_haptic,
+        self.create_subscription(PoseStamped, 'haptic/measured_cp', self._on_haptic,
                                  qos_profile_sensor_data)
         # The measured (registered, filtered) tip against the goal of its instant: how well
         # the loop really tracks, which the IK residual (model space) cannot tell.
-        self.create_subscription(PoseStamped, '/ctr/tip_measured', self._on_tip,
+        self.create_subscription(PoseStamped, 'ctr/tip_measured', self._on_tip,
                                  qos_profile_sensor_data)
         self._goals: deque[tuple[float, np.ndarray]] = deque(maxlen=512)
         self.tip_error_m = float('nan')
@@ -349,7 +349,7 @@ class TeleopNode(Node):
         """Level and message of the control status: OK only while the goals are reached."""
         p = self.params
         if self.controller.command is None:
-            return WARN, 'waiting for /ctr/joint_states'
+            return WARN, f'waiting for {self.resolve_topic_name("ctr/joint_states")}'
         if self._joint_goal is not None:
             return WARN, 'joint-space motion (~/joint_goal): not following the master'
         if not self.controller.engaged:
@@ -365,7 +365,8 @@ class TeleopNode(Node):
         if off_for > p.tracking_warn_after_s:
             problems.append(f'tip {self.tip_error_m * 1e3:.2f} mm from the goal for '
                             f'{off_for:.0f} s (tolerance {p.tracking_tolerance * 1e3:.2f} mm)')
-        tip = ('tip error n/a (no /ctr/tip_measured)' if tip_stale else
+        tip_topic = self.resolve_topic_name('ctr/tip_measured')
+        tip = (f'tip error n/a (no {tip_topic})' if tip_stale else
                f'tip error {self.tip_error_m * 1e3:.2f} mm')
         if problems:
             return WARN, '; '.join(problems) + f'; {tip}'

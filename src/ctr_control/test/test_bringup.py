@@ -19,7 +19,8 @@ def test_shipped_bringup_lists_the_loop_with_the_driver_last():
     assert set(diagnostics_ok) <= set(names)
     kinds = {c.kind for c in checks}
     assert kinds == {'topic', 'service'}
-    assert tracking == {'actual': '/sim/tip_pose', 'goal': '/haptic/measured_cp',
+    # relative names: /sim/tip_pose and /haptic/measured_cp in the root namespace
+    assert tracking == {'actual': 'sim/tip_pose', 'goal': 'haptic/measured_cp',
                         'within_m': 0.005, 'hold_s': 3.0}
 
 
@@ -79,3 +80,119 @@ def test_parameter_files_in_order_and_named_when_missing(tmp_path):
                     'params_files: [sim.yaml]}\n')
     with pytest.raises(BringupError, match='not both'):
         load_bringup(path)
+
+
+def test_shipped_bringup_marks_the_driver_as_the_lifecycle_node():
+    nodes, *_ = load_bringup(CONFIG / 'bringup.yaml')
+    assert [n.name for n in nodes if n.lifecycle] == ['can_motor_driver']
+    assert all(n.namespace == '' for n in nodes)          # the root namespace by default
+
+
+def test_lifecycle_must_be_a_boolean(tmp_path):
+    path = tmp_path / 'b.yaml'
+    path.write_text('nodes:\n  - {name: a, executable: a, lifecycle: 1}\n')
+    with pytest.raises(BringupError, match=r'nodes\[0\]\.lifecycle'):
+        load_bringup(path)
+
+
+def test_namespace_key_and_option_are_validated_and_normalised(tmp_path):
+    from ctr_control.bringup import with_namespace
+
+    path = tmp_path / 'b.yaml'
+    path.write_text('namespace: robot_a\nnodes:\n  - {name: a, executable: a}\n')
+    nodes, *_ = load_bringup(path)
+    assert nodes[0].namespace == '/robot_a'
+    assert with_namespace(nodes, '/robot_b/arm/')[0].namespace == '/robot_b/arm'
+    assert with_namespace(nodes, '/')[0].namespace == ''
+    path.write_text('namespace: 2robot\nnodes:\n  - {name: a, executable: a}\n')
+    with pytest.raises(BringupError, match=r'namespace: .2robot. is not a ROS namespace'):
+        load_bringup(path)
+    with pytest.raises(BringupError, match='--namespace'):
+        with_namespace(nodes, '/robot a')
+
+
+def test_namespaced_parameter_file_names_the_node_fully(tmp_path):
+    from ctr_control.bringup import _command, namespaced_params_file
+
+    source = tmp_path / 'teleop.yaml'
+    source.write_text('# teleop:\nteleop:\n  ros__parameters:\n    teleop: 1\n'
+                      'teleop_other:\n  ros__parameters: {}\n/**:\n  ros__parameters: {}\n')
+    out = tmp_path / 'out'
+    out.mkdir()
+    copy = namespaced_params_file(source, 'teleop', '/robot_a', out)
+    assert copy.read_text() == ('# teleop:\n/robot_a/teleop:\n  ros__parameters:\n'
+                                '    teleop: 1\nteleop_other:\n  ros__parameters: {}\n'
+                                '/**:\n  ros__parameters: {}\n')
+    assert source.read_text().startswith('# teleop:\nteleop:')       # the original is kept
+    # the node's command line: the namespace remap and the copied file
+    path = tmp_path / 'b.yaml'
+    path.write_text(f'namespace: /robot_a\nnodes:\n  - {{name: teleop, executable: python3, '
+                    f'params_file: {source}}}\n')
+    nodes, *_ = load_bringup(path)
+    command = _command(nodes[0], out)
+    assert command[1:] == ['--ros-args', '-r', '__node:=teleop', '-r', '__ns:=/robot_a',
+                           '--params-file', command[-1]]
+    assert Path(command[-1]).parent == out and Path(command[-1]) != copy
+
+
+def test_status_names_carry_a_non_root_namespace():
+    DiagnosticStatus = pytest.importorskip(
+        'diagnostic_msgs.msg', reason='needs the ROS messages: source env.sh').DiagnosticStatus
+    from ctr_common.diagnostics import namespace_prefix, own_statuses
+
+    assert namespace_prefix('/') == '' and namespace_prefix('/robot_a') == 'robot_a/'
+
+    def statuses():
+        return [DiagnosticStatus(name=n) for n in (
+            'can_motor_driver: driver', 'robot_a/can_motor_driver: driver',
+            'robot_b/can_motor_driver: driver', 'teleop')]
+    assert [s.name for s in own_statuses(statuses(), '')] == ['can_motor_driver: driver',
+                                                               'teleop']
+    assert [s.name for s in own_statuses(statuses(), 'robot_a/')] == [
+        'can_motor_driver: driver']
+
+
+class _Reply:
+    def __init__(self, success=None, label=None):
+        self.success = success
+        self.current_state = type('State', (), {'label': label})()
+
+
+class _Running:
+    def poll(self):
+        return None
+
+
+class _Probe:
+    def spin_once(self, _timeout):
+        pass
+
+
+@pytest.mark.parametrize('replies, expected, sends', [
+    # the first request lost (no answer, the node still unconfigured): sent again, done
+    ([None, 'unconfigured', True], True, 2),
+    # the answer lost, the node reached the goal: done, not sent again
+    ([None, 'inactive'], True, 1),
+    # refused: the node back to unconfigured; not sent again
+    ([False, 'unconfigured'], False, 1),
+    # busy in the transition (no answer to get_state either), then done
+    ([None, None, 'configuring', 'inactive'], True, 1),
+])
+def test_lifecycle_transition_survives_a_lost_request(replies, expected, sends, monkeypatch):
+    pytest.importorskip('lifecycle_msgs.srv', reason='needs lifecycle_msgs: source env.sh')
+    from ctr_control.bringup import Supervisor
+
+    supervisor = Supervisor([])
+    queue = list(replies)
+    sent = []
+
+    def fake_call(probe, srv_type, service, request, process, timeout_s, stoppable=False):
+        value = queue.pop(0) if queue else 'inactive'
+        if service.endswith('change_state'):
+            sent.append(service)
+            return None if value is None else _Reply(success=value)
+        return None if value is None else _Reply(label=value)
+    monkeypatch.setattr(supervisor, '_call', fake_call)
+    assert supervisor.change_state(_Probe(), 'driver', _Running(), 1, timeout_s=30.0) \
+        is expected
+    assert len(sent) == sends

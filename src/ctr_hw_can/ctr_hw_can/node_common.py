@@ -49,42 +49,47 @@ def joint_state(names, positions, velocities, stamp, efforts=()) -> JointState:
 
 
 class BaseTorqueInput:
-    """Feed ``/sim/base_torques`` to the simulated drives' load torque.
+    """Feed ``sim/base_torques`` to the simulated drives' load torque.
 
     sensor_msgs/JointState, effort by joint name (N m); absent or stale input leaves the load
-    at 0 (a note in the diagnostics, not a fault).
+    at 0 (a note in the diagnostics, not a fault). ``bank``: the simulated drives, while the
+    node is configured (None otherwise: input dropped).
     """
 
-    def __init__(self, node, bank, joints, stale_after_s: float = 0.5):
-        self.bank = bank
+    def __init__(self, node, joints, stale_after_s: float = 0.5):
+        self.bank = None
         self.node_of = {j.name: j.node_id for j in joints}
         self.stale_after_s = stale_after_s
         self.last = None
         self.rejected = ''
-        node.create_subscription(JointState, '/sim/base_torques', self._on_torques,
-                                 qos_profile_sensor_data)
+        self.topic = node.create_subscription(JointState, 'sim/base_torques', self._on_torques,
+                                              qos_profile_sensor_data).topic_name
 
     def _on_torques(self, msg: JointState) -> None:
         if len(msg.name) != len(msg.effort):
             self.rejected = (f'{len(msg.name)} names but {len(msg.effort)} efforts: '
                              'message ignored')
             return
+        bank = self.bank
+        if bank is None:
+            return
         loads = {}
         for name, effort in zip(msg.name, msg.effort):
             if name in self.node_of and math.isfinite(effort):
                 loads[self.node_of[name]] = effort
-        self.bank.set_loads(loads)
+        bank.set_loads(loads)
         self.last = time.monotonic()
 
     def status_note(self) -> str:
         """Say whether the load torques are live (for the diagnostics)."""
         if self.last is None:
-            return 'no /sim/base_torques received: load torque 0'
+            return f'no {self.topic} received: load torque 0'
         age = time.monotonic() - self.last
         if age > self.stale_after_s:
-            self.bank.set_loads({n: 0.0 for n in self.node_of.values()})
-            return f'/sim/base_torques {age:.1f} s old: load torque 0'
-        return 'load torques from /sim/base_torques' + (
+            if self.bank is not None:
+                self.bank.set_loads({n: 0.0 for n in self.node_of.values()})
+            return f'{self.topic} {age:.1f} s old: load torque 0'
+        return f'load torques from {self.topic}' + (
             f' (last rejected: {self.rejected})' if self.rejected else '')
 
 
