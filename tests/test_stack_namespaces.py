@@ -10,14 +10,13 @@ point at the stop is its own teleop's final one.
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 import re
 import signal
-import subprocess
 import time
 
 import pytest
+from stack_process import StackProcess
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 CONFIG = REPO_ROOT / 'config'
@@ -52,52 +51,6 @@ def bringup_file(path: Path, namespace_key: str = '', hold: bool = False) -> Pat
     return path
 
 
-class Stack:
-    """One ``ctr-bringup`` in a session of its own, output to a file."""
-
-    def __init__(self, args: list[str], env: dict, log: Path):
-        self.log = log
-        self._file = log.open('w')
-        self.process = subprocess.Popen(['ctr-bringup', *args], env=env, stdout=self._file,
-                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                        start_new_session=True)
-
-    def text(self) -> str:
-        return self.log.read_text(errors='replace')
-
-    def wait_for(self, pattern: str, timeout_s: float) -> None:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if re.search(pattern, self.text()):
-                return
-            if self.process.poll() is not None:
-                break
-            time.sleep(0.1)
-        self.kill()
-        pytest.fail(f'{pattern!r} not seen within {timeout_s} s; log:\n{self.text()[-4000:]}')
-
-    def stop(self) -> int:
-        self.process.send_signal(signal.SIGINT)
-        try:
-            code = self.process.wait(60)
-        except subprocess.TimeoutExpired:
-            self.kill()
-            pytest.fail(f'ctr-bringup did not stop within 60 s:\n{self.text()[-4000:]}')
-        self._file.close()
-        return code
-
-    def kill(self) -> None:
-        try:
-            os.killpg(self.process.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        for pid in re.findall(r'started \w+ \(pid (\d+)\)', self.text()):
-            try:
-                os.kill(int(pid), signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-
-
 def span(samples, index):
     values = [s[index] for s in samples]
     return max(values) - min(values)
@@ -116,7 +69,7 @@ def test_two_namespaced_stacks_do_not_cross(node_env, rclpy_context, tmp_path):
     try:
         for key, args in (('a', ['--config', str(file_a)]),
                           ('b', ['--config', str(file_b), '--namespace', '/robot_b'])):
-            stacks[key] = Stack(args, node_env, tmp_path / f'{key}.log')
+            stacks[key] = StackProcess(args, node_env, tmp_path / f'{key}.log')
             stacks[key].wait_for(r'\[bringup\] can_motor_driver: driver: OK: running, drives '
                                  'enabled', 150)
         for key in 'ab':

@@ -18,12 +18,12 @@ from __future__ import annotations
 import os
 from pathlib import Path
 import re
-import shutil
 import signal
 import subprocess
 import time
 
 import pytest
+from stack_process import StackProcess
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 CONFIG = REPO_ROOT / 'config'
@@ -50,32 +50,11 @@ def reduced_bringup(tmp_path_factory):
     return path
 
 
-class Stack:
-    """One ``ctr-bringup`` run in a session (process group) of its own, output to a file."""
+class Stack(StackProcess):
+    """The reduced stack of ``reduced_bringup``."""
 
     def __init__(self, config: Path, env: dict, log: Path):
-        self.log = log
-        self._file = log.open('w')
-        self.process = subprocess.Popen(['ctr-bringup', '--config', str(config)], env=env,
-                                        stdout=self._file, stderr=subprocess.STDOUT,
-                                        stdin=subprocess.DEVNULL, start_new_session=True)
-
-    def text(self) -> str:
-        return self.log.read_text(errors='replace')
-
-    def wait_for(self, pattern: str, timeout_s: float) -> re.Match:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            match = re.search(pattern, self.text())
-            if match:
-                return match
-            if self.process.poll() is not None:
-                break
-            time.sleep(0.1)
-        stacks = self.dump_stacks()
-        self.kill()
-        pytest.fail(f'{pattern!r} not seen within {timeout_s} s; log:\n{self.text()[-3000:]}'
-                    f'{stacks}')
+        super().__init__(['--config', str(config)], env, log)
 
     def wait_running(self) -> dict[str, int]:
         """Wait until every node is up and teleop commands the drives; return node pids."""
@@ -85,42 +64,6 @@ class Stack:
         self.wait_for(r'\[bringup\] teleop: OK: tracking the master', 30)
         return {name: int(pid) for name, pid in
                 re.findall(r'\[bringup\] started (\w+) \(pid (\d+)\)', self.text())}
-
-    def wait_exit(self, timeout_s: float = 60.0) -> int:
-        try:
-            code = self.process.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            stacks = self.dump_stacks()
-            self.kill()
-            pytest.fail(f'ctr-bringup did not stop within {timeout_s} s:\n{self.text()[-3000:]}'
-                        f'{stacks}')
-        self._file.close()
-        return code
-
-    def dump_stacks(self) -> str:
-        """Every process's Python and native stacks (py-spy, when installed): why it hangs."""
-        py_spy = shutil.which('py-spy')
-        if py_spy is None:
-            return '\n(py-spy not installed: no stack dumps)'
-        pids = [self.process.pid] + [int(p) for p in
-                                     re.findall(r'started \w+ \(pid (\d+)\)', self.text())]
-        dumps = []
-        for pid in pids:
-            result = subprocess.run([py_spy, 'dump', '--native', '--pid', str(pid)],
-                                    capture_output=True, text=True, timeout=60)
-            dumps.append(f'--- pid {pid}\n{result.stdout}{result.stderr}')
-        return '\nstacks:\n' + '\n'.join(dumps)
-
-    def kill(self) -> None:
-        try:
-            os.killpg(self.process.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        for pid in re.findall(r'started \w+ \(pid (\d+)\)', self.text()):
-            try:
-                os.kill(int(pid), signal.SIGKILL)
-            except ProcessLookupError:
-                pass
 
 
 def assert_clean_stop(text: str, final_set_point_reached: bool = True) -> None:
