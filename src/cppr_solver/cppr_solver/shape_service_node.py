@@ -199,8 +199,8 @@ class CpprShapeServiceNode(Node):
                   'last_message': self.last_message}
         if self._times:
             stats = summarize(list(self._times))
-            values.update({'solve_median_ms': stats.median * 1e3,
-                           'solve_p99_ms': stats.p99 * 1e3, 'solve_max_ms': stats.max * 1e3})
+            values.update({'solve_median_s': stats.median, 'solve_p99_s': stats.p99,
+                           'solve_max_s': stats.max})
         if self.failed:
             level, message = WARN, f'{self.failed} request(s) did not converge'
         else:

@@ -115,7 +115,7 @@ def test_service_answers_refuses_bad_requests_and_keeps_serving(ros):
             v['rejected'] == '4' for v in service_statuses()), 5.0)
         values = service_statuses()[-1]
         assert values['case'] == 'case1' and values['requests'] == '7'
-        assert float(values['solve_median_ms']) > 0
+        assert float(values['solve_median_s']) > 0
 
         # A bug inside the solve is an internal error, not an invalid request; it keeps serving.
         def broken_solve(*_args, **_kwargs):

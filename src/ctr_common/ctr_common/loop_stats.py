@@ -1,9 +1,40 @@
-"""Statistics of a periodic (deadline) loop: period, duration, overruns (no rclpy)."""
+"""Statistics of a periodic (deadline) loop: period, duration, overruns (no rclpy).
+
+One type for every loop of the stack (teleop, the haptic master, the CAN motor loop) and one
+set of diagnostics keys, in SI units (:meth:`LoopSummary.diagnostics`).
+"""
 from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+import math
+import threading
 
 import numpy as np
 
-from ctr_models.timing import summarize
+
+@dataclass(frozen=True)
+class LoopSummary:
+    """A loop's counters and its recent periods and durations (seconds)."""
+
+    configured_rate_hz: float
+    achieved_rate_hz: float         # cycles over the time since the first one (NaN: < 2)
+    cycles: int
+    overruns: int                   # cycles longer than the period, plus missed slots
+    late_starts: int                # cycles that started more than half a period late
+    period_window: int              # how many recent cycles the figures below cover
+    period_median_s: float
+    period_p99_s: float
+    period_max_s: float
+    duration_median_s: float        # the work of a cycle
+    duration_p99_s: float
+    duration_max_s: float
+
+    def diagnostics(self) -> dict[str, float]:
+        """Return the stack's diagnostics keys of a loop (``rate_configured_hz``, ...)."""
+        out = asdict(self)
+        out['rate_configured_hz'] = out.pop('configured_rate_hz')
+        out['rate_achieved_hz'] = out.pop('achieved_rate_hz')
+        return out
 
 
 class LoopStatistics:
@@ -11,9 +42,10 @@ class LoopStatistics:
 
     ``record(start_s, end_s)`` is called once a cycle with the cycle's start and
     end times (any monotonic clock, seconds). An overrun is a cycle whose work
-    took longer than the period; a late start is a cycle that started more than
-    half a period after its nominal time. Samples live in fixed ring buffers, so
-    recording allocates nothing.
+    took longer than the period, or a deadline slot the loop skipped
+    (``add_missed``); a late start is a cycle that started more than half a period
+    after its nominal time. Samples live in fixed ring buffers, so recording
+    allocates nothing; recording and reading may happen on different threads.
     """
 
     def __init__(self, period_s: float, window: int = 4096):
@@ -26,40 +58,51 @@ class LoopStatistics:
         self.cycles = 0
         self.overruns = 0
         self.late_starts = 0
+        self._first_start: float | None = None
         self._last_start: float | None = None
+        self._lock = threading.Lock()
 
     def record(self, start_s: float, end_s: float) -> None:
         """Record one cycle."""
         duration = end_s - start_s
-        i = self.cycles % self._window
-        self._durations[i] = duration
-        if self._last_start is not None:
-            period = start_s - self._last_start
-            self._periods[i] = period
-            if period > 1.5 * self.period_s:
-                self.late_starts += 1
-        else:
-            self._periods[i] = self.period_s
-        if duration > self.period_s:
-            self.overruns += 1
-        self._last_start = start_s
-        self.cycles += 1
+        with self._lock:
+            i = self.cycles % self._window
+            self._durations[i] = duration
+            if self._last_start is not None:
+                period = start_s - self._last_start
+                self._periods[i] = period
+                if period > 1.5 * self.period_s:
+                    self.late_starts += 1
+            else:
+                self._periods[i] = self.period_s
+                self._first_start = start_s
+            if duration > self.period_s:
+                self.overruns += 1
+            self._last_start = start_s
+            self.cycles += 1
 
-    def summary(self) -> dict[str, float]:
-        """Return counts and median/p99/max of recent durations and periods (s)."""
-        n = min(self.cycles, self._window)
-        out: dict[str, float] = {'cycles': self.cycles, 'overruns': self.overruns,
-                                 'late_starts': self.late_starts,
-                                 'period_target_s': self.period_s,
-                                 'period_window': self._window}
-        if n == 0:
-            return out
-        for label, buf in (('duration', self._durations), ('period', self._periods)):
-            stats = summarize(buf[:n])
-            out[f'{label}_median_s'] = stats.median
-            out[f'{label}_p99_s'] = stats.p99
-            out[f'{label}_max_s'] = stats.max
-        return out
+    def add_missed(self, slots: int) -> None:
+        """Count ``slots`` skipped deadlines as overruns."""
+        with self._lock:
+            self.overruns += slots
+
+    def summary(self) -> LoopSummary:
+        """Return the counters and median/p99/max of the recent periods and durations."""
+        with self._lock:
+            n = min(self.cycles, self._window)
+            durations, periods = self._durations[:n].copy(), self._periods[:n].copy()
+            cycles, overruns, late = self.cycles, self.overruns, self.late_starts
+            elapsed = (self._last_start - self._first_start) if cycles > 1 else 0.0
+
+        def stats(values):
+            if values.size == 0:
+                return math.nan, math.nan, math.nan
+            return (float(np.median(values)), float(np.percentile(values, 99)),
+                    float(values.max()))
+        return LoopSummary(1.0 / self.period_s,
+                           (cycles - 1) / elapsed if elapsed > 0 else math.nan,
+                           cycles, overruns, late, self._window, *stats(periods),
+                           *stats(durations))
 
 
 class RateWindow:

@@ -12,12 +12,13 @@ def test_overruns_and_late_starts_counted():
     durations = [0.0002, 0.0015, 0.0003, 0.0002, 0.0002]   # the 2nd overruns
     for start, duration in zip(starts, durations):
         stats.record(start, start + duration)
-    summary = stats.summary()
+    summary = stats.summary().diagnostics()
     assert summary['cycles'] == 5
     assert summary['overruns'] == 1
     assert summary['late_starts'] == 1
     assert summary['duration_max_s'] == pytest.approx(0.0015)
     assert summary['period_max_s'] == pytest.approx(0.0025)
+    assert summary['rate_configured_hz'] == pytest.approx(1000.0)
 
 
 def test_ring_buffer_keeps_recent_window_only():
@@ -25,8 +26,8 @@ def test_ring_buffer_keeps_recent_window_only():
     for i in range(10):
         stats.record(float(i), float(i) + (5.0 if i == 0 else 0.1))
     summary = stats.summary()
-    assert summary['cycles'] == 10 and summary['overruns'] == 1
-    assert summary['duration_max_s'] == pytest.approx(0.1)   # the overrun left the window
+    assert summary.cycles == 10 and summary.overruns == 1
+    assert summary.duration_max_s == pytest.approx(0.1)   # the overrun left the window
 
 
 def test_invalid_period_rejected():

@@ -131,10 +131,9 @@ class HapticSimNode(Node):
         return response
 
     def _diagnostics(self):
-        summary = self.stats.summary()
+        summary = self.stats.summary().diagnostics()
         rate = self._rate.update(self.stats.cycles, time.monotonic())
-        summary.update(rate_configured_hz=self.params.rate_hz, rate_in_window_hz=rate,
-                       scheduling=self.loop_scheduling)
+        summary.update(rate_in_window_hz=rate, scheduling=self.loop_scheduling)
         level, rate_text = rate_diagnostic(rate, self.params.rate_hz)
         state = 'holding' if self._held_at is not None else 'tracing'
         return [make_status('haptic_sim: stylus', level, f'{state} at {rate_text}', summary)]

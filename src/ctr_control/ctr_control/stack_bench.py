@@ -157,23 +157,16 @@ def estimate_errors(estimate_stamps, estimate_points, true_stamps, true_points,
 def loop_snapshot(stamp: float, values: dict[str, str]) -> LoopSnapshot | None:
     """Read a loop's counters from a status's key/values, or None if it reports no loop.
 
-    Two shapes exist: :class:`ctr_common.loop_stats.LoopStatistics` (``period_target_s``)
-    and the motor loop's (``rate_configured_hz``).
+    Every loop reports :meth:`ctr_common.loop_stats.LoopSummary.diagnostics`' keys.
     """
     def number(key):
         try:
             return float(values[key])
         except (KeyError, ValueError):
             return math.nan
-    if 'period_target_s' in values:
-        configured = 1.0 / number('period_target_s')
-    elif 'rate_configured_hz' in values:
-        configured = number('rate_configured_hz')
-    else:
+    if 'rate_configured_hz' not in values or 'cycles' not in values:
         return None
-    if 'cycles' not in values:
-        return None
-    return LoopSnapshot(stamp, number('cycles'), number('overruns'), configured,
+    return LoopSnapshot(stamp, number('cycles'), number('overruns'), number('rate_configured_hz'),
                         number('period_median_s'), number('period_p99_s'),
                         number('period_max_s'), number('period_window'))
 

@@ -337,9 +337,8 @@ class TeleopNode(Node):
                   'tip_error_m': self.tip_error_m, 'tip_error_max_in_window_m': worst,
                   'off_goal_for_s': off_for,
                   'tip_measured_stale': tip_stale, 'last_problem': c.last_problem}
-        loop = dict(self.stats.summary(), rate_configured_hz=p.rate_hz,
-                    rate_in_window_hz=rate, cycle_trigger=p.cycle_trigger,
-                    scheduling=self.loop_scheduling)
+        loop = dict(self.stats.summary().diagnostics(), rate_in_window_hz=rate,
+                    cycle_trigger=p.cycle_trigger, scheduling=self.loop_scheduling)
         loop_level, rate_text = rate_diagnostic(rate, p.rate_hz)
         return [make_status('teleop', *self._judge(failures, off_for, worst, tip_stale), values),
                 make_status('teleop: loop', loop_level, rate_text, loop)]

@@ -48,15 +48,21 @@ def test_lap_errors_split_by_the_lap_period():
     assert laps[0]['samples'] == 1000
 
 
-def test_loop_snapshot_reads_both_statistics_shapes():
-    ours = loop_snapshot(1.0, {'period_target_s': '0.001', 'cycles': '500', 'overruns': '3',
-                               'period_median_s': '0.001', 'period_p99_s': '0.0012',
-                               'period_max_s': '0.004'})
-    motor = loop_snapshot(1.0, {'rate_configured_hz': '500', 'cycles': '250', 'overruns': '0',
-                                'period_p99_s': '0.0021', 'period_max_s': '0.003'})
+def test_loop_snapshot_reads_the_loop_statistics_keys():
+    from ctr_common.loop_stats import LoopStatistics
+
+    stats = LoopStatistics(0.001)
+    for k in range(500):
+        stats.record(0.001 * k, 0.001 * k + 0.0002)
+    values = {k: str(v) for k, v in stats.summary().diagnostics().items()}
+    ours = loop_snapshot(1.0, values)
     assert ours.configured_hz == pytest.approx(1000.0) and ours.cycles == 500
-    assert motor.configured_hz == 500 and math.isnan(motor.period_median_s)
+    assert ours.period_median_s == pytest.approx(0.001)
+    partial = loop_snapshot(1.0, {'rate_configured_hz': '500', 'cycles': '250',
+                                  'overruns': '0', 'period_p99_s': '0.0021'})
+    assert partial.configured_hz == 500 and math.isnan(partial.period_median_s)
     assert loop_snapshot(1.0, {'updates': '4'}) is None
+    assert loop_snapshot(1.0, {'period_target_s': '0.001', 'cycles': '5'}) is None
 
 
 def test_summarize_loop_counts_cycles_over_the_window():

@@ -24,6 +24,7 @@ import time
 
 import can
 
+from ctr_common.loop_stats import LoopSummary
 from ctr_hw_can.busload import BusLoadReport
 from ctr_hw_can.config import (
     AmplifierDynamics,
@@ -32,7 +33,7 @@ from ctr_hw_can.config import (
     seed002_joints,
 )
 from ctr_hw_can.driver import MotorDriver, Phase
-from ctr_hw_can.runner import LoopSummary, MotorLoopRunner
+from ctr_hw_can.runner import MotorLoopRunner
 from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
 from ctr_hw_can.virtual_rig import VirtualRig, unique_channel
 from ctr_models.timing import TimingSummary, machine_description, summarize
@@ -195,8 +196,8 @@ def format_realtime(result: RealtimeResult, duration_s: float, command_rate_hz: 
         f'real time, {duration_s:g} s, set points at {command_rate_hz:g} Hz:',
         f'  motor loop rate: configured {loop.configured_rate_hz:.1f} Hz, achieved '
         f'{loop.achieved_rate_hz:.1f} Hz, {loop.cycles} cycles, {loop.overruns} overruns',
-        '  ' + summarize_format('cycle time (driver.step)', loop.cycle_median_s,
-                                loop.cycle_p99_s, loop.cycle_max_s, loop.cycles),
+        '  ' + summarize_format('cycle time (driver.step)', loop.duration_median_s,
+                                loop.duration_p99_s, loop.duration_max_s, loop.cycles),
         '  ' + summarize_format('period (start to start)', loop.period_median_s,
                                 loop.period_p99_s, loop.period_max_s, loop.cycles - 1),
     ]

@@ -39,6 +39,7 @@ import sys
 import time
 import traceback
 
+import numpy as np
 from rclpy.duration import Duration
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import qos_profile_sensor_data
@@ -505,18 +506,11 @@ class CanMotorDriverNode(LifecycleNode):
                            values)
 
     def _loop_status(self, loop, latencies):
-        values = {'rate_configured_hz': loop.configured_rate_hz,
-                  'rate_achieved_hz': loop.achieved_rate_hz, 'cycles': loop.cycles,
-                  'overruns': loop.overruns, 'cycle_time_median_s': loop.cycle_median_s,
-                  'cycle_time_p99_s': loop.cycle_p99_s, 'cycle_time_max_s': loop.cycle_max_s,
-                  'period_median_s': loop.period_median_s, 'period_window': PERIOD_WINDOW,
-                  'scheduling': self.loop_scheduling,
-                  'realtime_refused': '; '.join(self.realtime_problems),
-                  'period_p99_s': loop.period_p99_s, 'period_max_s': loop.period_max_s}
+        values = dict(loop.diagnostics(), scheduling=self.loop_scheduling,
+                      realtime_refused='; '.join(self.realtime_problems))
         if latencies:
-            ordered = sorted(latencies)
-            values['command_to_frame_median_s'] = ordered[len(ordered) // 2]
-            values['command_to_frame_max_s'] = ordered[-1]
+            values['command_to_frame_median_s'] = float(np.median(latencies))
+            values['command_to_frame_max_s'] = max(latencies)
         # the rate over the last diagnostics period, not since start: a loop that slows down
         # now must not hide behind a good past
         rate = self._loop_rate.update(loop.cycles, time.monotonic())

@@ -6,88 +6,15 @@ them as overruns, as does a cycle whose own compute time exceeds the period.
 """
 from __future__ import annotations
 
-import collections
 from collections.abc import Callable
-from dataclasses import dataclass
 import math
 import threading
 import time
 
+from ctr_common.loop_stats import LoopStatistics
 from ctr_hw_can.driver import JointSample, MotorDriver
 
 TIMING_WINDOW = 20_000
-
-
-def _percentile(values: list[float], q: float) -> float:
-    if not values:
-        return math.nan
-    ordered = sorted(values)
-    rank = q / 100.0 * (len(ordered) - 1)
-    low = math.floor(rank)
-    high = min(low + 1, len(ordered) - 1)
-    return ordered[low] + (ordered[high] - ordered[low]) * (rank - low)
-
-
-@dataclass(frozen=True)
-class LoopSummary:
-    """Motor-loop timing over a window (seconds)."""
-
-    configured_rate_hz: float
-    achieved_rate_hz: float
-    cycles: int
-    overruns: int
-    period_median_s: float
-    period_p99_s: float
-    period_max_s: float
-    cycle_median_s: float
-    cycle_p99_s: float
-    cycle_max_s: float
-
-
-class LoopTiming:
-    """Periods between cycle starts and cycle compute times, with overrun counting."""
-
-    def __init__(self, period_s: float, window: int = TIMING_WINDOW):
-        self.period_s = period_s
-        self.periods: collections.deque[float] = collections.deque(maxlen=window)
-        self.cycle_times: collections.deque[float] = collections.deque(maxlen=window)
-        self.cycles = 0
-        self.overruns = 0
-        self._first_start: float | None = None
-        self._last_start: float | None = None
-        self._lock = threading.Lock()       # recorded on the loop thread, read by others
-
-    def record(self, start_s: float, end_s: float) -> None:
-        """Record one cycle that ran from ``start_s`` to ``end_s``."""
-        with self._lock:
-            if self._last_start is not None:
-                self.periods.append(start_s - self._last_start)
-            else:
-                self._first_start = start_s
-            self._last_start = start_s
-            self.cycle_times.append(end_s - start_s)
-            self.cycles += 1
-            if end_s - start_s > self.period_s:
-                self.overruns += 1
-
-    def add_missed(self, slots: int) -> None:
-        """Count ``slots`` skipped deadlines as overruns."""
-        with self._lock:
-            self.overruns += slots
-
-    def summary(self) -> LoopSummary:
-        """Return the statistics so far."""
-        with self._lock:
-            periods, cycles = list(self.periods), list(self.cycle_times)
-        elapsed = (self._last_start - self._first_start) if self.cycles > 1 else 0.0
-        return LoopSummary(
-            configured_rate_hz=1.0 / self.period_s,
-            achieved_rate_hz=(self.cycles - 1) / elapsed if elapsed > 0 else math.nan,
-            cycles=self.cycles, overruns=self.overruns,
-            period_median_s=_percentile(periods, 50), period_p99_s=_percentile(periods, 99),
-            period_max_s=max(periods, default=math.nan),
-            cycle_median_s=_percentile(cycles, 50), cycle_p99_s=_percentile(cycles, 99),
-            cycle_max_s=max(cycles, default=math.nan))
 
 
 class MotorLoopRunner:
@@ -108,7 +35,7 @@ class MotorLoopRunner:
         self.thread_setup = thread_setup
         self.clock = clock
         self.period_s = driver.config.period_s
-        self.timing = LoopTiming(self.period_s, timing_window)
+        self.timing = LoopStatistics(self.period_s, timing_window)
         self.error: BaseException | None = None
         self._running = threading.Event()
         self._thread: threading.Thread | None = None

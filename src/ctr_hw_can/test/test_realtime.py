@@ -8,10 +8,11 @@ import time
 import can
 import pytest
 
+from ctr_common.loop_stats import LoopStatistics
 from ctr_hw_can import cia402 as co
 from ctr_hw_can.config import DriverConfig, seed002_dynamics, seed002_joints
 from ctr_hw_can.driver import MotorDriver, Phase
-from ctr_hw_can.runner import LoopTiming, MotorLoopRunner
+from ctr_hw_can.runner import MotorLoopRunner
 from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
 from ctr_hw_can.virtual_rig import unique_channel
 
@@ -113,7 +114,7 @@ def test_threaded_driver_and_amplifiers_on_vcan0():
 
 
 def test_loop_timing_counts_overruns_and_missed_slots():
-    timing = LoopTiming(0.002)
+    timing = LoopStatistics(0.002)
     for k in range(11):                       # 10 periods of exactly 2 ms, 0.5 ms work
         timing.record(k * 0.002, k * 0.002 + 0.0005)
     timing.record(0.0225, 0.0250)             # 2.5 ms of work: an overrun
@@ -122,7 +123,7 @@ def test_loop_timing_counts_overruns_and_missed_slots():
     assert s.cycles == 12 and s.overruns == 3
     assert s.period_median_s == pytest.approx(0.002)
     assert s.period_max_s == pytest.approx(0.0025)
-    assert s.cycle_max_s == pytest.approx(0.0025)
+    assert s.duration_max_s == pytest.approx(0.0025)
     assert s.achieved_rate_hz == pytest.approx(11 / 0.0225)
 
 
