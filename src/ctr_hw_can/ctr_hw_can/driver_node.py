@@ -35,11 +35,11 @@ from __future__ import annotations
 
 from dataclasses import replace
 import functools
+import statistics
 import sys
 import time
 import traceback
 
-import numpy as np
 from rclpy.duration import Duration
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import qos_profile_sensor_data
@@ -509,7 +509,7 @@ class CanMotorDriverNode(LifecycleNode):
         values = dict(loop.diagnostics(), scheduling=self.loop_scheduling,
                       realtime_refused='; '.join(self.realtime_problems))
         if latencies:
-            values['command_to_frame_median_s'] = float(np.median(latencies))
+            values['command_to_frame_median_s'] = statistics.median(latencies)
             values['command_to_frame_max_s'] = max(latencies)
         # the rate over the last diagnostics period, not since start: a loop that slows down
         # now must not hide behind a good past
