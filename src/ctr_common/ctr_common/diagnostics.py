@@ -95,4 +95,6 @@ def rate_diagnostic(achieved_hz: float, configured_hz: float) -> tuple[int, str]
     from ctr_common.loop_stats import rate_level
 
     level = {'ok': OK, 'warn': WARN, 'error': ERROR}[rate_level(achieved_hz, configured_hz)]
+    if achieved_hz != achieved_hz:              # NaN: the first diagnostics period
+        return level, f'rate not measured yet (configured {configured_hz:.0f} Hz)'
     return level, f'{achieved_hz:.0f} of {configured_hz:.0f} Hz'

@@ -158,10 +158,10 @@ class RateLimiter:
 def rate_level(achieved_hz: float, configured_hz: float) -> str:
     """Say how a loop keeps its rate: 'ok', 'warn' (below 95 %) or 'error' (below 80 %).
 
-    NaN (no window yet) is 'ok': the first reading cannot judge.
+    NaN (no window yet: the first reading) is 'warn': a rate not yet measured is not OK.
     """
     if not achieved_hz >= RATE_WARN_FRACTION * configured_hz:
         if achieved_hz != achieved_hz:          # NaN
-            return 'ok'
+            return 'warn'
         return 'error' if achieved_hz < RATE_ERROR_FRACTION * configured_hz else 'warn'
     return 'ok'

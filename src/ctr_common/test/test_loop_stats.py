@@ -57,3 +57,13 @@ def test_rate_limiter_refuses_bad_settings():
         RateLimiter(0.0)
     with pytest.raises(ValueError, match='burst'):
         RateLimiter(10.0, burst=0.5)
+
+
+def test_a_rate_not_yet_measured_is_not_ok():
+    from ctr_common.diagnostics import ERROR, OK, WARN, rate_diagnostic
+
+    assert rate_diagnostic(float('nan'), 250.0) == (
+        WARN, 'rate not measured yet (configured 250 Hz)')
+    assert rate_diagnostic(249.0, 250.0) == (OK, '249 of 250 Hz')
+    assert rate_diagnostic(230.0, 250.0)[0] == WARN
+    assert rate_diagnostic(190.0, 250.0)[0] == ERROR

@@ -94,17 +94,46 @@ def _wait(predicate, timeout_s: float) -> bool:
     return predicate()
 
 
+class _ThreadedRig:
+    """Driver, motor-loop runner and simulated amplifiers on threads, as the node runs them.
+
+    The driver's bus echoes its own frames (its SYNCs are stamped by their echo), as the
+    node opens it.
+    """
+
+    def __init__(self, config: DriverConfig, factory_defaults: bool = False):
+        self.driver_bus = can.Bus(interface='virtual', channel=config.channel,
+                                  receive_own_messages=True)
+        self.sim_bus = can.Bus(interface='virtual', channel=config.channel)
+        self.bank = SimulatedAmplifierBank.for_joints(
+            self.sim_bus, config.joints, _dynamics(config), sync_timeout_s=0.0,
+            factory_defaults=factory_defaults)
+        self.driver = MotorDriver(config, self.driver_bus)
+        self.runner = MotorLoopRunner(self.driver)
+
+    def configure(self) -> None:
+        """Power the drives, start both threads, configure the drives by SDO (or raise)."""
+        self.bank.power_on()
+        self.bank.start()
+        self.runner.start()
+        ok, message = self.driver.configure()
+        if not ok:
+            raise RuntimeError(message)
+
+    def close(self) -> None:
+        """Stop both threads and close both buses."""
+        self.runner.stop()
+        self.bank.stop()
+        self.driver_bus.shutdown()
+        self.sim_bus.shutdown()
+
+
 def run_realtime(rate_hz: float = 500.0, duration_s: float = 5.0, n_drives: int = 5,
                  command_rate_hz: float = 1000.0) -> RealtimeResult:
     """Run driver, amplifiers and a set-point feeder in real time; return the statistics."""
     config = _bench_config(rate_hz, n_drives)
-    # as the node opens it: own frames echoed, SYNCs stamped by their echo
-    driver_bus = can.Bus(interface='virtual', channel=config.channel, receive_own_messages=True)
-    sim_bus = can.Bus(interface='virtual', channel=config.channel)
-    bank = SimulatedAmplifierBank.for_joints(sim_bus, config.joints, _dynamics(config),
-                                             sync_timeout_s=0.0)
-    driver = MotorDriver(config, driver_bus)
-    runner = MotorLoopRunner(driver)
+    rig = _ThreadedRig(config)
+    driver, bank, runner = rig.driver, rig.bank, rig.runner
     stop_feeding = threading.Event()
     errors = [0.0] * n_drives
     t0 = [0.0]
@@ -123,12 +152,7 @@ def run_realtime(rate_hz: float = 500.0, duration_s: float = 5.0, n_drives: int 
             time.sleep(max(0.0, deadline - time.monotonic()))
 
     try:
-        bank.power_on()
-        bank.start()
-        runner.start()
-        ok, message = driver.configure()
-        if not ok:
-            raise RuntimeError(message)
+        rig.configure()
         driver.start()
         if not _wait(lambda: driver.phase is not Phase.STARTING, 10.0) or \
                 driver.phase is not Phase.RUNNING:
@@ -156,10 +180,7 @@ def run_realtime(rate_hz: float = 500.0, duration_s: float = 5.0, n_drives: int 
         _wait(lambda: driver.stopped, 2.0)
     finally:
         stop_feeding.set()
-        runner.stop()
-        bank.stop()
-        driver_bus.shutdown()
-        sim_bus.shutdown()
+        rig.close()
     return RealtimeResult(
         loop=loop, latency=summarize(latencies) if latencies else None,
         bus_load=driver.bus_load, measured_load=after.measured_load,
@@ -231,29 +252,15 @@ def run_configuration(runs: int = 5, n_drives: int = 5
     """
     per_drive, per_sdo, transfers = [], [], 0
     for _ in range(runs):
-        config = _bench_config(500.0, n_drives)
-        driver_bus = can.Bus(interface='virtual', channel=config.channel)
-        sim_bus = can.Bus(interface='virtual', channel=config.channel)
-        bank = SimulatedAmplifierBank.for_joints(sim_bus, config.joints, _dynamics(config),
-                                                 sync_timeout_s=0.0, factory_defaults=True)
-        driver = MotorDriver(config, driver_bus)
-        runner = MotorLoopRunner(driver)
+        rig = _ThreadedRig(_bench_config(500.0, n_drives), factory_defaults=True)
         try:
-            bank.power_on()
-            bank.start()
-            runner.start()
-            ok, message = driver.configure()
-            if not ok:
-                raise RuntimeError(message)
-            for drive in driver.drives:
+            rig.configure()
+            for drive in rig.driver.drives:
                 per_drive.append(drive.setup.duration_s)
                 per_sdo.append(drive.setup.duration_s / drive.setup.sdo_transfers)
                 transfers = drive.setup.sdo_transfers
         finally:
-            runner.stop()
-            bank.stop()
-            driver_bus.shutdown()
-            sim_bus.shutdown()
+            rig.close()
     return summarize(per_drive), summarize(per_sdo), transfers
 
 
