@@ -124,7 +124,17 @@ def test_two_namespaced_stacks_do_not_cross(node_env, rclpy_context, tmp_path):
                 QoSProfile(depth=5000))
 
         # robot A follows its moving master, robot B its master that holds still
-        spin(2.0)                               # B's teleop converges on the held pose
+        # B's teleop first converges on the held pose from the start pose: wait (up to 20 s,
+        # in 1 s windows) until a window shows B still, then measure a fresh window
+        def b_still():
+            b = joints['b']
+            return len(b) > 20 and max(span(b, i) for i in range(3)) < 2e-3 and \
+                max(span(b, i) for i in (3, 4)) < 2e-5
+        for _ in range(20):
+            joints['b'].clear()
+            spin(1.0)
+            if b_still():
+                break
         joints['a'].clear()
         joints['b'].clear()
         spin(3.0)
