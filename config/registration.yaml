@@ -14,7 +14,10 @@ registration:
     stations: 12
     sweep_deg: 360.0
     settle_s: 0.4
-    dwell_s: 0.8
+    # tracker samples averaged at a station (a count: a loaded machine's slower stream takes
+    # longer, not less precise); 12 x 200 at the suite's 0.1 mm tracker noise: origin within
+    # 0.2 mm in 19 997 of 20 000 simulated fits
+    samples_per_station: 200
     arrival_tolerance: [0.002, 0.002, 0.002, 0.0002, 0.0002]   # rad, m
     move_timeout_s: 30.0
     goal_rate_hz: 100.0
@@ -25,7 +28,8 @@ registration:
     max_radial_rms: 0.0005         # m, station means
     max_out_of_plane_rms: 0.0005   # m
     max_angle_rms_deg: 2.0
-    min_samples_per_station: 20
+    max_origin_uncertainty: 0.001  # m, 95th percentile over bootstrap refits of the stations
+    uncertainty_draws: 200
     registration_file: ~/.ros/ctr_em_registration.yaml
     reload_service: sensor_ingest/reload_registration
     frame_id: ctr_base

@@ -1,10 +1,13 @@
 """A short stack experiment: registration through the stack, one adaptive lap, bag, report.
 
-``ctr-experiment stack square`` (reduced: one adaptive lap of the square, 8 registration
-stations, a simulated tracker of 0.1 mm noise) runs once for the module; then
+``ctr-experiment stack square`` (reduced: one adaptive lap of the square, 12 registration
+stations of 240 samples, a simulated tracker of 0.1 mm noise) runs once for the module; then
 
 - the registration recovered the simulated tracker's known placement (rotated 94 deg about a
-  tilted axis, offset by (120, -80, 50) mm) within 0.2 mm and 0.2 deg;
+  tilted axis, offset by (120, -80, 50) mm) within 0.2 mm and 0.2 deg (the noise alone:
+  the origin's 95th percentile 0.06 mm, its largest of 20 000 simulated fits 0.19 mm; the
+  8 stations of 0.5 s used before failed one run in 60 on a quiet machine and one in 10
+  at a loaded machine's tracker rate);
 - the bag is a rosbag2 MCAP bag: ``metadata.yaml`` as ``ros2 bag info`` reads it, and the
   MCAP file read by Foxglove's own library (``mcap`` + ``mcap_ros2``), whose messages are
   decoded from the schema text alone, as Foxglove decodes them;
@@ -34,7 +37,7 @@ def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp('stack') / 'square'
     result = subprocess.run(
         ['ctr-experiment', 'stack', 'square', '--output', str(out), '--laps', '1',
-         '--runs', 'adaptive', '--registration-stations', '8', '--registration-dwell', '0.5',
+         '--runs', 'adaptive', '--registration-stations', '12', '--registration-samples', '240',
          '--em-noise', '1e-4', '--settle', '3', '--no-library', '--no-progress',
          # the shared 2-core machine stalls the simulated drives' process past the shipped
          # 0.2 s feedback timeout (a driver fault, which the runner reports and stops on);
@@ -60,6 +63,8 @@ def test_registration_recovers_the_known_tracker_placement(run_dir):
     assert angle < 0.2, f'rotation off by {angle:.3f} deg'
     assert offset < 0.2e-3, f'origin off by {offset * 1e3:.3f} mm'
     assert data['success'] and data['radial_rms_m'] < 0.5e-3
+    # the registration's own precision estimate agrees (12 x 240 samples at 0.1 mm)
+    assert 0.02e-3 < data['origin_uncertainty_95_m'] < 0.2e-3
 
 
 TOPICS = ('/experiment/events', '/registration/transform', '/sim/tip_pose',

@@ -18,7 +18,11 @@ Here:
 - :func:`fit_registration` -- station means -> :func:`ctr_models.registration.
   register_by_rotation_circle` with the angles theta_k + phi_0 -> the tracker-to-``ctr_base``
   transform, and the checks that refuse an implausible fit (radius against the design's r,
-  radial and out-of-plane residuals, angle residual, samples per station);
+  radial and out-of-plane residuals, angle residual, samples per station) and its
+  precision: the spread of the transform over refits of the station means redrawn with the
+  tracker's measured scatter (a parametric bootstrap; with 8 stations, 0.1 mm noise and 120
+  samples a station, 1.6 % of fits are more than 0.2 mm off, so the sample count, not the
+  dwell time, is what sets a registration's precision);
 - :func:`save_registration` / :func:`load_registration` -- the file that ``sensor_ingest``
   loads at start (``registration_file``).
 
@@ -110,6 +114,7 @@ class RegistrationLimits:
     max_out_of_plane_rms: float = 0.5e-3
     max_angle_rms: float = math.radians(2.0)
     min_samples_per_station: int = 20
+    max_origin_uncertainty: float = 1e-3   # 95th percentile of the origin's spread
 
 
 @dataclass
@@ -126,13 +131,17 @@ class RegistrationOutcome:
     angle_rms: float = math.nan
     sample_std: float = math.nan          # tracker scatter within the stations (per axis)
     samples: list = field(default_factory=list)     # per station
+    origin_uncertainty: float = math.nan   # m, 95th percentile over the bootstrap refits
+    rotation_uncertainty: float = math.nan  # rad, 95th percentile over the bootstrap refits
 
     def as_dict(self) -> dict:
         """Return the figures (SI) for the file and for reports."""
         out = {'success': self.success, 'message': self.message,
                'radius_m': self.radius, 'radial_rms_m': self.radial_rms,
                'out_of_plane_rms_m': self.out_of_plane_rms, 'angle_rms_rad': self.angle_rms,
-               'sample_std_m': self.sample_std, 'samples_per_station': list(self.samples)}
+               'sample_std_m': self.sample_std, 'samples_per_station': list(self.samples),
+               'origin_uncertainty_95_m': self.origin_uncertainty,
+               'rotation_uncertainty_95_rad': self.rotation_uncertainty}
         if self.design is not None:
             out.update(design_radius_m=self.design.radius, offset_d_m=self.design.offset_d,
                        design_azimuth_rad=self.design.azimuth)
@@ -143,15 +152,55 @@ class RegistrationOutcome:
         return out
 
 
+def _em_to_base(means, d, angles):
+    """Circle fit of the station means -> (fit, tracker-to-base transform)."""
+    fit = register_by_rotation_circle(means, d, rotation_angles=angles)
+    # p_tracker = R p_base + t  ->  p_base = R^T p_tracker - R^T t
+    rotation = fit.rotation.T
+    return fit, RigidTransform(rotation, -rotation @ fit.translation)
+
+
+def _rotation_angle(a: np.ndarray, b: np.ndarray) -> float:
+    return math.acos(min(1.0, max(-1.0, (float(np.trace(a.T @ b)) - 1.0) / 2.0)))
+
+
+def registration_uncertainty(means, standard_errors, d, angles, nominal: RigidTransform,
+                             draws: int = 200, seed: int = 0) -> tuple[float, float]:
+    """Return the 95th percentiles of the origin (m) and rotation (rad) spread of a fit.
+
+    Parametric bootstrap: the station means are redrawn ``draws`` times with their standard
+    errors (per station, isotropic: the scatter over sqrt(samples)) and refitted; the
+    figures are the spread of the refits about ``nominal``. It measures the tracker noise's
+    effect only: a bias (d off the truth, a tracker distortion) is not in it.
+    """
+    rng = np.random.default_rng(seed)
+    means = np.asarray(means, dtype=float)
+    sigma = np.asarray(standard_errors, dtype=float).reshape(-1, 1)
+    origin, rotation = [], []
+    for _ in range(draws):
+        try:
+            _, t = _em_to_base(means + rng.standard_normal(means.shape) * sigma, d, angles)
+        except RegistrationInputError:
+            continue
+        origin.append(float(np.linalg.norm(t.translation - nominal.translation)))
+        rotation.append(_rotation_angle(t.rotation, nominal.rotation))
+    if not origin:
+        return math.nan, math.nan
+    return float(np.percentile(origin, 95)), float(np.percentile(rotation, 95))
+
+
 def fit_registration(station_samples, angles, design: DesignTip,
                      limits: RegistrationLimits = RegistrationLimits(),
-                     offset_d: float | None = None) -> RegistrationOutcome:
+                     offset_d: float | None = None,
+                     uncertainty_draws: int = 200) -> RegistrationOutcome:
     """Fit seed 002's circle to the tracker samples of each station; check plausibility.
 
     ``station_samples``: one (N_k, 3) array of tracker-frame tip positions per station;
     ``angles``: the tube set's turn at each station (rad); ``offset_d`` overrides the
     design's d. Returns an outcome with ``success`` False (and the figures) when the fit is
-    implausible; raises nothing for bad data (the message says what was wrong).
+    implausible or too imprecise (:func:`registration_uncertainty` over
+    ``uncertainty_draws`` refits against ``limits.max_origin_uncertainty``; 0 draws: not
+    estimated, not checked); raises nothing for bad data (the message says what was wrong).
     """
     d = design.offset_d if offset_d is None else float(offset_d)
     counts = [int(np.asarray(s).reshape(-1, 3).shape[0]) for s in station_samples]
@@ -169,18 +218,20 @@ def fit_registration(station_samples, angles, design: DesignTip,
     means = np.array([a.mean(axis=0) for a in arrays])
     scatter = float(np.sqrt(np.mean(np.concatenate([(a - a.mean(axis=0)) ** 2
                                                     for a in arrays]))))
+    phases = np.asarray(angles, dtype=float) + design.azimuth
     try:
-        fit = register_by_rotation_circle(means, d, rotation_angles=np.asarray(angles)
-                                          + design.azimuth)
+        fit, em_to_base = _em_to_base(means, d, phases)
     except RegistrationInputError as exc:
         return RegistrationOutcome(False, f'circle fit refused the data: {exc}', design=design,
                                    samples=counts)
-    # p_tracker = R p_base + t  ->  p_base = R^T p_tracker - R^T t
-    rotation = fit.rotation.T
-    em_to_base = RigidTransform(rotation, -rotation @ fit.translation)
+    # a station's mean is off by its own scatter over sqrt(n), per axis
+    errors = [math.sqrt(float(np.mean((a - a.mean(axis=0)) ** 2)) / len(a)) for a in arrays]
+    origin_95, rotation_95 = (registration_uncertainty(means, errors, d, phases, em_to_base,
+                                                       uncertainty_draws)
+                              if uncertainty_draws > 0 else (math.nan, math.nan))
     outcome = RegistrationOutcome(
         False, '', em_to_base, fit.circle.radius, design, fit.circle.rms_radial,
-        fit.circle.rms_out_of_plane, fit.rms_angle, scatter, counts)
+        fit.circle.rms_out_of_plane, fit.rms_angle, scatter, counts, origin_95, rotation_95)
     problems = []
     if not fit.success:
         problems.append(fit.message)
@@ -197,11 +248,17 @@ def fit_registration(station_samples, angles, design: DesignTip,
     if not fit.rms_angle <= limits.max_angle_rms:
         problems.append(f'angle residual {math.degrees(fit.rms_angle):.2f} deg RMS > '
                         f'{math.degrees(limits.max_angle_rms):.2f} deg (did every joint turn?)')
+    if uncertainty_draws > 0 and not origin_95 <= limits.max_origin_uncertainty:
+        problems.append(f'origin uncertain by {origin_95 * 1e3:.3f} mm (95 %) > '
+                        f'{limits.max_origin_uncertainty * 1e3:.3f} mm: more samples a '
+                        'station, more stations or a quieter tracker')
     summary = (f'radius {fit.circle.radius * 1e3:.3f} mm (design {design.radius * 1e3:.3f}), '
                f'residuals radial {fit.circle.rms_radial * 1e3:.3f} mm, out-of-plane '
                f'{fit.circle.rms_out_of_plane * 1e3:.3f} mm, angle '
                f'{math.degrees(fit.rms_angle):.3f} deg RMS over {len(counts)} stations '
-               f'({sum(counts)} samples, scatter {scatter * 1e3:.3f} mm), d {d * 1e3:.3f} mm')
+               f'({sum(counts)} samples, scatter {scatter * 1e3:.3f} mm), d {d * 1e3:.3f} mm, '
+               f'95 % uncertainty {origin_95 * 1e3:.3f} mm / '
+               f'{math.degrees(rotation_95):.3f} deg')
     outcome.success = not problems
     outcome.message = (summary if not problems
                        else 'implausible fit, not saved: ' + '; '.join(problems) + f' ({summary})')

@@ -8,12 +8,15 @@ Service ``~/register`` (std_srvs/Trigger) runs the procedure through teleop and 
    velocity limits (teleop stops following the master meanwhile);
 2. the whole tube set (every rotation joint by the same angle) turns to ``stations`` angles
    over ``sweep_deg``; at each, once the measured joints (``/ctr/joint_states``) have
-   arrived within ``arrival_tolerance`` and ``settle_s`` has passed, the raw tracker samples
-   (``/em_tracker/raw``, tracker frame) of ``dwell_s`` are kept;
+   arrived within ``arrival_tolerance`` and ``settle_s`` has passed, ``samples_per_station``
+   raw tracker samples (``/em_tracker/raw``, tracker frame, stamped after the settling) are
+   kept: a count, not a time, so that a loaded machine delivering fewer samples a second
+   does not make the fit less precise;
 3. the station means are fitted (:func:`ctr_control.em_registration.fit_registration`: plane,
    circle, d from the design tube set's tip at the registration configuration); an
    implausible fit (radius against the design's, residuals, angle residual, samples per
-   station) is refused and nothing is saved;
+   station) or an imprecise one (the origin's 95 % spread over bootstrap refits above
+   ``max_origin_uncertainty``) is refused and nothing is saved;
 4. a plausible one is written to ``registration_file`` (which ``sensor_ingest`` loads at
    start), ``sensor_ingest``'s ``~/reload_registration`` is called (``reload_service``; ''
    skips it) and the transform is published on ``/registration/transform``
@@ -83,8 +86,9 @@ class RegistrationNode(Node):
                       max=360.0),
         ParameterSpec('settle_s', 0.4, 'Wait after arriving at a station (s).', min=0.0,
                       max=10.0),
-        ParameterSpec('dwell_s', 0.8, 'Tracker samples kept per station (s; longer if fewer '
-                      'than min_samples_per_station came).', min=0.05, max=60.0),
+        ParameterSpec('samples_per_station', 200, 'Tracker samples averaged at each station '
+                      '(at 240 Hz, 200 take 0.83 s; fewer within move_timeout_s fails).',
+                      min=3, max=100000),
         ParameterSpec('arrival_tolerance', [0.002, 0.002, 0.002, 2e-4, 2e-4],
                       'Measured joints this close to the station (rad, m) have arrived.',
                       length=5, min=1e-6),
@@ -105,8 +109,10 @@ class RegistrationNode(Node):
                       min=1e-6, max=0.05),
         ParameterSpec('max_angle_rms_deg', 2.0, 'Largest angle residual (deg RMS).',
                       min=1e-3, max=90.0),
-        ParameterSpec('min_samples_per_station', 20, 'Fewer tracker samples at a station '
-                      'fails.', min=1, max=100000),
+        ParameterSpec('max_origin_uncertainty', 1e-3, "Largest 95th percentile of the "
+                      "origin's spread over bootstrap refits (m).", min=1e-6, max=0.1),
+        ParameterSpec('uncertainty_draws', 200, 'Bootstrap refits for the uncertainty.',
+                      min=10, max=100000),
         ParameterSpec('registration_file', '~/.ros/ctr_em_registration.yaml',
                       "Where the transform is saved (sensor_ingest's registration_file)."),
         ParameterSpec('reload_service', 'sensor_ingest/reload_registration',
@@ -135,7 +141,7 @@ class RegistrationNode(Node):
         self.limits = RegistrationLimits(p.radius_tolerance, p.max_radial_rms,
                                          p.max_out_of_plane_rms,
                                          math.radians(p.max_angle_rms_deg),
-                                         p.min_samples_per_station)
+                                         p.samples_per_station, p.max_origin_uncertainty)
         self.goal_pub = self.create_publisher(JointState, p.joint_goal_topic, 10)
         self.transform_pub = self.create_publisher(TransformStamped, 'registration/transform',
                                                    TRANSFORM_QOS)
@@ -216,10 +222,10 @@ class RegistrationNode(Node):
         elif self._state == 'settle' and now - self._since >= self.params.settle_s:
             self._state, self._since = 'dwell', now
             self._samples[self._station] = []
-        elif self._state == 'dwell' and now - self._since >= self.params.dwell_s:
-            # on a loaded machine the tracker may deliver fewer samples: wait for the minimum
-            # (up to move_timeout_s; the fit then names the stations that lack samples)
-            if len(self._samples[self._station]) < self.params.min_samples_per_station \
+        elif self._state == 'dwell':
+            # a count, not a time (up to move_timeout_s; the fit then names the stations
+            # that lack samples)
+            if len(self._samples[self._station]) < self.params.samples_per_station \
                     and now - self._since < self.params.move_timeout_s:
                 return
             if self._station + 1 >= self.plan.stations:
@@ -257,7 +263,7 @@ class RegistrationNode(Node):
             else:
                 d = None if self.params.offset_d_from_design else self.params.offset_d
                 self.last = fit_registration(self._samples, self.plan.angles, self.design,
-                                             self.limits, d)
+                                             self.limits, d, self.params.uncertainty_draws)
             response.success = self.last.success
             response.message = self.last.message
             if self.last.success:

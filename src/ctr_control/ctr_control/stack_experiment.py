@@ -73,7 +73,7 @@ class StackOptions:
     tracker_translation: tuple = (0.12, -0.08, 0.05)
     em_position_std: float = 5e-4
     registration_stations: int = 12
-    registration_dwell_s: float = 0.8
+    registration_samples: int = 200
     library: bool = True
     progress: bool = True
     # Simulated drives' timeouts for a machine that stalls processes for more than 0.2 s
@@ -104,7 +104,7 @@ def experiment_nodes(directory: Path, options: StackOptions) -> list[NodeEntry]:
         'adaptive_estimator': {'adapt': False},
         'registration': {'registration_file': str(registration_file),
                          'stations': options.registration_stations,
-                         'dwell_s': options.registration_dwell_s},
+                         'samples_per_station': options.registration_samples},
     }
     if options.experiment == 'circle':
         overlays['haptic_sim'] = {'trajectory': 'circle', 'speed': 0.014,
@@ -244,7 +244,8 @@ def run_protocol(session: StackSession, options: StackOptions) -> None:
     session.event(event='run', experiment=options.experiment, settings=_settings(options),
                   period_s=period, trajectory=asdict(trajectory))
     session.call('adaptive_estimator/enable', SetBool, data=False)
-    bar = _bar(options.registration_stations * (options.registration_dwell_s + 1.0),
+    # a station: about 1 s of moving and settling, then the samples at 240 Hz
+    bar = _bar(options.registration_stations * (options.registration_samples / 240.0 + 1.0),
                'registration', options.progress)
     session.event(event='registration_start')
     response = None
@@ -452,8 +453,8 @@ def main(argv=None) -> int:
     parser.add_argument('--settle', type=float, default=5.0,
                         help='seconds for the robot to reach the start of the path')
     parser.add_argument('--registration-stations', type=int, default=12)
-    parser.add_argument('--registration-dwell', type=float, default=0.8,
-                        help='seconds of tracker samples per registration station')
+    parser.add_argument('--registration-samples', type=int, default=200,
+                        help='tracker samples averaged per registration station')
     parser.add_argument('--em-noise', type=float, default=5e-4,
                         help='simulated tracker noise, m per axis (seed-like: 0.5 mm)')
     parser.add_argument('--relaxed-timeouts', action='store_true',
@@ -473,6 +474,8 @@ def main(argv=None) -> int:
         problems.append('--settle must be >= 0')
     if not 3 <= args.registration_stations <= 360:
         problems.append('--registration-stations must be in [3, 360]')
+    if not 3 <= args.registration_samples <= 100000:
+        problems.append('--registration-samples must be in [3, 100000]')
     if not (0 <= args.em_noise <= 0.01):
         problems.append('--em-noise must be in [0, 0.01] m')
     if (args.output / 'bag').exists():
@@ -485,7 +488,7 @@ def main(argv=None) -> int:
                            adaptive_laps=args.adaptive_laps, runs=runs, settle_s=args.settle,
                            em_position_std=args.em_noise,
                            registration_stations=args.registration_stations,
-                           registration_dwell_s=args.registration_dwell,
+                           registration_samples=args.registration_samples,
                            library=not args.no_library, progress=not args.no_progress,
                            relaxed_timeouts=args.relaxed_timeouts)
     args.output.mkdir(parents=True, exist_ok=True)

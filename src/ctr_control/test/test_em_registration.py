@@ -78,6 +78,36 @@ def test_fit_recovers_the_placement_and_saves_a_file_ingest_reads(tmp_path):
     assert data['samples_per_station'] == [100] * 12
 
 
+def _origin_error(outcome):
+    return float(np.linalg.norm(outcome.em_to_base.translation - TRACKER_T))
+
+
+def test_predicted_uncertainty_matches_the_spread_of_repeated_registrations():
+    """The bootstrap's 95 % figure is the 95th percentile of real repeated fits."""
+    angles = np.radians(np.arange(0, 360, 45.0))      # 8 stations, 60 samples, 0.1 mm
+    errors = [_origin_error(fit_registration(_stations(angles, n=60, seed=k), angles, DESIGN,
+                                             uncertainty_draws=0)) for k in range(400)]
+    actual_95 = float(np.percentile(errors, 95))
+    predicted = [fit_registration(_stations(angles, n=60, seed=1000 + k), angles, DESIGN,
+                                  uncertainty_draws=400).origin_uncertainty for k in range(4)]
+    # 8 x 60 samples at 0.1 mm: the origin is 0.2 mm off in about one fit of ten
+    assert 0.15e-3 < actual_95 < 0.4e-3
+    for value in predicted:
+        assert value == pytest.approx(actual_95, rel=0.3)
+    more = fit_registration(_stations(angles, n=240), angles, DESIGN, uncertainty_draws=400)
+    assert more.origin_uncertainty == pytest.approx(np.median(predicted) / 2, rel=0.3)
+
+
+def test_an_imprecise_registration_is_refused():
+    angles = np.radians(np.arange(0, 360, 30.0))
+    limits = RegistrationLimits(max_origin_uncertainty=0.05e-3)
+    outcome = fit_registration(_stations(angles), angles, DESIGN, limits)
+    assert not outcome.success
+    assert 'origin uncertain by' in outcome.message and 'more samples' in outcome.message
+    assert outcome.origin_uncertainty > 0.05e-3
+    assert outcome.as_dict()['origin_uncertainty_95_m'] == outcome.origin_uncertainty
+
+
 @pytest.mark.parametrize('case, expected', [
     ('radius', 'radius'), ('samples', 'fewer than'), ('arc', 'span'), ('noise', 'residual')])
 def test_implausible_fits_are_refused_with_the_reason(case, expected):

@@ -29,7 +29,7 @@ def _run(rclpy_context, tmp_path, tip_of, follow=True, **overrides):
 
     ros = rclpy_context
     params = dict(registration_file=str(tmp_path / 'reg.yaml'), reload_service='',
-                  stations=8, settle_s=0.05, dwell_s=0.3, min_samples_per_station=5,
+                  stations=8, settle_s=0.05, samples_per_station=480,
                   move_timeout_s=5.0)
     params.update(overrides)
     node = RegistrationNode(context=ros, parameter_overrides=[
@@ -58,7 +58,7 @@ def _run(rclpy_context, tmp_path, tip_of, follow=True, **overrides):
         em_pub.publish(em)
 
     robot.create_subscription(JointState, '/teleop/joint_goal', on_goal, 10)
-    robot.create_timer(1.0 / 240.0, tick)
+    robot.create_timer(1.0 / 1000.0, tick)      # a fast tracker: 0.5 s a station
     client = robot.create_client(Trigger, '/registration/register')
     executor = SingleThreadedExecutor(context=ros)
     executor.add_node(node)
