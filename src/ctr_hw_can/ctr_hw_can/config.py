@@ -24,8 +24,8 @@ from ctr_common.paths import config_dir
 from ctr_hw_can import cia402 as co
 from ctr_hw_can.busload import DEFAULT_LOAD_LIMIT
 from ctr_models.errors import CtrInputError
+from ctr_models.robot_description import JOINT_KINDS
 
-JOINT_KINDS = ('rotation', 'translation')
 SEED002_JOINT_NAMES = ('tube1_rotation', 'tube2_rotation', 'tube3_rotation',
                        'outer_translation', 'tube3_translation')
 

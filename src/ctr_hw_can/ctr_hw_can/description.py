@@ -6,41 +6,45 @@ drive's node id, device description (EDS/DCF), expected identity, feedback PDO a
 unit. :func:`joints_from_descriptions` joins them into the driver's
 :class:`~ctr_hw_can.config.JointConfig` and
 :class:`~ctr_hw_can.config.DriveDescription` tuples. Bad input raises
-:class:`DescriptionError` naming the file and the field. No rclpy.
+:class:`DescriptionError` naming the file and the field. No rclpy, no numpy.
+
+The joint part of a robot description (names, kinds, position limits, velocity and
+acceleration limits) is read and checked by :mod:`ctr_models.robot_description`, which
+teleop and the joint map of ``ctr_models.joints`` read too; this module adds the drive part
+of each joint (encoder counts, gear ratio, lead screw, offset, following-error window) and
+refuses a key that neither part knows.
 """
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
-import math
 from pathlib import Path
 from typing import Any
 
 from ctr_hw_can.config import (
-    JOINT_KINDS,
     VELOCITY_UNITS,
     ConfigError,
     DriveDescription,
     JointConfig,
     config_dir,
 )
-from ctr_models.errors import CtrInputError
-from ctr_models.yaml_util import safe_load
+from ctr_models.robot_description import (
+    JOINT_KEYS,
+    DescriptionError,
+    RobotJoint,
+    finite_number,
+    load_robot_joints,
+    read_description,
+)
 
-
-class DescriptionError(CtrInputError):
-    """An invalid robot or bus description; the message names the file and the field."""
-
-    def __init__(self, path: Path | str, field: str, reason: str):
-        super().__init__(f'{path}: {field}: {reason}')
-        self.path = str(path)
-        self.field = field
-        self.reason = reason
+__all__ = ['DescriptionError', 'JointDescription', 'RobotDescription', 'BusDrive',
+           'BusDescription', 'load_robot_description', 'load_bus_description',
+           'joints_from_descriptions', 'described_joints', 'resolve']
 
 
 @dataclass(frozen=True)
 class JointDescription:
-    """One joint of a robot description."""
+    """One joint of a robot description: the joint part and the drive part, flat."""
 
     name: str
     kind: str
@@ -97,86 +101,51 @@ def resolve(path: str | Path) -> Path:
     return path if path.is_absolute() else config_dir() / path
 
 
-def _read(path: Path, top: str) -> Mapping:
-    try:
-        data = safe_load(path.read_text())
-    except OSError as error:
-        raise DescriptionError(path, top, f'cannot read the file: {error}') from None
-    except Exception as error:                  # yaml's errors
-        raise DescriptionError(path, top, f'invalid YAML: {error}') from None
-    if not isinstance(data, Mapping) or not isinstance(data.get(top), Mapping):
-        raise DescriptionError(path, top, f'the file needs a mapping {top!r} at the top')
-    return data[top]
+# The drive part of a joint (ctr_models.robot_description reads the rest): required keys,
+# then optional ones (default 0: no offset; the driver's default following-error window).
+_JOINT_DRIVE_KEYS = ('encoder_counts_per_rev', 'gear_ratio', 'lead_screw_pitch_m')
+_JOINT_DRIVE_OPTIONAL = ('position_offset', 'following_error_window')
 
 
-def _number(path, field, value, positive=False, allow_zero=True) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
-            value):
-        raise DescriptionError(path, field, f'must be a finite number, got {value!r}')
-    if positive and (value < 0 or (value == 0 and not allow_zero)):
-        raise DescriptionError(path, field, f'must be > 0, got {value!r}')
-    return float(value)
-
-
-_JOINT_KEYS = {'name', 'kind', 'position_limits', 'velocity_max', 'acceleration_max',
-               'encoder_counts_per_rev', 'gear_ratio', 'lead_screw_pitch_m',
-               'position_offset', 'following_error_window'}
+def _joint(path: Path, where: str, joint: RobotJoint) -> JointDescription:
+    """Complete the joint part ``joint`` with its drive part (scaling, offset, window)."""
+    drive = joint.drive
+    known = JOINT_KEYS | set(_JOINT_DRIVE_KEYS) | set(_JOINT_DRIVE_OPTIONAL)
+    unknown = sorted(set(drive) - known)
+    if unknown:
+        raise DescriptionError(path, f'{where}.{unknown[0]}', f'unknown key (known: '
+                               f'{sorted(known)})')
+    missing = [k for k in _JOINT_DRIVE_KEYS if k not in drive]
+    if missing:
+        raise DescriptionError(path, f'{where}.{missing[0]}', 'missing')
+    values = {k: finite_number(path, f'{where}.{k}', drive[k], positive=True, allow_zero=False)
+              for k in ('encoder_counts_per_rev', 'gear_ratio')}
+    pitch = finite_number(path, f'{where}.lead_screw_pitch_m', drive['lead_screw_pitch_m'],
+                          positive=True)
+    if joint.kind == 'translation' and pitch <= 0:
+        raise DescriptionError(path, f'{where}.lead_screw_pitch_m', 'must be > 0 for a '
+                               'translation')
+    offset = finite_number(path, f'{where}.position_offset',
+                           drive.get('position_offset', 0.0))
+    window = finite_number(path, f'{where}.following_error_window',
+                           drive.get('following_error_window', 0.0), positive=True)
+    return JointDescription(
+        name=joint.name, kind=joint.kind, position_min=joint.position_min,
+        position_max=joint.position_max, velocity_max=joint.velocity_max,
+        acceleration_max=joint.acceleration_max, lead_screw_pitch_m=pitch,
+        position_offset=offset, following_error_window=window, **values)
 
 
 def load_robot_description(path: str | Path) -> RobotDescription:
-    """Read and check a robot description (see ``config/robot/seed002.yaml``)."""
+    """Read and check a robot description (see ``config/robot/seed002.yaml``).
+
+    The joint part (names, kinds, limits) is :func:`ctr_models.robot_description.
+    load_robot_joints`'s, the one reading of the file; this adds each joint's drive part.
+    """
     path = resolve(path)
-    robot = _read(path, 'robot')
-    joints = robot.get('joints')
-    if not isinstance(joints, Sequence) or isinstance(joints, str) or not joints:
-        raise DescriptionError(path, 'robot.joints', 'needs a list of at least one joint')
-    result = []
-    for i, joint in enumerate(joints):
-        where = f'robot.joints[{i}]'
-        if not isinstance(joint, Mapping):
-            raise DescriptionError(path, where, f'must be a mapping, got {joint!r}')
-        unknown = sorted(set(joint) - _JOINT_KEYS)
-        if unknown:
-            raise DescriptionError(path, f'{where}.{unknown[0]}', 'unknown key (known: '
-                                   f'{sorted(_JOINT_KEYS)})')
-        missing = sorted(_JOINT_KEYS - {'position_offset', 'following_error_window'}
-                         - set(joint))
-        if missing:
-            raise DescriptionError(path, f'{where}.{missing[0]}', 'missing')
-        name = joint['name']
-        if not isinstance(name, str) or not name:
-            raise DescriptionError(path, f'{where}.name', f'must be a name, got {name!r}')
-        if joint['kind'] not in JOINT_KINDS:
-            raise DescriptionError(path, f'{where}.kind', f'must be one of {JOINT_KINDS}, '
-                                   f'got {joint["kind"]!r}')
-        limits = joint['position_limits']
-        if not isinstance(limits, Sequence) or len(limits) != 2:
-            raise DescriptionError(path, f'{where}.position_limits', 'must be [min, max]')
-        low = _number(path, f'{where}.position_limits[0]', limits[0])
-        high = _number(path, f'{where}.position_limits[1]', limits[1])
-        if not low < high:
-            raise DescriptionError(path, f'{where}.position_limits', f'min {low} must be below '
-                                   f'max {high}')
-        values = {k: _number(path, f'{where}.{k}', joint[k], positive=True, allow_zero=False)
-                  for k in ('velocity_max', 'acceleration_max', 'encoder_counts_per_rev',
-                            'gear_ratio')}
-        pitch = _number(path, f'{where}.lead_screw_pitch_m', joint['lead_screw_pitch_m'],
-                        positive=True)
-        if joint['kind'] == 'translation' and pitch <= 0:
-            raise DescriptionError(path, f'{where}.lead_screw_pitch_m', 'must be > 0 for a '
-                                   'translation')
-        result.append(JointDescription(
-            name=name, kind=joint['kind'], position_min=low, position_max=high,
-            lead_screw_pitch_m=pitch,
-            position_offset=_number(path, f'{where}.position_offset',
-                                    joint.get('position_offset', 0.0)),
-            following_error_window=_number(path, f'{where}.following_error_window',
-                                           joint.get('following_error_window', 0.0),
-                                           positive=True), **values))
-    names = [j.name for j in result]
-    if len(set(names)) != len(names):
-        raise DescriptionError(path, 'robot.joints', f'duplicate joint names in {names}')
-    return RobotDescription(str(robot.get('name', path.stem)), tuple(result), str(path))
+    robot = load_robot_joints(path)
+    joints = tuple(_joint(path, f'robot.joints[{i}]', j) for i, j in enumerate(robot.joints))
+    return RobotDescription(robot.name, joints, robot.path)
 
 
 _DRIVE_KEYS = {'device', 'vendor_id', 'product_code', 'revision', 'feedback', 'velocity_unit',
@@ -216,7 +185,7 @@ def _drive(path: Path, where: str, values: Mapping[str, Any]) -> DriveDescriptio
 def load_bus_description(path: str | Path) -> BusDescription:
     """Read and check a bus description (see ``config/bus/seed002.yaml``)."""
     path = resolve(path)
-    bus = _read(path, 'bus')
+    bus = read_description(path, 'bus')
     defaults = bus.get('defaults', {}) or {}
     if not isinstance(defaults, Mapping):
         raise DescriptionError(path, 'bus.defaults', 'must be a mapping')

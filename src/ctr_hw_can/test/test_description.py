@@ -8,6 +8,7 @@ from ctr_hw_can.description import (
     joints_from_descriptions,
     load_bus_description,
     load_robot_description,
+    resolve,
 )
 
 pytest.importorskip('ctr_models')
@@ -40,6 +41,12 @@ def test_shipped_descriptions_join():
     (f'robot: {{joints: [{GOOD_JOINT.replace("name: a,", "name: a, colour: red,")}]}}',
      'robot.joints[0].colour', 'unknown key'),
     (f'robot: {{joints: [{GOOD_JOINT}, {GOOD_JOINT}]}}', 'robot.joints', 'duplicate'),
+    (f'robot: {{joints: [{GOOD_JOINT.replace("encoder_counts_per_rev: 4096, ", "")}]}}',
+     'robot.joints[0].encoder_counts_per_rev', 'missing'),
+    (f'robot: {{joints: [{GOOD_JOINT.replace("kind: rotation", "kind: translation")}]}}',
+     'robot.joints[0].lead_screw_pitch_m', 'for a translation'),
+    (f'robot: {{joints: [{GOOD_JOINT.replace("velocity_max: 1.0, ", "")}]}}',
+     'robot.joints[0].velocity_max', 'missing'),
     ('robot: [1, 2', 'robot', 'invalid YAML'),
 ])
 def test_bad_robot_description_names_file_and_field(tmp_path, text, field, reason):
@@ -49,6 +56,20 @@ def test_bad_robot_description_names_file_and_field(tmp_path, text, field, reaso
         load_robot_description(path)
     assert info.value.field == field and reason in info.value.reason
     assert str(path) in str(info.value)
+
+
+def test_the_joint_part_is_ctr_models_reading():
+    """One reading of the file: the joint part is ctr_models.robot_description's."""
+    from ctr_models.robot_description import load_robot_joints
+
+    robot = load_robot_description('robot/seed002.yaml')
+    shared = load_robot_joints(resolve('robot/seed002.yaml'))
+    assert (robot.name, robot.path, robot.joint_names) == (shared.name, shared.path,
+                                                           shared.joint_names)
+    keys = ('name', 'kind', 'position_min', 'position_max', 'velocity_max', 'acceleration_max')
+    assert [[getattr(j, k) for k in keys] for j in robot.joints] == [
+        [getattr(j, k) for k in keys] for j in shared.joints]
+    assert [j.following_error_window for j in robot.joints] == [0.0] * 5   # optional keys
 
 
 @pytest.mark.parametrize('text, field, reason', [
