@@ -14,7 +14,8 @@ from ctr_hw_can.config import (
     seed002_joints,
 )
 from ctr_hw_can.description import described_joints
-from ctr_models.joints import SEED002_OPERATING_LIMITS
+from ctr_models.joints import SEED002_OPERATING_LIMITS, seed002_operating_limits
+from ctr_models.robot_description import load_robot_joints
 
 params = pytest.importorskip('ctr_common.params')
 from ctr_hw_can.ros_parameters import (  # noqa: E402
@@ -47,9 +48,12 @@ def test_driver_file_matches_library_defaults():
     assert drives == tuple(DriveDescription(eds=str(CONFIG / 'devices' /
                                                     'cia402_velocity_drive.eds'))
                            for _ in joints)
+    # the joint map's operating limits (teleop's IK) are derived from the same description
+    # (ctr_models/test/test_joints.py): z the driver's outer_translation range, l_3 the
+    # difference of tube3_translation's and outer_translation's
     assert SEED002_OPERATING_LIMITS['z'] == (joints[3].position_min, joints[3].position_max)
-    assert joints[4].position_min == pytest.approx(
-        SEED002_OPERATING_LIMITS['z'][0] + SEED002_OPERATING_LIMITS['l_3'][0])
+    robot = load_robot_joints(CONFIG / values['robot_description'])
+    assert seed002_operating_limits(robot) == SEED002_OPERATING_LIMITS
     # Simulation on a shared 2-core machine: 250 Hz loop and relaxed timeouts. A lifecycle
     # node that ctr-bringup configures and activates: auto_enable off.
     assert config == DriverConfig(joints=joints, drives=drives, auto_enable=False,

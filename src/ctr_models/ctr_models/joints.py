@@ -29,7 +29,10 @@ so limits, Jacobians and inverse kinematics can work in either.  Limits are boxe
 the coordinates: ``theta`` and the relative rotations (unbounded by default), the
 assembly insertion ``z`` and each extension ``l_k`` (default: from 0, the inner tip
 flush with the outer tip, to the travel at which a tube of the group reaches
-``beta = 0``).
+``beta = 0``). A robot description (:mod:`ctr_models.robot_description`) gives the boxes of
+``z`` and the extensions from its translation joints' limits
+(:func:`translation_limits_from_description`); :func:`description_mismatch` says where a
+joint map disagrees with one.
 """
 from __future__ import annotations
 
@@ -40,6 +43,7 @@ import math
 import numpy as np
 
 from ctr_models.errors import CtrInputError
+from ctr_models.robot_description import DescriptionError, RobotJoints
 
 
 class JointConfigError(CtrInputError):
@@ -380,8 +384,18 @@ class JointMap:
 
 # Seed 002 (section III): tubes 1 and 2 translate together, tube 3 on its own.
 SEED002_TRANSLATION_GROUPS = ((0, 1), (2,))
+# Its joints, in drive order (seed002_joint_map's joint_names).
+SEED002_JOINT_NAMES = ('tube1_rotation', 'tube2_rotation', 'tube3_rotation',
+                       'outer_translation', 'tube3_translation')
 # Insertion travel of the tube assembly (the default of :func:`seed002_joint_map`).
 SEED002_INSERTION_RANGE = (0.0, 0.1)
+# alpha_2 = tube2_rotation - tube1_rotation of the revised robot's workspace: tubes 1 and 2
+# never closer than 1.6 rad (92 deg), so their resultant curvature stays below
+# 4.348 cos(0.8) = 3.03 1/m (near alignment, tube 3 anti-aligned with them is past its
+# bifurcation for L_3 below about 40 mm; the square's corners need 1.6). A choice of the
+# model's workspace (elastic stability), not a box on the joints: the robot description
+# (config/robot/seed002.yaml) has no such limit and the drives none to enforce.
+SEED002_ALPHA_2_RANGE = (1.6, 2.0 * math.pi - 1.6)
 # The operating workspace of the revised seed-002 robot (not given by the seed; chosen so that
 # the whole workspace is elastically stable and the seed's square and circle are reachable
 # with their tip directions; docs/ctr_models_mechanics.md, "The seed-002 robot revisited").
@@ -389,13 +403,112 @@ SEED002_INSERTION_RANGE = (0.0, 0.1)
 # over and what its joint map, and so the IK of teleop, enforces:
 # - insertion z: the circle (centre 180 mm out, tip tilted 60 deg) needs the assembly up to
 #   27 mm behind the reference, the square (210 mm out) 47 mm ahead;
-# - alpha_2: tubes 1 and 2 never closer than 1.6 rad (92 deg), so their resultant curvature
-#   stays below 4.348 cos(0.8) = 3.03 1/m (near alignment, tube 3 anti-aligned with them is
-#   past its bifurcation for L_3 below about 40 mm; the square's corners need 1.6);
+# - alpha_2: SEED002_ALPHA_2_RANGE (the model's choice, above);
 # - l_3 >= 15 mm: at most 71 mm of tube 3's curved section inside tubes 1-2 (the square needs
 #   L_3 down to about 15 mm).
-SEED002_OPERATING_LIMITS = {'z': (-0.05, 0.1), 'alpha_2': (1.6, 2.0 * math.pi - 1.6),
+# z and l_3 are the robot description's (config/robot/seed002.yaml): z is outer_translation's
+# position_limits, l_3 = tube3_translation - outer_translation the difference of the two
+# joints' limits (seed002_operating_limits). The numbers are written here too because the
+# numerical core reads no config file when imported (the fit command, --seed002-workspace,
+# runs without one); test_joints.py fails if they differ from the description's, and teleop
+# refuses a model whose z and l_3 limits differ from its robot_description's.
+SEED002_OPERATING_LIMITS = {'z': (-0.05, 0.1), 'alpha_2': SEED002_ALPHA_2_RANGE,
                             'l_3': (0.015, 0.08639)}
+# Joint positions are written to 0.01 mm; differences of them are rounded to 1 nm so that a
+# derived limit is the decimal number the file's limits imply (0.3 - 0.1 is
+# 0.19999999999999998 in binary; the shipped file's differences happen to be exact).
+_LIMIT_DIGITS = 9
+
+
+def translation_limits_from_description(joint_map: JointMap, robot: RobotJoints
+                                        ) -> dict[str, tuple[float, float]]:
+    """Return the boxes of ``z`` and each ``l_k`` that a robot description's joint limits give.
+
+    The description lists the joints of ``joint_map`` in its order (else
+    :class:`~ctr_models.robot_description.DescriptionError`). The first carriage is the
+    insertion ``z``: its box is that joint's ``position_limits``. Carriage g is carriage
+    g-1 plus the extension ``l`` of group g (less the reference step at zero joints), and a
+    description writes carriage g's limits as carriage g-1's plus the range of ``l``; so
+    ``l``'s range is the difference of the two joints' lower limits and of their upper limits
+    (seed 002: ``l_3 = tube3_translation - outer_translation``, config/robot/seed002.yaml).
+    The rotations' limits are not the model's (``theta`` and ``alpha_i`` are unbounded or a
+    workspace choice, :data:`SEED002_ALPHA_2_RANGE`): none are returned for them.
+    """
+    if robot.joint_names != joint_map.joint_names:
+        raise DescriptionError(robot.path, 'robot.joints', f'joint names '
+                               f'{list(robot.joint_names)} differ from the joint map\'s '
+                               f'{list(joint_map.joint_names)} (same names in the same order '
+                               f'needed)')
+    _check_kinds(robot, joint_map.n_tubes)
+    steps = [joint_map._reference_length_step(g)
+             for g in range(1, len(joint_map.translation_groups))]
+    return _translation_limits(robot, joint_map.n_tubes,
+                               joint_map.variable_names[joint_map.n_rotation_variables:], steps)
+
+
+def _check_kinds(robot: RobotJoints, n_tubes: int) -> None:
+    """Refuse a description whose first ``n_tubes`` joints are not the rotations."""
+    for i, joint in enumerate(robot.joints):
+        kind = 'rotation' if i < n_tubes else 'translation'
+        if joint.kind != kind:
+            raise DescriptionError(robot.path, f'robot.joints[{i}].kind', f'{joint.name} is a '
+                                   f'{kind} of the joint map, got {joint.kind!r}')
+
+
+def _translation_limits(robot: RobotJoints, n_tubes: int, extensions: Sequence[str],
+                        steps: Sequence[float]) -> dict[str, tuple[float, float]]:
+    """Derive the boxes of :func:`translation_limits_from_description` (joints checked)."""
+    carriages = robot.joints[n_tubes:]
+    limits = {'z': (carriages[0].position_min, carriages[0].position_max)}
+    for g, (name, step) in enumerate(zip(extensions, steps, strict=True), start=1):
+        inner, outer = carriages[g], carriages[g - 1]
+        lower = round(inner.position_min - outer.position_min + step, _LIMIT_DIGITS)
+        upper = round(inner.position_max - outer.position_max + step, _LIMIT_DIGITS)
+        if not lower <= upper:
+            raise DescriptionError(robot.path, 'robot.joints', f'{name} = {inner.name} - '
+                                   f'{outer.name} would range over [{lower}, {upper}]: '
+                                   f'{inner.name}\'s limits must be {outer.name}\'s plus a '
+                                   f'range of {name}')
+        limits[name] = (lower, upper)
+    return limits
+
+
+def description_mismatch(joint_map: JointMap, robot: RobotJoints,
+                         tolerance: float = 10.0 ** -_LIMIT_DIGITS) -> str | None:
+    """Return how ``joint_map`` disagrees with a robot description, or None if it does not.
+
+    Its joint names (in order) must be the description's and its boxes of ``z`` and the
+    extensions those of :func:`translation_limits_from_description` (within
+    ``tolerance``).
+    """
+    if robot.joint_names != joint_map.joint_names:
+        return (f'joint names {list(joint_map.joint_names)} differ from the robot '
+                f'description\'s {list(robot.joint_names)} (same names in the same order '
+                f'needed)')
+    for name, (lower, upper) in translation_limits_from_description(joint_map, robot).items():
+        limit = joint_map.limits[name]
+        if abs(limit.lower - lower) > tolerance or abs(limit.upper - upper) > tolerance:
+            return (f'limits of {name} [{limit.lower!r}, {limit.upper!r}] differ from the '
+                    f'robot description\'s [{lower!r}, {upper!r}]')
+    return None
+
+
+def seed002_operating_limits(robot: RobotJoints) -> dict[str, tuple[float, float]]:
+    """Return the seed-002 joint map's operating limits from a robot description.
+
+    ``z`` and ``l_3`` from the description's translation limits
+    (:func:`translation_limits_from_description`; at :func:`seed002_joint_map`'s reference
+    tube 3's tip is flush with tubes 1-2: no step), ``alpha_2`` the model's
+    :data:`SEED002_ALPHA_2_RANGE`. The shipped ``config/robot/seed002.yaml`` gives
+    :data:`SEED002_OPERATING_LIMITS` (test_joints.py).
+    """
+    names = SEED002_JOINT_NAMES
+    if robot.joint_names != names:
+        raise DescriptionError(robot.path, 'robot.joints', f'joint names '
+                               f'{list(robot.joint_names)} are not seed 002\'s {list(names)}')
+    _check_kinds(robot, 3)
+    limits = _translation_limits(robot, 3, ('l_3',), (0.0,))
+    return {'z': limits['z'], 'alpha_2': SEED002_ALPHA_2_RANGE, 'l_3': limits['l_3']}
 
 
 def seed002_joint_map(tubeset, limits: Mapping[str, Sequence[float]] | None = None) -> JointMap:
@@ -405,7 +518,8 @@ def seed002_joint_map(tubeset, limits: Mapping[str, Sequence[float]] | None = No
     start at the entry point and tube 3's tip is flush with theirs.  ``l_3`` travels
     from 0 to the length of tube 3's distal section (its curved part fully out, Table I:
     86.39 mm); the insertion ``z`` over :data:`SEED002_INSERTION_RANGE`; ``limits``
-    overrides any of them (the revised robot's workspace: :data:`SEED002_OPERATING_LIMITS`).
+    overrides any of them (the revised robot's workspace: :data:`SEED002_OPERATING_LIMITS`,
+    which are :func:`seed002_operating_limits` of ``config/robot/seed002.yaml``).
     """
     lengths = np.array([tube.length for tube in tubeset.tubes])
     if len(lengths) != 3:

@@ -4,15 +4,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ctr_models.fourier import FourierModel
 from ctr_models.joints import (
+    SEED002_ALPHA_2_RANGE,
     SEED002_OPERATING_LIMITS,
     JointConfigError,
     JointMap,
+    description_mismatch,
     seed002_joint_map,
+    seed002_operating_limits,
+    translation_limits_from_description,
 )
+from ctr_models.robot_description import DescriptionError, load_robot_joints
 from ctr_models.tubeset import load_tubeset
 
-TUBESET_FILE = Path(__file__).resolve().parents[3] / 'config/tubesets/seed002_three_tube.yaml'
+CONFIG = Path(__file__).resolve().parents[3] / 'config'
+TUBESET_FILE = CONFIG / 'tubesets/seed002_three_tube.yaml'
+ROBOT_FILE = CONFIG / 'robot/seed002.yaml'
 
 
 @pytest.fixture(scope='module')
@@ -155,3 +163,72 @@ def test_bad_vectors_name_the_field(seed_map):
         seed_map.from_mechanics([-0.1, -0.16, -0.2], [0.0, 0.0, 0.0])   # tubes 1-2 apart
     with pytest.raises(JointConfigError, match='joint_map'):
         JointMap.from_dict({'tube_lengths': [0.1], 'colour': 'red'})
+
+
+def _robot_with(tmp_path, old: str, new: str):
+    """The shipped robot description with ``old`` replaced by ``new`` (once)."""
+    text = ROBOT_FILE.read_text()
+    assert text.count(old) == 1, old
+    path = tmp_path / 'robot.yaml'
+    path.write_text(text.replace(old, new))
+    return load_robot_joints(path)
+
+
+def test_operating_limits_are_the_robot_descriptions():
+    """SEED002_OPERATING_LIMITS (what fit and teleop's model use) = config/robot/seed002.yaml."""
+    robot = load_robot_joints(ROBOT_FILE)
+    derived = seed002_operating_limits(robot)
+    assert derived == SEED002_OPERATING_LIMITS           # the same numbers, exactly
+    assert derived['z'] == (robot.joint('outer_translation').position_min,
+                            robot.joint('outer_translation').position_max)
+    assert derived['alpha_2'] == SEED002_ALPHA_2_RANGE   # the model's choice, not the file's
+    work = seed002_joint_map(seed_map_tubes(), limits=derived)
+    assert work == seed002_joint_map(seed_map_tubes(), limits=SEED002_OPERATING_LIMITS)
+    # the shipped Fourier model's joint map (its embedded copy) agrees with the description
+    model = FourierModel.load(CONFIG / 'models/seed002_fourier_q2.json')
+    assert translation_limits_from_description(model.joint_map, robot) == {
+        'z': derived['z'], 'l_3': derived['l_3']}
+    assert description_mismatch(model.joint_map, robot) is None
+    assert {name: (lim.lower, lim.upper) for name, lim in model.joint_map.limits.items()
+            if name in derived} == derived
+
+
+def test_operating_limits_follow_the_description(tmp_path):
+    """A description with other translation limits gives other limits (derived, not copied)."""
+    robot = _robot_with(tmp_path, 'position_limits: [-0.035, 0.18639]',
+                        'position_limits: [-0.03, 0.17]')
+    assert seed002_operating_limits(robot)['l_3'] == (0.02, 0.07)      # 1 nm rounding
+    assert seed002_operating_limits(robot)['z'] == (-0.05, 0.1)
+    model = FourierModel.load(CONFIG / 'models/seed002_fourier_q2.json')
+    problem = description_mismatch(model.joint_map, robot)
+    assert problem == ('limits of l_3 [0.015, 0.08639] differ from the robot description\'s '
+                       '[0.02, 0.07]')
+    robot = _robot_with(tmp_path, 'position_limits: [-0.05, 0.1]',
+                        'position_limits: [-0.04, 0.1]')
+    assert 'limits of z [-0.05, 0.1]' in description_mismatch(model.joint_map, robot)
+
+
+def test_description_with_other_joints_or_impossible_limits_is_refused(tmp_path):
+    robot = _robot_with(tmp_path, 'name: tube3_translation', 'name: inner_translation')
+    with pytest.raises(DescriptionError) as info:
+        seed002_operating_limits(robot)
+    assert info.value.field == 'robot.joints' and 'inner_translation' in info.value.reason
+    model = FourierModel.load(CONFIG / 'models/seed002_fourier_q2.json')
+    assert description_mismatch(model.joint_map, robot) == (
+        "joint names ['tube1_rotation', 'tube2_rotation', 'tube3_rotation', "
+        "'outer_translation', 'tube3_translation'] differ from the robot description's "
+        "['tube1_rotation', 'tube2_rotation', 'tube3_rotation', 'outer_translation', "
+        "'inner_translation'] (same names in the same order needed)")
+    robot = _robot_with(tmp_path, 'name: outer_translation, kind: translation',
+                        'name: outer_translation, kind: rotation')
+    with pytest.raises(DescriptionError, match='outer_translation is a translation') as info:
+        seed002_operating_limits(robot)
+    assert info.value.field == 'robot.joints[3].kind'
+    with pytest.raises(DescriptionError, match='outer_translation is a translation'):
+        description_mismatch(model.joint_map, robot)
+    # tube 3's carriage range narrower than the outer one's: no range of l_3 gives it
+    robot = _robot_with(tmp_path, 'position_limits: [-0.035, 0.18639]',
+                        'position_limits: [0.0, 0.05]')
+    with pytest.raises(DescriptionError, match=r'l_3 = tube3_translation - outer_translation '
+                                               r'would range over \[0.05, -0.05\]'):
+        seed002_operating_limits(robot)
