@@ -2,10 +2,14 @@
 teleop:
   ros__parameters:
     model_file: models/seed002_fourier_q2.json   # relative: config/
+    # The robot the driver and the simulated amplifiers read too: teleop refuses to start
+    # when the model's joint names (in order) or its z / l_3 limits differ from it, or a
+    # max_velocity exceeds the joint's velocity_max there.
+    robot_description: robot/seed002.yaml
     rate_hz: 1000.0
-    # Joint order: tube1_rotation, tube2_rotation, tube3_rotation, outer_translation,
-    # tube3_translation (rad/s, m/s).
-    max_velocity: [1.5, 1.5, 1.5, 0.02, 0.02]    # within the driver's velocity_max
+    # Joint order: the model's, which must be the robot description's (tube1_rotation,
+    # tube2_rotation, tube3_rotation, outer_translation, tube3_translation; rad/s, m/s).
+    max_velocity: [1.5, 1.5, 1.5, 0.02, 0.02]    # at most the description's velocity_max
     mapping: absolute           # the simulated master traces the square in robot coordinates
     scale: 1.0
     offset: [0.0, 0.0, 0.0]

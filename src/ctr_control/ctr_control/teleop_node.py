@@ -22,6 +22,13 @@ watchdog sees a controller that is alive and holding. Each cycle is timed
 (:class:`ctr_common.loop_stats.LoopStatistics`: overruns of the period are counted and
 reported on /diagnostics with the IK's own figures). The work is done by
 :class:`ctr_control.teleop.TeleopController`.
+
+At start the model (``model_file``) and ``max_velocity`` are checked against the robot
+description (``robot_description``, the file the driver and the simulated amplifiers read):
+the model's joint names in the description's order, its insertion and extension limits those
+the description's translation limits give (``ctr_models.joints.description_mismatch``), and
+each ``max_velocity`` at most the joint's ``velocity_max``; otherwise the node refuses to
+start (ParameterError naming the parameter and the values).
 """
 from __future__ import annotations
 
@@ -50,6 +57,8 @@ from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_control.teleop import TeleopController, TeleopSettingsError
 from ctr_interfaces.msg import FourierModel as FourierModelMsg
 from ctr_models.fourier import FourierModel, FourierModelError
+from ctr_models.joints import description_mismatch
+from ctr_models.robot_description import DescriptionError, load_robot_joints
 
 
 class TeleopNode(Node):
@@ -61,8 +70,12 @@ class TeleopNode(Node):
                       'Offline Fourier model (relative paths: the config directory).'),
         ParameterSpec('rate_hz', 1000.0, 'Loop rate (Hz); seed 002: 1 kHz.', min=1.0,
                       max=5000.0),
+        ParameterSpec('robot_description', 'robot/seed002.yaml',
+                      'Robot description (relative paths: the config directory): the model\'s '
+                      'joint names and translation limits and max_velocity must agree with it.'),
         ParameterSpec('max_velocity', [1.5, 1.5, 1.5, 0.02, 0.02],
-                      'Per-joint velocity limit (rad/s or m/s), joint order of the model.',
+                      'Per-joint velocity limit (rad/s or m/s), joint order of the model; at '
+                      'most the robot description\'s velocity_max of each joint.',
                       length=-1, min=1e-6),
         ParameterSpec('mapping', 'absolute', "'absolute' (goal = offset + scale p) or "
                       "'relative' (clutch: motion since engaging).",
@@ -105,13 +118,20 @@ class TeleopNode(Node):
         p = self.params = declare_parameters(self, self.PARAMETERS)
         path = resolve_config_path(p.model_file)
         try:
+            self.robot = load_robot_joints(resolve_config_path(p.robot_description))
+        except DescriptionError as exc:
+            raise ParameterError('robot_description', str(exc)) from None
+        try:
             model = FourierModel.load(path)
+            self._check_against_description(model, path, p.max_velocity)
             self.controller = TeleopController(
                 model, 1.0 / p.rate_hz, p.max_velocity, p.mapping, p.scale, p.offset,
                 p.haptic_timeout_s, p.ik_time_limit_s, p.ik_max_iterations,
                 feedforward_window_s=p.feedforward_window_s)
         except FourierModelError as exc:
             raise ParameterError('model_file', str(exc)) from None
+        except DescriptionError as exc:   # translation limits that no extension range gives
+            raise ParameterError('robot_description', str(exc)) from None
         except TeleopSettingsError as exc:
             # the controller's 'period_s' is the node's 1 / rate_hz
             raise ParameterError('rate_hz' if exc.field == 'period_s' else exc.field,
@@ -161,6 +181,31 @@ class TeleopNode(Node):
         for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
             self.get_logger().warning(f'loop: {problem}')
         self.loop_scheduling = describe_current_thread()
+
+    def _check_against_description(self, model: FourierModel, path, max_velocity) -> None:
+        """Refuse a model or velocity limits that disagree with the robot description.
+
+        The joint names (and so the order of ``max_velocity``, of the set points and of the
+        joint states read) are the model's joint map's: the Fourier model is defined on it
+        and cannot be relabelled, so they are checked against the description rather than
+        taken from it, and the description stays the one source: a model fitted on other
+        joints, in another order or over other translation limits (the limits embedded in
+        the model file) is refused. ``max_velocity`` stays teleop's own choice (below the
+        driver's, which leaves its position loop room above the feed-forward) but never
+        above the description's ``velocity_max``.
+        """
+        robot = self.robot
+        problem = description_mismatch(model.joint_map, robot)
+        if problem is not None:
+            raise ParameterError('model_file', f'{path}: {problem} (robot_description '
+                                 f'{robot.path})')
+        if len(max_velocity) != len(robot.joints):
+            return                        # the controller names the length
+        for i, (value, joint) in enumerate(zip(max_velocity, robot.joints)):
+            if value > joint.velocity_max:
+                raise ParameterError('max_velocity', f'max_velocity[{i}] ({joint.name}) = '
+                                     f'{value:g} is above the velocity_max {joint.velocity_max:g} '
+                                     f'of robot_description {robot.path}')
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

@@ -1,6 +1,8 @@
 """teleop node in-process: its control status tells the tip error as it is."""
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -10,6 +12,9 @@ pytestmark = pytest.mark.ros
 
 Q0 = np.array([0.0, np.pi, 0.0, 0.0, 0.015])
 GOAL = np.array([0.0, 0.0, 0.2])
+CONFIG = Path(__file__).resolve().parents[3] / 'config'
+SHIPPED_NAMES = ['tube1_rotation', 'tube2_rotation', 'tube3_rotation', 'outer_translation',
+                 'tube3_translation']
 
 
 def _tip(stamp_s: float, xyz) -> SimpleNamespace:
@@ -99,3 +104,87 @@ def test_model_messages_newer_are_taken_older_ignored_bad_refused_by_field(rclpy
         assert np.all(np.isfinite(node.controller.model.coefficients))
     finally:
         node.destroy_node()
+
+
+
+def _robot_file(tmp_path, *replacements: tuple[str, str]):
+    """A copy of config/robot/seed002.yaml with each (old, new) replaced (old once)."""
+    text = (CONFIG / 'robot' / 'seed002.yaml').read_text()
+    for old, new in replacements:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    path = tmp_path / 'robot.yaml'
+    path.write_text(text)
+    return path
+
+
+def _refusal(rclpy_context, **overrides):
+    from rclpy.parameter import Parameter
+
+    from ctr_common.params import ParameterError
+    from ctr_control.teleop_node import TeleopNode
+
+    with pytest.raises(ParameterError) as info:
+        TeleopNode(context=rclpy_context, parameter_overrides=[
+            Parameter(k, value=v) for k, v in overrides.items()])
+    return info.value
+
+
+def test_teleop_refuses_a_model_whose_joints_differ_from_the_description(rclpy_context,
+                                                                         tmp_path):
+    # the description with tubes 1 and 2 swapped: the same names, in another order
+    robot = _robot_file(tmp_path, ('name: tube1_rotation', 'name: first'),
+                        ('name: tube2_rotation', 'name: tube1_rotation'),
+                        ('name: first', 'name: tube2_rotation'))
+    from ctr_common.paths import resolve_config_path
+
+    swapped = ['tube2_rotation', 'tube1_rotation'] + SHIPPED_NAMES[2:]
+    error = _refusal(rclpy_context, robot_description=str(robot))
+    model = resolve_config_path('models/seed002_fourier_q2.json')     # the default model
+    assert error.field == 'model_file'
+    assert str(error) == (f"model_file: {model}: joint names {SHIPPED_NAMES} differ from the "
+                          f"robot description's {swapped} (same names in the same order "
+                          f"needed) (robot_description {robot})")
+    # a model of other joints (its joint map's translation names): refused the same way
+    data = json.loads(model.read_text())
+    data['joint_map']['translation_names'] = ['tubes12_translation', 'tube3_translation']
+    other = tmp_path / 'model.json'
+    other.write_text(json.dumps(data))
+    error = _refusal(rclpy_context, model_file=str(other))
+    assert error.field == 'model_file'
+    assert "joint names ['tube1_rotation', 'tube2_rotation', 'tube3_rotation', " \
+           "'tubes12_translation', 'tube3_translation'] differ" in str(error)
+
+
+def test_teleop_refuses_a_model_fitted_over_other_translation_limits(rclpy_context, tmp_path):
+    robot = _robot_file(tmp_path, ('position_limits: [-0.035, 0.18639]',
+                                   'position_limits: [-0.035, 0.15]'))
+    error = _refusal(rclpy_context, robot_description=str(robot))
+    assert error.field == 'model_file'
+    assert ("limits of l_3 [0.015, 0.08639] differ from the robot description's "
+            "[0.015, 0.05]") in str(error)
+
+
+def test_teleop_refuses_a_max_velocity_above_the_descriptions(rclpy_context):
+    from ctr_common.paths import resolve_config_path
+
+    error = _refusal(rclpy_context, max_velocity=[1.5, 1.5, 1.5, 0.02, 0.025])
+    assert error.field == 'max_velocity'
+    assert str(error) == ('max_velocity: max_velocity[4] (tube3_translation) = 0.025 is above '
+                          f'the velocity_max 0.02 of robot_description '
+                          f'{resolve_config_path("robot/seed002.yaml")}')
+    error = _refusal(rclpy_context, max_velocity=[3.5, 1.5, 1.5, 0.02, 0.02])
+    assert error.field == 'max_velocity' and 'max_velocity[0] (tube1_rotation) = 3.5' in str(
+        error)
+
+
+def test_teleop_refuses_a_bad_robot_description(rclpy_context, tmp_path):
+    # outer_translation (joint 3) with a negative velocity_max
+    robot = _robot_file(tmp_path, ('position_limits: [-0.05, 0.1],\n       velocity_max: 0.02',
+                                   'position_limits: [-0.05, 0.1],\n       velocity_max: -0.02'))
+    error = _refusal(rclpy_context, robot_description=str(robot))
+    assert error.field == 'robot_description'
+    assert str(error) == (f'robot_description: {robot}: robot.joints[3].velocity_max: must be '
+                          f'> 0, got -0.02')
+    error = _refusal(rclpy_context, robot_description=str(tmp_path / 'none.yaml'))
+    assert error.field == 'robot_description' and 'cannot read the file' in str(error)
