@@ -95,25 +95,33 @@ def base_torques_from_ft(torque_z: float, n_tubes: int = 2) -> np.ndarray:
 
 
 def base_torques_from_efforts(efforts, balance: bool = True, friction=None, velocities=None,
-                              moving_speed: float = 0.0) -> tuple[np.ndarray, float]:
+                              moving_speed: float = 0.0,
+                              viscous=None) -> tuple[np.ndarray, float]:
     """Return (base torques, balance residual sum_i tau_i) from the drives' efforts.
 
     ``efforts`` (n,) are the rotation drives' torques on their tubes (N·m); tau_i = -effort_i.
     ``friction`` (n,): each drive's identified Coulomb friction (N·m); where ``velocities``
     (rad/s) are given and a joint turns faster than ``moving_speed``, the friction opposing
     its motion, friction_i sign(v_i), is taken off its effort first (at rest friction is
-    unknown and stays in the estimate). With ``balance`` the torques are then projected onto
-    sum_i tau_i = 0 (equal weights). A non-finite effort raises :class:`TorqueSourceError`.
+    unknown and stays in the estimate); ``viscous`` (n,, N·m·s/rad): viscous friction,
+    viscous_i v_i taken off at every finite velocity
+    (:mod:`ctr_control.friction_identification` measures both). With ``balance`` the torques
+    are then projected onto sum_i tau_i = 0 (equal weights). A non-finite effort raises
+    :class:`TorqueSourceError`.
     """
     e = np.asarray(efforts, dtype=float)
     bad = np.flatnonzero(~np.isfinite(e))
     if bad.size:
         raise TorqueSourceError(f'effort of rotation joint {int(bad[0]) + 1} is not finite '
                                 f'({float(e[bad[0]])!r})')
-    if friction is not None and velocities is not None:
+    if velocities is not None:
         v = np.asarray(velocities, dtype=float)
-        moving = np.isfinite(v) & (np.abs(v) > moving_speed)
-        e = e - np.where(moving, np.asarray(friction, dtype=float) * np.sign(v), 0.0)
+        known = np.isfinite(v)
+        if friction is not None:
+            moving = known & (np.abs(v) > moving_speed)
+            e = e - np.where(moving, np.asarray(friction, dtype=float) * np.sign(v), 0.0)
+        if viscous is not None:
+            e = e - np.where(known, np.asarray(viscous, dtype=float) * v, 0.0)
     tau = -e
     residual = float(tau.sum())
     if balance:

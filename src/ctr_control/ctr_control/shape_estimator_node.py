@@ -24,6 +24,7 @@ the estimate of the same instant: the distance is reported on ``/diagnostics``.
 from __future__ import annotations
 
 from collections import deque
+import pathlib
 import sys
 import time
 
@@ -33,6 +34,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status, rate_diagnostic
@@ -40,6 +42,7 @@ from ctr_common.loop_stats import RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
+from ctr_control.friction_identification import load_friction
 from ctr_control.geometry import matrix_to_quaternion
 from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_control.shape_estimation import (
@@ -88,6 +91,14 @@ class ShapeEstimatorNode(Node):
                       'joint_effort: identified Coulomb friction of each rotation drive (N·m, '
                       'one per tube, or one value for all), taken off its effort while it '
                       'turns; 0: none.', min=0.0),
+        ParameterSpec('drive_viscous_friction', [0.0],
+                      'joint_effort: identified viscous friction of each rotation drive '
+                      '(N·m·s/rad, one per tube or one for all), taken off its effort.',
+                      min=0.0),
+        ParameterSpec('friction_file', '',
+                      'joint_effort: a friction identification file (friction_identification '
+                      "node); when it exists it replaces drive_friction and "
+                      "drive_viscous_friction ('': the parameters).", ),
         ParameterSpec('moving_speed', 0.01, 'joint_effort: a rotation joint turns (its friction '
                       'is known) above this speed (rad/s).', min=0.0),
         ParameterSpec('shape_rate_hz', 20.0, 'Rate of /ctr/shape and the markers (Hz).',
@@ -122,11 +133,12 @@ class ShapeEstimatorNode(Node):
         self.diameters = [tube.outer_diameter for tube in tubeset.tubes]
         self.joint_names = list(self.estimator.joint_map.joint_names)
         self.rotation_names = self.joint_names[:tubeset.n_tubes]
-        if len(p.drive_friction) not in (1, tubeset.n_tubes):
-            raise ParameterError('drive_friction', f'expected 1 or {tubeset.n_tubes} values, got '
-                                 f'{len(p.drive_friction)}')
-        self.friction = np.broadcast_to(np.asarray(p.drive_friction, dtype=float),
-                                        (tubeset.n_tubes,)).copy()
+        self.friction = self._per_drive('drive_friction', tubeset.n_tubes)
+        self.viscous = self._per_drive('drive_viscous_friction', tubeset.n_tubes)
+        self.friction_source = 'parameters'
+        problem = self._load_friction_file()
+        if problem:
+            raise ParameterError('friction_file', problem)
         self._warm_up()
         self._joints: np.ndarray | None = None
         self._joints_rx = None
@@ -155,7 +167,43 @@ class ShapeEstimatorNode(Node):
             self.create_subscription(WrenchStamped, 'ctr/base_wrench', self._on_wrench,
                                      qos_profile_sensor_data)
         self.create_subscription(PoseStamped, 'ctr/tip_measured', self._on_tip, 10)
+        self.create_service(Trigger, '~/reload_friction', self._on_reload_friction)
         DiagnosticsTimer(self, self._diagnostics)
+
+    def _per_drive(self, name: str, n: int) -> np.ndarray:
+        values = getattr(self.params, name)
+        if len(values) not in (1, n):
+            raise ParameterError(name, f'expected 1 or {n} values, got {len(values)}')
+        return np.broadcast_to(np.asarray(values, dtype=float), (n,)).copy()
+
+    def _load_friction_file(self) -> str:
+        """Take the friction from ``friction_file`` if it exists; return a problem or ''."""
+        path = self.params.friction_file
+        if not path or not pathlib.Path(path).expanduser().exists():
+            return ''
+        try:
+            coulomb, viscous, _ = load_friction(path, self.rotation_names)
+        except ValueError as exc:
+            return str(exc)
+        self.friction, self.viscous = coulomb, viscous
+        self.friction_source = str(pathlib.Path(path).expanduser())
+        return ''
+
+    def _on_reload_friction(self, _request, response):
+        if not self.params.friction_file:
+            response.success, response.message = False, 'friction_file is not set'
+        elif not pathlib.Path(self.params.friction_file).expanduser().exists():
+            response.success = False
+            response.message = f'{self.params.friction_file} does not exist'
+        else:
+            problem = self._load_friction_file()     # a bad file changes nothing
+            response.success = not problem
+            response.message = problem or (
+                f'friction from {self.friction_source}: Coulomb '
+                f'{np.round(self.friction * 1e3, 3).tolist()} mN·m, viscous '
+                f'{np.round(self.viscous * 1e3, 3).tolist()} mN·m·s/rad')
+        self.get_logger().info(f'reload_friction: {response.message}')
+        return response
 
     def _warm_up(self) -> None:
         """Compile (or load from the cache) the model's kernels before the first sample."""
@@ -190,11 +238,11 @@ class ShapeEstimatorNode(Node):
         except JointStateError as refused:
             self._drop(str(refused))
             return
-        velocities = (joint_velocities(msg, self.rotation_names) if self.friction.any()
-                      else None)
+        velocities = (joint_velocities(msg, self.rotation_names)
+                      if self.friction.any() or self.viscous.any() else None)
         torques, residual = base_torques_from_efforts(
             efforts, self.params.torque_balance, self.friction, velocities,
-            self.params.moving_speed)
+            self.params.moving_speed, self.viscous)
         self.balance_residual = residual
         self._balance_window.append(abs(residual))
         self._torque_rx = self._joints_rx
@@ -301,7 +349,10 @@ class ShapeEstimatorNode(Node):
         if p.torque_source == 'joint_effort':
             window = self._balance_window
             values.update(balance_residual_nm=self.balance_residual,
-                          balance_residual_max_in_window_nm=max(window) if window else 0.0)
+                          balance_residual_max_in_window_nm=max(window) if window else 0.0,
+                          friction_source=self.friction_source,
+                          coulomb_friction_nm=self.friction.tolist(),
+                          viscous_friction_nms_per_rad=self.viscous.tolist())
         statuses = [self._estimates_status(rate, values), self._tracker_status()]
         self._balance_window = []
         self._dropped_seen = self.dropped

@@ -246,6 +246,47 @@ def test_identified_drive_friction_is_taken_off_turning_joints(rclpy_context, sp
         h.close()
 
 
+def test_friction_file_replaces_the_parameters_and_a_bad_reload_changes_nothing(
+        rclpy_context, spin_until, tmp_path):
+    from std_srvs.srv import Trigger
+
+    from ctr_control.friction_identification import FrictionResult, save_friction
+    tubeset = load_tubeset(TRUTH)
+    joint_map = default_joint_map(tubeset)
+    robot = SimulatedRobot(MechanicsModel(tubeset, step=2e-3), joint_map, RigidTransform())
+    joints = np.array([0.5, 4.0, 3.0, 0.01, 0.05])
+    assert robot.update(joints) is None
+    velocity = np.array([0.3, -0.4, 0.5, 0.0, 0.0])
+    coulomb, viscous = np.array([0.002, 0.0015, 0.001]), np.array([0.001, 0.002, 0.0005])
+    efforts = np.concatenate([robot.drive_torques + coulomb * np.sign(velocity[:3])
+                              + viscous * velocity[:3], [np.nan, np.nan]])
+    names = joint_map.joint_names[:3]
+    path = save_friction(tmp_path / 'friction.yaml',
+                         FrictionResult(True, 'test', list(names), coulomb, viscous))
+    # the parameters say something else: the file wins
+    h = _Harness(rclpy_context, {'tubeset_file': str(TRUTH), 'drive_friction': [0.01],
+                                 'friction_file': str(path), 'max_rate_hz': 10000.0})
+    try:
+        assert h.node.friction_source == str(path)
+        assert spin_until(h.executor, lambda: h.joints.get_subscription_count() > 0)
+        msg = _joint_state(joint_map.joint_names, joints, efforts, 10**9)
+        msg.velocity = [float(v) for v in velocity]
+        h.send(h.joints, msg, spin_until)
+        assert spin_until(h.executor, lambda: h.tips)
+        assert h.node.estimator.last.base_torques == pytest.approx(
+            robot.last.base_torques, abs=1e-12)
+        # a broken file: the reload says why and the friction in use stays
+        path.write_text('joint_names: [a, b, c]\n')
+        client = h.probe.create_client(Trigger, '/shape_estimator/reload_friction')
+        assert client.wait_for_service(timeout_sec=5.0)
+        future = client.call_async(Trigger.Request())
+        h.executor.spin_until_future_complete(future, timeout_sec=10.0)
+        assert not future.result().success and 'joint_names' in future.result().message
+        np.testing.assert_array_equal(h.node.viscous, viscous)
+    finally:
+        h.close()
+
+
 def test_ft_source_refused_for_three_tubes(rclpy_context):
     from rclpy.parameter import Parameter
 
