@@ -27,6 +27,7 @@ setup(
             'adaptive_estimator = ctr_control.entry_points:adaptive_estimator',
             'shape_estimator = ctr_control.entry_points:shape_estimator',
             'registration = ctr_control.entry_points:registration',
+            'friction_identification = ctr_control.entry_points:friction_identification',
             'ctr-bringup = ctr_control.bringup:main',
             'ctr-experiment = ctr_control.experiments:main',
         ],

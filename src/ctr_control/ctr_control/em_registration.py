@@ -64,6 +64,15 @@ def design_tip(mechanics, joint_map, joints) -> DesignTip:
                      float(math.atan2(p[1], p[0])))
 
 
+def nearest_turns(joints, measured, rotation_indices) -> np.ndarray:
+    """Return ``joints`` with each rotation moved by whole turns nearest the measured one."""
+    q = np.asarray(joints, dtype=float).copy()
+    m = np.asarray(measured, dtype=float)
+    for i in rotation_indices:
+        q[i] += 2.0 * math.pi * round((m[i] - q[i]) / (2.0 * math.pi))
+    return q
+
+
 @dataclass(frozen=True)
 class RegistrationPlan:
     """Where the tube set stands while the tip is measured."""
@@ -91,11 +100,7 @@ class RegistrationPlan:
         Rotations are 2 pi periodic for the robot: after laps of the square the assembly
         may have wound several turns, which it need not unwind.
         """
-        q = np.asarray(self.joints, dtype=float).copy()
-        m = np.asarray(measured, dtype=float)
-        for i in self.rotation_indices:
-            q[i] += 2.0 * math.pi * round((m[i] - q[i]) / (2.0 * math.pi))
-        return q
+        return nearest_turns(self.joints, measured, self.rotation_indices)
 
     def station_joints(self, start, k: int) -> np.ndarray:
         """Joints of station ``k`` from the (wound) start configuration."""

@@ -67,6 +67,25 @@ TRANSFORM_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                            reliability=ReliabilityPolicy.RELIABLE)
 
 
+async def call_trigger(node: Node, client, timeout_s: float, group):
+    """Call a Trigger service from a coroutine; None if it is absent or silent for ``timeout_s``.
+
+    The timeout timer runs in ``group``: the caller's own group is busy awaiting.
+    """
+    if not client.service_is_ready():
+        return None
+    future = client.call_async(Trigger.Request())
+    waiter = Future()
+    future.add_done_callback(lambda _f: waiter.done() or waiter.set_result(True))
+    timer = node.create_timer(timeout_s, lambda: waiter.done() or waiter.set_result(False),
+                              callback_group=group)
+    try:
+        await waiter
+    finally:
+        node.destroy_timer(timer)
+    return future.result() if future.done() else None
+
+
 class RegistrationNode(Node):
     """Run seed 002's registration on request and hand the transform to ingest."""
 
@@ -292,25 +311,10 @@ class RegistrationNode(Node):
         text = f'; saved to {path}'
         if self.reload_client is None:
             return text
-        answer = await self._call(self.reload_client, 5.0)
+        answer = await call_trigger(self, self.reload_client, 5.0, self.procedure_group)
         if answer is None:
             return text + f'; {p.reload_service} did not answer (ingest loads it at start)'
         return text + f'; {p.reload_service}: {answer.message}'
-
-    async def _call(self, client, timeout_s: float):
-        """Call a Trigger service; None if it is absent or silent for ``timeout_s``."""
-        if not client.service_is_ready():
-            return None
-        future = client.call_async(Trigger.Request())
-        waiter = Future()
-        future.add_done_callback(lambda _f: waiter.done() or waiter.set_result(True))
-        timer = self.create_timer(timeout_s, lambda: waiter.done() or waiter.set_result(False),
-                                  callback_group=self.procedure_group)
-        try:
-            await waiter
-        finally:
-            self.destroy_timer(timer)
-        return future.result() if future.done() else None
 
     def _diagnostics(self):
         values = {'design_radius_m': self.design.radius, 'offset_d_m': self.design.offset_d,
