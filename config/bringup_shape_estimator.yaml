@@ -34,6 +34,11 @@ nodes:
   - name: shape_estimator
     executable: shape_estimator
     params_file: shape_estimator.yaml
+  # Identifies the rotation drives' friction for the estimator on request (idle otherwise:
+  # it subscribes only while ~/identify runs).
+  - name: friction_identification
+    executable: friction_identification
+    params_file: friction_identification.yaml
   # Seed 001: the CPPR kinetostatic model as a service (Case 1 of the paper).
   - name: cppr_shape_service
     executable: cppr_shape_service

@@ -10,9 +10,14 @@ shape_estimator:
     torque_source: joint_effort
     torque_balance: true           # project the three drive torques onto sum = 0
     # Identified Coulomb friction of each rotation drive (N*m), taken off its effort while it
-    # turns faster than moving_speed (at rest friction is unknown); 1 mN*m of friction costs
-    # the seed-002 tip up to 0.85 mm (docs/seed000_shape_estimator.md). 0: not identified.
+    # turns faster than moving_speed (at rest friction is unknown), and viscous friction
+    # (N*m*s/rad); 1 mN*m of friction costs the seed-002 tip up to 0.85 mm
+    # (docs/seed000_shape_estimator.md). 0: not identified. A friction_file written by the
+    # friction_identification node (/friction_identification/identify) replaces both, at
+    # start and on ~/reload_friction.
     drive_friction: [0.0]
+    drive_viscous_friction: [0.0]
+    friction_file: ~/.ros/ctr_drive_friction.yaml
     moving_speed: 0.01             # rad/s
     # 5 mm, not the seed's 10: tube 3 is curved at 18/m, and 10 mm segments alone cost 0.19 mm
     # (median, max 0.34) against the true tip; 5 mm: 0.05 / 0.11 mm at the same solve time

@@ -299,14 +299,16 @@ def test_ft_source_refused_for_three_tubes(rclpy_context):
             Parameter('torque_source', value='ft')])
 
 
-def test_bringup_with_the_estimator_is_the_shipped_stack_plus_it():
+def test_bringup_with_the_estimator_is_the_shipped_stack_plus_it_and_its_friction_id():
     from ctr_control.bringup import load_bringup
 
     base_nodes, base_checks, _, base_ok, base_rates = load_bringup(CONFIG_DIR / 'bringup.yaml')
     nodes, checks, _, ok, rates = load_bringup(CONFIG_DIR / 'bringup_shape_estimator.yaml')
     names = [n.name for n in nodes]
-    assert [n for n in names if n != 'shape_estimator'] == [n.name for n in base_nodes]
-    assert names.index('shape_estimator') < names.index('can_motor_driver')   # driver last
+    extra = ('shape_estimator', 'friction_identification')
+    assert [n for n in names if n not in extra] == [n.name for n in base_nodes]
+    for name in extra:
+        assert names.index(name) < names.index('can_motor_driver')   # driver last
     topics = {c.name for c in checks}
     assert topics - {c.name for c in base_checks} == {'ctr/tip_estimate', 'ctr/shape'}
     assert set(ok) - set(base_ok) == {'shape_estimator'}
