@@ -1,4 +1,4 @@
-"""The ``ctr-models`` command: forward kinematics, fits, inverse kinematics, benchmarks.
+"""The ``ctr-models`` command: forward kinematics, fits, IK, stability, calibration, benchmarks.
 
 Each sub-command lives in a module of :mod:`ctr_models.commands` that exposes
 ``add_parser(subparsers)``; the parser it adds carries ``func(args) -> int``
@@ -16,7 +16,7 @@ from ctr_models.cli_util import join_negative_values
 # Sub-command modules, in the order ``--help`` lists them.
 COMMAND_MODULES = (
     'fk',
-    'fit', 'ik', 'stability',
+    'fit', 'ik', 'stability', 'calibrate',
     'bench',
 )
 
