@@ -7,8 +7,8 @@ the robot base frame ``ctr_base``, m) by nonlinear least squares
 (``scipy.optimize.least_squares``, trust-region reflective, bounded scales) on the unloaded
 mechanics model (:class:`ctr_models.mechanics.MechanicsModel`): the residual is measured
 minus modelled tip, 3 components per sample; the Jacobian is a forward difference whose
-solves are warm-started from the solution at the current scales (a warm solve needs one or
-two residual evaluations instead of the cold start's six).
+solves are warm-started from the solution at the current scales (seed 002: 3.7 evaluations
+of the shooting residual per solve instead of a cold start's 8.9).
 
 Parameters (a name per scale; tubes and sections counted from 1, tube 1 outermost, sections
 proximal to distal as the tube-set file lists them, transmissions included):
