@@ -3,7 +3,11 @@
 # needs: ctr_control/shape_estimation.py).
 shape_estimator:
   ros__parameters:
-    tubeset_file: tubesets/seed002_three_tube.yaml   # the nominal tubes (relative: config/)
+    # The robot's tubes as calibrated from tracked tip positions (ctr-models calibrate; the
+    # file's header has the command: 300 simulated tracker samples of the simulated robot at
+    # 0.5 mm noise, as a lab would record its own). The nominal design
+    # (tubesets/seed002_three_tube.yaml) is 1.15 mm median, 3 mm max off the robot's tip.
+    tubeset_file: tubesets/seed002_three_tube_calibrated.yaml
     # Seed 002's robot has 3 tubes: 2 unknown torsions, so the F/T sensor (one torque) is not
     # enough; the rotation drives' torque actual values (CiA 402 0x6077, JointState.effort)
     # give all three. ft is for a tube pair (seed 000's rig).
