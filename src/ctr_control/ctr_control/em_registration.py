@@ -32,13 +32,13 @@ Transforms: the circle fit gives ``p_tracker = R p_base + t``; ingest needs the 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import datetime
 import math
 from pathlib import Path
 
 import numpy as np
 
 from ctr_control.geometry import RigidTransform, matrix_to_quaternion, quaternion_to_matrix
+from ctr_control.result_files import finite_list, read_result_file, write_result_file
 from ctr_models.registration import RegistrationInputError, register_by_rotation_circle
 
 
@@ -272,41 +272,20 @@ def fit_registration(station_samples, angles, design: DesignTip,
 
 def save_registration(path, outcome: RegistrationOutcome, extra: dict | None = None) -> Path:
     """Write a successful registration to ``path`` (YAML), atomically; return the path."""
-    import yaml
-
     if not outcome.success or outcome.em_to_base is None:
         raise ValueError('only a successful registration is saved')
-    path = Path(path).expanduser()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    data = dict(outcome.as_dict(), written=datetime.datetime.now(datetime.UTC)
-                .isoformat(timespec='seconds'), **(extra or {}))
-    tmp = path.with_name(path.name + '.tmp')
-    tmp.write_text('# EM tracker -> ctr_base registration (seed 002 circle fit), written by '
-                   'the registration node.\n# sensor_ingest reads em_to_base_translation and '
-                   'em_to_base_quaternion (x, y, z, w).\n'
-                   + yaml.safe_dump(_plain(data), sort_keys=False), encoding='utf-8')
-    tmp.replace(path)
-    return path
+    return write_result_file(path, 'EM tracker -> ctr_base registration (seed 002 circle fit), '
+                             'written by the registration node.\nsensor_ingest reads '
+                             'em_to_base_translation and em_to_base_quaternion (x, y, z, w).',
+                             dict(outcome.as_dict(), **(extra or {})))
 
 
 def load_registration(path) -> tuple[RigidTransform, dict]:
     """Read a registration file; raise ValueError naming the file and the field."""
-    from ctr_models.yaml_util import safe_load
-
-    path = Path(path).expanduser()
-    try:
-        data = safe_load(path.read_text(encoding='utf-8'))
-    except OSError as exc:
-        raise ValueError(f'{path}: cannot be read: {exc.strerror or exc}') from None
-    except Exception as exc:     # YAML errors
-        raise ValueError(f'{path}: invalid YAML: {exc}') from None
-    if not isinstance(data, dict):
-        raise ValueError(f'{path}: expected a mapping')
+    path, data = read_result_file(path)
     for key, n in (('em_to_base_translation', 3), ('em_to_base_quaternion', 4)):
         value = data.get(key)
-        if not (isinstance(value, list) and len(value) == n
-                and all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                        and math.isfinite(v) for v in value)):
+        if not finite_list(value, n):
             raise ValueError(f'{path}: {key}: expected {n} finite numbers, got {value!r}')
     try:
         transform = RigidTransform(quaternion_to_matrix(data['em_to_base_quaternion']),
@@ -314,15 +293,3 @@ def load_registration(path) -> tuple[RigidTransform, dict]:
     except ValueError as exc:
         raise ValueError(f'{path}: em_to_base_quaternion: {exc}') from None
     return transform, data
-
-
-def _plain(value):
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return [_plain(v) for v in value]
-    if isinstance(value, (np.floating, float)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    return value

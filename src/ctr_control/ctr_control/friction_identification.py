@@ -23,11 +23,12 @@ least-squares problem per drive, gives c_i and b_i with their standard errors.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import datetime
 import math
 from pathlib import Path
 
 import numpy as np
+
+from ctr_control.result_files import finite_list, read_result_file, write_result_file
 
 
 @dataclass(frozen=True)
@@ -156,45 +157,25 @@ def fit_friction(velocities, efforts, names, min_speed: float = 0.05,
 
 def save_friction(path, result: FrictionResult, extra: dict | None = None) -> Path:
     """Write a successful identification to ``path`` (YAML), atomically; return the path."""
-    import yaml
-
     if not result.success:
         raise ValueError('only a successful identification is saved')
-    path = Path(path).expanduser()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    data = dict(result.as_dict(), written=datetime.datetime.now(datetime.UTC)
-                .isoformat(timespec='seconds'), **(extra or {}))
-    tmp = path.with_name(path.name + '.tmp')
-    tmp.write_text('# Rotation drives\' friction (ctr_control.friction_identification), written '
-                   'by the friction_identification node.\n# shape_estimator reads '
-                   'coulomb_friction (N m) and viscous_friction (N m s/rad) per joint.\n'
-                   + yaml.safe_dump(data, sort_keys=False), encoding='utf-8')
-    tmp.replace(path)
-    return path
+    return write_result_file(path, "Rotation drives' friction (ctr_control.friction_"
+                             'identification), written by the friction_identification node.\n'
+                             'shape_estimator reads coulomb_friction (N m) and '
+                             'viscous_friction (N m s/rad) per joint.',
+                             dict(result.as_dict(), **(extra or {})))
 
 
 def load_friction(path, names) -> tuple[np.ndarray, np.ndarray, dict]:
     """Read a friction file for ``names``; raise ValueError naming the file and the field."""
-    from ctr_models.yaml_util import safe_load
-
-    path = Path(path).expanduser()
-    try:
-        data = safe_load(path.read_text(encoding='utf-8'))
-    except OSError as exc:
-        raise ValueError(f'{path}: cannot be read: {exc.strerror or exc}') from None
-    except Exception as exc:     # YAML errors
-        raise ValueError(f'{path}: invalid YAML: {exc}') from None
-    if not isinstance(data, dict):
-        raise ValueError(f'{path}: expected a mapping')
+    path, data = read_result_file(path)
     if list(data.get('joint_names', [])) != list(names):
         raise ValueError(f'{path}: joint_names: {data.get("joint_names")!r}, the model has '
                          f'{list(names)}')
     values = []
     for key in ('coulomb_friction', 'viscous_friction'):
         value = data.get(key)
-        if not (isinstance(value, list) and len(value) == len(names)
-                and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                        and math.isfinite(x) and x >= 0 for x in value)):
+        if not finite_list(value, len(names), minimum=0.0):
             raise ValueError(f'{path}: {key}: expected {len(names)} finite numbers >= 0, got '
                              f'{value!r}')
         values.append(np.asarray(value, dtype=float))

@@ -17,8 +17,8 @@ procedure through teleop and the driver:
 4. a good one is written to ``friction_file`` (which ``shape_estimator`` reads at start) and
    ``shape_estimator``'s ``~/reload_friction`` is called (``reload_service``; '' skips it).
 
-The joint goals stop when the procedure ends (teleop then holds until engaged again). Runs in
-the SingleThreadedExecutor (the service is a coroutine); it subscribes only while running.
+The joint goals stop when the procedure ends (teleop then holds until engaged again). A
+:class:`ctr_control.joint_goal_procedure.JointGoalProcedure`; it subscribes only while running.
 """
 from __future__ import annotations
 
@@ -26,12 +26,8 @@ import math
 import sys
 
 import numpy as np
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from rclpy.task import Future
 from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
 
 from ctr_common.diagnostics import OK, WARN, DiagnosticsTimer, make_status
 from ctr_common.node_runner import run_node
@@ -44,17 +40,16 @@ from ctr_control.friction_identification import (
     fit_friction,
     save_friction,
 )
+from ctr_control.joint_goal_procedure import JointGoalProcedure
 from ctr_control.messages import JointStateError, joint_positions
-from ctr_control.registration_node import call_trigger
 from ctr_control.shape_estimation import joint_efforts, joint_velocities
 from ctr_models.robot_description import DescriptionError, load_robot_joints
 
 
-class FrictionIdentificationNode(Node):
+class FrictionIdentificationNode(JointGoalProcedure):
     """Turn the tube set back and forth on request; identify each drive's friction."""
 
     NODE_NAME = 'friction_identification'
-    EXECUTOR = 'single'
     PARAMETERS = (
         ParameterSpec('robot_description', 'robot/seed002.yaml', 'Joint names, kinds and '
                       'velocity limits (relative: the config directory).'),
@@ -90,44 +85,33 @@ class FrictionIdentificationNode(Node):
             robot = load_robot_joints(resolve_config_path(p.robot_description))
         except DescriptionError as exc:
             raise ParameterError('robot_description', str(exc)) from None
-        self.joint_names = list(robot.joint_names)
+        names = list(robot.joint_names)
         rotations = tuple(i for i, j in enumerate(robot.joints) if j.kind == 'rotation')
         for name in ('start_joints', 'arrival_tolerance'):
-            if len(getattr(p, name)) != len(self.joint_names):
-                raise ParameterError(name, f'expected {len(self.joint_names)} values (the '
+            if len(getattr(p, name)) != len(names):
+                raise ParameterError(name, f'expected {len(names)} values (the '
                                      f'joints of {robot.path}), got {len(getattr(p, name))}')
         slowest = min(robot.joints[i].velocity_max for i in rotations)
         if max(p.speeds) > slowest:
             raise ParameterError('speeds', f'{max(p.speeds)} rad/s is above the rotation '
                                  f"drives' velocity_max {slowest} ({robot.path})")
-        self.rotation_names = [self.joint_names[i] for i in rotations]
+        self.rotation_names = [names[i] for i in rotations]
         self.plan = FrictionPlan(tuple(p.start_joints), rotations, tuple(p.speeds),
                                  math.radians(p.sweep_deg))
-        self.goal_pub = self.create_publisher(JointState, p.joint_goal_topic, 10)
-        self.procedure_group = MutuallyExclusiveCallbackGroup()
-        self.reload_client = (self.create_client(Trigger, p.reload_service,
-                                                 callback_group=self.procedure_group)
-                              if p.reload_service else None)
-        self.create_service(Trigger, '~/identify', self._on_identify)
-        self.running = False
+        self._setup_procedure('identify', robot.joint_names, p.joint_goal_topic,
+                              p.reload_service, p.goal_rate_hz)
         self.last: FrictionResult | None = None
         self.last_saved = ''
-        self._reset_run()
+        self._segment = 0
         DiagnosticsTimer(self, self._diagnostics)
 
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
-    def _reset_run(self) -> None:
+    def _begin(self) -> None:
         self._measured: np.ndarray | None = None
-        self._state = 'idle'
         self._segment = 0
         self._start: np.ndarray | None = None
-        self._since = 0.0
         self._velocities: list = []
         self._efforts: list = []
-        self._done: Future | None = None
-        self._failure = ''
+        self._state, self._since = 'move', self._now()
 
     def _on_joints(self, msg: JointState) -> None:
         try:
@@ -141,21 +125,8 @@ class FrictionIdentificationNode(Node):
         except JointStateError:
             pass        # an incomplete state (no efforts or velocities): not a sample
 
-    def _finish(self, failure: str = '') -> None:
-        self._failure = failure
-        self._state = 'done'
-        if self._done is not None and not self._done.done():
-            self._done.set_result(True)
-
-    def _publish_goal(self, goal) -> None:
-        msg = JointState(name=self.joint_names)
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.position = [float(v) for v in goal]
-        self.goal_pub.publish(msg)
-
     def _arrived(self, goal) -> bool:
-        return bool(np.all(np.abs(self._measured - goal)
-                           <= np.asarray(self.params.arrival_tolerance)))
+        return self._within(self._measured, goal, self.params.arrival_tolerance)
 
     def _tick(self) -> None:
         if self._state in ('idle', 'done'):
@@ -192,39 +163,21 @@ class FrictionIdentificationNode(Node):
         elif now - self._since > abs(end - begin) / abs(speed) + timeout:
             self._finish(f'sweep {self._segment + 1} at {speed:+.2f} rad/s not completed')
 
-    async def _on_identify(self, _request, response):
-        if self.running:
-            response.success, response.message = False, 'an identification is already running'
-            return response
-        self.running = True
-        self._reset_run()
-        self._done = Future()
-        self._state, self._since = 'move', self._now()
-        group = self.procedure_group
-        sub = self.create_subscription(JointState, 'ctr/joint_states', self._on_joints,
-                                       qos_profile_sensor_data, callback_group=group)
-        timer = self.create_timer(1.0 / self.params.goal_rate_hz, self._tick,
-                                  callback_group=group)
-        try:
-            await self._done
-        finally:
-            self.destroy_timer(timer)
-            self.destroy_subscription(sub)
-            self._state = 'idle'
-        try:
-            if self._failure:
-                self.last = FrictionResult(False, self._failure, self.rotation_names)
-            else:
-                self.last = fit_friction(np.array(self._velocities), np.array(self._efforts),
-                                         self.rotation_names, self.params.min_speed,
-                                         self.params.min_samples)
-            response.success, response.message = self.last.success, self.last.message
-            if self.last.success:
-                response.message += await self._save(self.last)
-        finally:
-            self.running = False
-        self.get_logger().info(f'friction identification: {response.message}')
-        return response
+    def _subscribe(self, group) -> list:
+        return [self.create_subscription(JointState, 'ctr/joint_states', self._on_joints,
+                                         qos_profile_sensor_data, callback_group=group)]
+
+    async def _conclude(self) -> tuple[bool, str]:
+        if self._failure:
+            self.last = FrictionResult(False, self._failure, self.rotation_names)
+        else:
+            self.last = fit_friction(np.array(self._velocities), np.array(self._efforts),
+                                     self.rotation_names, self.params.min_speed,
+                                     self.params.min_samples)
+        message = self.last.message
+        if self.last.success:
+            message += await self._save(self.last)
+        return self.last.success, message
 
     async def _save(self, result: FrictionResult) -> str:
         p = self.params
@@ -232,13 +185,7 @@ class FrictionIdentificationNode(Node):
                              {'start_joints': list(p.start_joints), 'speeds': list(p.speeds),
                               'sweep_deg': p.sweep_deg, 'min_speed': p.min_speed})
         self.last_saved = str(path)
-        text = f'; saved to {path}'
-        if self.reload_client is None:
-            return text
-        answer = await call_trigger(self, self.reload_client, 5.0, self.procedure_group)
-        if answer is None:
-            return text + f'; {p.reload_service} did not answer (the estimator reads it at start)'
-        return text + f'; {p.reload_service}: {answer.message}'
+        return f'; saved to {path}' + await self._reload('the estimator reads it at start')
 
     def _diagnostics(self):
         values = {'friction_file': self.params.friction_file, 'last_saved': self.last_saved}

@@ -27,8 +27,8 @@ refused fit, a robot that did not reach a station, a tracker that did not stream
 registration already running. The joint goals stop when the procedure ends (teleop then
 holds and re-engages the master: ``auto_engage``).
 
-Runs in the SingleThreadedExecutor (``EXECUTOR``): the service waits for the procedure as a
-coroutine, which the EventsExecutor cannot run. Its subscriptions exist only while a
+A :class:`ctr_control.joint_goal_procedure.JointGoalProcedure` (the SingleThreadedExecutor:
+the service waits for the procedure as a coroutine). Its subscriptions exist only while a
 registration runs, so an idle node costs nothing but its diagnostics.
 """
 from __future__ import annotations
@@ -38,12 +38,8 @@ import sys
 
 from geometry_msgs.msg import PoseStamped, TransformStamped
 import numpy as np
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from rclpy.task import Future
 from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
 
 from ctr_common.diagnostics import OK, WARN, DiagnosticsTimer, make_status
 from ctr_common.node_runner import run_node
@@ -58,6 +54,7 @@ from ctr_control.em_registration import (
     save_registration,
 )
 from ctr_control.geometry import matrix_to_quaternion
+from ctr_control.joint_goal_procedure import JointGoalProcedure
 from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_models.joints import seed002_joint_map
 from ctr_models.mechanics import MechanicsModel
@@ -67,30 +64,10 @@ TRANSFORM_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                            reliability=ReliabilityPolicy.RELIABLE)
 
 
-async def call_trigger(node: Node, client, timeout_s: float, group):
-    """Call a Trigger service from a coroutine; None if it is absent or silent for ``timeout_s``.
-
-    The timeout timer runs in ``group``: the caller's own group is busy awaiting.
-    """
-    if not client.service_is_ready():
-        return None
-    future = client.call_async(Trigger.Request())
-    waiter = Future()
-    future.add_done_callback(lambda _f: waiter.done() or waiter.set_result(True))
-    timer = node.create_timer(timeout_s, lambda: waiter.done() or waiter.set_result(False),
-                              callback_group=group)
-    try:
-        await waiter
-    finally:
-        node.destroy_timer(timer)
-    return future.result() if future.done() else None
-
-
-class RegistrationNode(Node):
+class RegistrationNode(JointGoalProcedure):
     """Run seed 002's registration on request and hand the transform to ingest."""
 
     NODE_NAME = 'registration'
-    EXECUTOR = 'single'
     PARAMETERS = (
         ParameterSpec('design_tubeset_file', 'tubesets/seed002_three_tube.yaml',
                       'The design tube set (d and r come from it; relative: config dir).'),
@@ -153,7 +130,8 @@ class RegistrationNode(Node):
             raise ParameterError('design_tubeset_file', f'{path}: {exc}') from None
         except ValueError as exc:
             raise ParameterError('registration_joints', str(exc)) from None
-        self.joint_names = list(self.joint_map.joint_names)
+        self._setup_procedure('register', self.joint_map.joint_names, p.joint_goal_topic,
+                              p.reload_service, p.goal_rate_hz)
         rotations = tuple(i for i, n in enumerate(self.joint_names) if n.endswith('_rotation'))
         self.plan = RegistrationPlan(tuple(p.registration_joints), rotations, p.stations,
                                      math.radians(p.sweep_deg))
@@ -161,34 +139,19 @@ class RegistrationNode(Node):
                                          p.max_out_of_plane_rms,
                                          math.radians(p.max_angle_rms_deg),
                                          p.samples_per_station, p.max_origin_uncertainty)
-        self.goal_pub = self.create_publisher(JointState, p.joint_goal_topic, 10)
         self.transform_pub = self.create_publisher(TransformStamped, 'registration/transform',
                                                    TRANSFORM_QOS)
-        # The service's own (default) group is busy while it waits for the procedure, so
-        # what the procedure needs runs in a group of its own.
-        self.procedure_group = MutuallyExclusiveCallbackGroup()
-        self.reload_client = (self.create_client(Trigger, p.reload_service,
-                                                 callback_group=self.procedure_group)
-                              if p.reload_service else None)
-        self.create_service(Trigger, '~/register', self._on_register)
-        self.running = False
         self.last: RegistrationOutcome | None = None
         self.last_saved = ''
-        self._reset_run()
+        self._station = 0
         DiagnosticsTimer(self, self._diagnostics)
 
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
-    def _reset_run(self) -> None:
+    def _begin(self) -> None:
         self._measured: np.ndarray | None = None
-        self._state = 'idle'
         self._station = 0
         self._start: np.ndarray | None = None
-        self._since = 0.0
-        self._samples: list[list] = []
-        self._done: Future | None = None
-        self._failure = ''
+        self._samples: list[list] = [[] for _ in range(self.plan.stations)]
+        self._state, self._since = 'move', self._now()
 
     # -- the procedure (a state machine on the goal timer) --------------------------------
     def _on_joints(self, msg: JointState) -> None:
@@ -206,12 +169,6 @@ class RegistrationNode(Node):
             if all(math.isfinite(v) for v in sample):
                 self._samples[self._station].append(sample)
 
-    def _finish(self, failure: str = '') -> None:
-        self._failure = failure
-        self._state = 'done'
-        if self._done is not None and not self._done.done():
-            self._done.set_result(True)
-
     def _tick(self) -> None:
         if self._state in ('idle', 'done'):
             return
@@ -224,12 +181,8 @@ class RegistrationNode(Node):
         if self._start is None:
             self._start = self.plan.start_near(self._measured)
         goal = self.plan.station_joints(self._start, self._station)
-        msg = JointState(name=self.joint_names)
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.position = [float(v) for v in goal]
-        self.goal_pub.publish(msg)
-        arrived = bool(np.all(np.abs(self._measured - goal)
-                              <= np.asarray(self.params.arrival_tolerance)))
+        self._publish_goal(goal)
+        arrived = self._within(self._measured, goal, self.params.arrival_tolerance)
         if self._state == 'move':
             if arrived:
                 self._state, self._since = 'settle', now
@@ -253,44 +206,23 @@ class RegistrationNode(Node):
                 self._station += 1
                 self._state, self._since = 'move', now
 
-    async def _on_register(self, _request, response):
-        if self.running:
-            response.success, response.message = False, 'a registration is already running'
-            return response
-        self.running = True
-        self._reset_run()
-        self._samples = [[] for _ in range(self.plan.stations)]
-        self._done = Future()
-        self._state, self._since = 'move', self._now()
-        group = self.procedure_group
-        subs = [self.create_subscription(JointState, 'ctr/joint_states', self._on_joints,
+    def _subscribe(self, group) -> list:
+        return [self.create_subscription(JointState, 'ctr/joint_states', self._on_joints,
                                          qos_profile_sensor_data, callback_group=group),
                 self.create_subscription(PoseStamped, 'em_tracker/raw', self._on_em,
                                          qos_profile_sensor_data, callback_group=group)]
-        timer = self.create_timer(1.0 / self.params.goal_rate_hz, self._tick,
-                                  callback_group=group)
-        try:
-            await self._done
-        finally:
-            self.destroy_timer(timer)
-            for sub in subs:
-                self.destroy_subscription(sub)
-            self._state = 'idle'
-        try:
-            if self._failure:
-                self.last = RegistrationOutcome(False, self._failure, design=self.design)
-            else:
-                d = None if self.params.offset_d_from_design else self.params.offset_d
-                self.last = fit_registration(self._samples, self.plan.angles, self.design,
-                                             self.limits, d, self.params.uncertainty_draws)
-            response.success = self.last.success
-            response.message = self.last.message
-            if self.last.success:
-                response.message += await self._save_and_publish(self.last)
-        finally:
-            self.running = False
-        self.get_logger().info(f'registration: {response.message}')
-        return response
+
+    async def _conclude(self) -> tuple[bool, str]:
+        if self._failure:
+            self.last = RegistrationOutcome(False, self._failure, design=self.design)
+        else:
+            d = None if self.params.offset_d_from_design else self.params.offset_d
+            self.last = fit_registration(self._samples, self.plan.angles, self.design,
+                                         self.limits, d, self.params.uncertainty_draws)
+        message = self.last.message
+        if self.last.success:
+            message += await self._save_and_publish(self.last)
+        return self.last.success, message
 
     async def _save_and_publish(self, outcome: RegistrationOutcome) -> str:
         p = self.params
@@ -308,13 +240,7 @@ class RegistrationNode(Node):
         tr.x, tr.y, tr.z = (float(v) for v in t.translation)
         q.x, q.y, q.z, q.w = (float(v) for v in matrix_to_quaternion(t.rotation))
         self.transform_pub.publish(msg)
-        text = f'; saved to {path}'
-        if self.reload_client is None:
-            return text
-        answer = await call_trigger(self, self.reload_client, 5.0, self.procedure_group)
-        if answer is None:
-            return text + f'; {p.reload_service} did not answer (ingest loads it at start)'
-        return text + f'; {p.reload_service}: {answer.message}'
+        return f'; saved to {path}' + await self._reload('ingest loads it at start')
 
     def _diagnostics(self):
         values = {'design_radius_m': self.design.radius, 'offset_d_m': self.design.offset_d,

@@ -32,6 +32,7 @@ from ctr_models.robot_description import (
     JOINT_KEYS,
     DescriptionError,
     RobotJoint,
+    RobotJoints,
     finite_number,
     load_robot_joints,
     read_description,
@@ -60,17 +61,10 @@ class JointDescription:
 
 
 @dataclass(frozen=True)
-class RobotDescription:
-    """A robot: its name and joints in drive order."""
+class RobotDescription(RobotJoints):
+    """A robot: its name and joints (with their drive part) in drive order."""
 
-    name: str
     joints: tuple[JointDescription, ...]
-    path: str = ''
-
-    @property
-    def joint_names(self) -> tuple[str, ...]:
-        """Joint names in drive order."""
-        return tuple(j.name for j in self.joints)
 
 
 @dataclass(frozen=True)
