@@ -30,7 +30,7 @@ def _run(rclpy_context, tmp_path, tip_of, follow=True, **overrides):
     ros = rclpy_context
     params = dict(registration_file=str(tmp_path / 'reg.yaml'), reload_service='',
                   stations=8, settle_s=0.05, samples_per_station=480,
-                  move_timeout_s=5.0)
+                  move_timeout_s=30.0)
     params.update(overrides)
     node = RegistrationNode(context=ros, parameter_overrides=[
         Parameter(k, value=v) for k, v in params.items()])
@@ -39,7 +39,7 @@ def _run(rclpy_context, tmp_path, tip_of, follow=True, **overrides):
     state = {'q': np.array([0.3, 2.0, -0.5, 0.01, 0.05]), 'goals': 0}
     names = node.joint_names
     joints_pub = robot.create_publisher(JointState, '/ctr/joint_states', 10)
-    em_pub = robot.create_publisher(PoseStamped, '/em_tracker/raw', 10)
+    em_pub = robot.create_publisher(PoseStamped, '/em_tracker/raw', 100)
     rng = np.random.default_rng(0)
 
     def on_goal(msg):
@@ -51,14 +51,17 @@ def _run(rclpy_context, tmp_path, tip_of, follow=True, **overrides):
         js = JointState(name=names, position=[float(v) for v in state['q']])
         joints_pub.publish(js)
         p_base = tip_of(state['q'])
-        p = tracker.rotation.T @ (p_base - tracker.translation) + rng.normal(0, 1e-4, 3)
-        em = PoseStamped()
-        em.header.stamp = robot.get_clock().now().to_msg()
-        em.pose.position.x, em.pose.position.y, em.pose.position.z = (float(v) for v in p)
-        em_pub.publish(em)
+        # a burst of 8 tracker samples a tick: the count a station needs does not depend on
+        # how often a loaded machine runs this timer
+        for _ in range(8):
+            p = tracker.rotation.T @ (p_base - tracker.translation) + rng.normal(0, 1e-4, 3)
+            em = PoseStamped()
+            em.header.stamp = robot.get_clock().now().to_msg()
+            em.pose.position.x, em.pose.position.y, em.pose.position.z = (float(v) for v in p)
+            em_pub.publish(em)
 
     robot.create_subscription(JointState, '/teleop/joint_goal', on_goal, 10)
-    robot.create_timer(1.0 / 1000.0, tick)      # a fast tracker: 0.5 s a station
+    robot.create_timer(1.0 / 250.0, tick)       # 2000 samples a second, nominally
     client = robot.create_client(Trigger, '/registration/register')
     executor = SingleThreadedExecutor(context=ros)
     executor.add_node(node)

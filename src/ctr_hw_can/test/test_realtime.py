@@ -155,8 +155,14 @@ class SyncDelayingBus:
         self.bus.shutdown()
 
 
-def _moving_with_delayed_syncs(receive_own_messages: bool) -> tuple[list[str], int, list]:
-    """Move all drives for 2 s at the robot's runaway settings with some SYNCs delayed."""
+def _moving_with_delayed_syncs(receive_own_messages: bool,
+                               min_delayed: int = 10) -> tuple[list[str], int, list]:
+    """Move all drives at the robot's runaway settings with every 25th SYNC delayed.
+
+    For 2 s and until ``min_delayed`` SYNCs were delayed (a loaded machine's motor loop
+    sends fewer SYNCs a second; at most 10 s: the carriages stay inside their limits), or
+    until a fault.
+    """
     config = DriverConfig(joints=JOINTS, channel=unique_channel(), motor_loop_rate_hz=250.0,
                           **{**RELAXED, 'runaway_window_s': 0.02})   # the robot's window
     raw = can.Bus(interface='virtual', channel=config.channel,
@@ -179,7 +185,8 @@ def _moving_with_delayed_syncs(receive_own_messages: bool) -> tuple[list[str], i
         assert wait_for(lambda: driver.all_enabled, 2.0)
         speeds = [j.velocity_max * 0.3 for j in config.joints]
         start = time.monotonic()
-        while time.monotonic() - start < 2.0 and not driver.faults:
+        while (time.monotonic() - start < 2.0 or driver_bus.delayed < min_delayed) \
+                and time.monotonic() - start < 10.0 and not driver.faults:
             t = time.monotonic() - start
             driver.set_command([v * t for v in speeds], speeds)
             time.sleep(0.002)
