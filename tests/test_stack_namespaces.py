@@ -138,6 +138,10 @@ def test_two_namespaced_stacks_do_not_cross(node_env, rclpy_context, tmp_path):
         joints['a'].clear()
         joints['b'].clear()
         spin(3.0)
+        # two stacks on two cores: the probe may receive few states; widen the window
+        end = time.monotonic() + 15.0
+        while min(len(joints['a']), len(joints['b'])) <= 20 and time.monotonic() < end:
+            spin(0.5)
         assert len(joints['a']) > 20 and len(joints['b']) > 20, {
             k: len(v) for k, v in joints.items()}
         assert not any('FAULT' in m for m, _ in drivers.values()), drivers   # say why first
@@ -160,6 +164,15 @@ def test_two_namespaced_stacks_do_not_cross(node_env, rclpy_context, tmp_path):
             publisher = node.create_publisher(JointState, topic, QoSProfile(depth=1))
             spin(1.5, lambda p=publisher: p.publish(bad))
             spin(2.5)                           # two diagnostics periods
+            # the driver keeps only the newest set point (depth 1) and its teleop sends one a
+            # millisecond: on a loaded machine the probe's may always be overtaken, so where
+            # it must arrive, keep sending until the driver reports it (at most 15 s)
+            end = time.monotonic() + 15.0
+            while time.monotonic() < end and any(
+                    drivers[k][1]['commands_rejected'] == '0'
+                    for k in 'ab' if rejected[k] == 'more'):
+                spin(0.5, lambda p=publisher: p.publish(bad))
+            spin(2.5)
             node.destroy_publisher(publisher)
             seen = {key: drivers[key][1]['commands_rejected'] for key in 'ab'}
             for key in 'ab':
