@@ -2,6 +2,7 @@
 adaptive_estimator:
   ros__parameters:
     model_file: models/seed002_fourier_q2.json   # relative: config/
+    robot_description: robot/seed002.yaml        # the model must be of these joints
     sigma: 0.1                  # M_0 = sigma I (seed 002)
     forgetting_factor: 1.0      # kappa (seed 002)
     # m; skip samples predicted worse than 50 mm. The offline q = 2 model is off by up to

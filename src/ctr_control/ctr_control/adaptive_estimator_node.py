@@ -33,7 +33,9 @@ from ctr_control.estimation import JointHistory, JointHistoryError
 from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_interfaces.msg import FourierModel as FourierModelMsg
 from ctr_models.fourier import FourierModel, FourierModelError
+from ctr_models.joints import description_mismatch
 from ctr_models.rls import FourierModelEstimator
+from ctr_models.robot_description import DescriptionError, load_robot_joints
 from ctr_models.timing import summarize
 
 
@@ -44,6 +46,8 @@ class AdaptiveEstimatorNode(Node):
     PARAMETERS = (
         ParameterSpec('model_file', 'models/seed002_fourier_q2.json',
                       'Offline Fourier model (relative paths: the config directory).'),
+        ParameterSpec('robot_description', 'robot/seed002.yaml', "The robot's joints (the "
+                      "driver's file): a model of other joints or limits is refused."),
         ParameterSpec('sigma', 0.1, 'M_0 = sigma I (seed 002: 0.1).', min=1e-9, max=1e9),
         ParameterSpec('forgetting_factor', 1.0, 'kappa of eq 4 (seed 002: 1).', min=0.5,
                       max=1.0),
@@ -66,8 +70,18 @@ class AdaptiveEstimatorNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__(self.NODE_NAME, **node_kwargs)
         p = self.params = declare_parameters(self, self.PARAMETERS)
+        path = resolve_config_path(p.model_file)
         try:
-            self.offline = FourierModel.load(resolve_config_path(p.model_file))
+            robot = load_robot_joints(resolve_config_path(p.robot_description))
+        except DescriptionError as exc:
+            raise ParameterError('robot_description', str(exc)) from None
+        try:
+            self.offline = FourierModel.load(path)
+            # the same check as teleop's: the model it adapts must be the robot's
+            problem = description_mismatch(self.offline.joint_map, robot)
+            if problem is not None:
+                raise ParameterError('model_file', f'{path}: {problem} (robot_description '
+                                     f'{robot.path})')
             self.estimator = FourierModelEstimator(
                 self.offline, sigma=p.sigma, forgetting=p.forgetting_factor,
                 innovation_gate=p.innovation_gate or None, trace_limit=p.trace_limit or None)

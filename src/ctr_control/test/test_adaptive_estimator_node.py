@@ -201,3 +201,29 @@ def test_bad_samples_are_refused_by_name_and_change_nothing(stack):
     joints = _random_joints(offline, rng, 20)
     _feed(s, joints, [offline.evaluate(j).position + OFFSET for j in joints], t0=400.0)
     assert s.node.estimator.version > version
+
+
+def test_a_model_of_other_joints_than_the_robots_is_refused(rclpy_context, tmp_path):
+    from pathlib import Path
+
+    from rclpy.parameter import Parameter
+
+    from ctr_common.params import ParameterError
+    from ctr_control.adaptive_estimator_node import AdaptiveEstimatorNode
+
+    shipped = Path(__file__).resolve().parents[3] / 'config' / 'robot' / 'seed002.yaml'
+    text = shipped.read_text().replace('name: tube1_rotation', 'name: first', 1) \
+        .replace('name: tube2_rotation', 'name: tube1_rotation', 1) \
+        .replace('name: first', 'name: tube2_rotation', 1)
+    robot = tmp_path / 'robot.yaml'
+    robot.write_text(text)
+    with pytest.raises(ParameterError) as info:
+        AdaptiveEstimatorNode(context=rclpy_context, parameter_overrides=[
+            Parameter('robot_description', value=str(robot))])
+    assert info.value.field == 'model_file'
+    assert 'differ from the robot description' in str(info.value) and str(robot) in str(info.value)
+    robot.write_text('robot: {name: x, joints: []}\n')
+    with pytest.raises(ParameterError) as info:
+        AdaptiveEstimatorNode(context=rclpy_context, parameter_overrides=[
+            Parameter('robot_description', value=str(robot))])
+    assert info.value.field == 'robot_description'
