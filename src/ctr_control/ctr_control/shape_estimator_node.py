@@ -133,9 +133,9 @@ class ShapeEstimatorNode(Node):
         self.diameters = [tube.outer_diameter for tube in tubeset.tubes]
         self.joint_names = list(self.estimator.joint_map.joint_names)
         self.rotation_names = self.joint_names[:tubeset.n_tubes]
-        self.friction = self._per_drive('drive_friction', tubeset.n_tubes)
-        self.viscous = self._per_drive('drive_viscous_friction', tubeset.n_tubes)
-        self.friction_source = 'parameters'
+        self._set_friction(self._per_drive('drive_friction', tubeset.n_tubes),
+                           self._per_drive('drive_viscous_friction', tubeset.n_tubes),
+                           'parameters')
         problem = self._load_friction_file()
         if problem:
             raise ParameterError('friction_file', problem)
@@ -185,9 +185,13 @@ class ShapeEstimatorNode(Node):
             coulomb, viscous, _ = load_friction(path, self.rotation_names)
         except ValueError as exc:
             return str(exc)
-        self.friction, self.viscous = coulomb, viscous
-        self.friction_source = str(pathlib.Path(path).expanduser())
+        self._set_friction(coulomb, viscous, str(pathlib.Path(path).expanduser()))
         return ''
+
+    def _set_friction(self, coulomb, viscous, source: str) -> None:
+        self.friction, self.viscous, self.friction_source = coulomb, viscous, source
+        # decided here, not per joint state: whether the velocities are needed at all
+        self._compensate = bool(coulomb.any() or viscous.any())
 
     def _on_reload_friction(self, _request, response):
         if not self.params.friction_file:
@@ -238,8 +242,7 @@ class ShapeEstimatorNode(Node):
         except JointStateError as refused:
             self._drop(str(refused))
             return
-        velocities = (joint_velocities(msg, self.rotation_names)
-                      if self.friction.any() or self.viscous.any() else None)
+        velocities = joint_velocities(msg, self.rotation_names) if self._compensate else None
         torques, residual = base_torques_from_efforts(
             efforts, self.params.torque_balance, self.friction, velocities,
             self.params.moving_speed, self.viscous)
@@ -384,6 +387,12 @@ class ShapeEstimatorNode(Node):
             level = max(level, WARN)
             text += (f'; drive torques miss the balance by up to {window:.4f} N·m '
                      '(friction or a drive fault biases the estimate)')
+        if p.torque_source == 'joint_effort' and p.friction_file \
+                and self.friction_source == 'parameters':
+            # asked for identified friction, running without it: the estimate carries it
+            level = max(level, WARN)
+            text += (f'; friction_file {p.friction_file} not found: drive friction from the '
+                     'parameters (friction_identification/identify writes it)')
         if 'solve_p99_s' in values:
             text += f'; solve p99 {values["solve_p99_s"] * 1e3:.3f} ms'
         return make_status(name, level, text, values)

@@ -221,21 +221,27 @@ def test_ft_source_on_a_tube_pair_and_a_nan_wrench_dropped(rclpy_context, spin_u
         h.close()
 
 
-def test_identified_drive_friction_is_taken_off_turning_joints(rclpy_context, spin_until):
+def _turning_robot(coulomb, viscous=0.0):
+    """The true robot at a pose, its joints turning, and its drives' efforts with friction."""
     tubeset = load_tubeset(TRUTH)
     joint_map = default_joint_map(tubeset)
     robot = SimulatedRobot(MechanicsModel(tubeset, step=2e-3), joint_map, RigidTransform())
     joints = np.array([0.5, 4.0, 3.0, 0.01, 0.05])
     assert robot.update(joints) is None
     velocity = np.array([0.3, -0.4, 0.5, 0.0, 0.0])
-    efforts = np.concatenate([robot.drive_torques + 0.002 * np.sign(velocity[:3]),
-                              [np.nan, np.nan]])
+    efforts = np.concatenate([robot.drive_torques + coulomb * np.sign(velocity[:3])
+                              + viscous * velocity[:3], [np.nan, np.nan]])
+    msg = _joint_state(joint_map.joint_names, joints, efforts, 10**9)
+    msg.velocity = [float(v) for v in velocity]
+    return robot, joint_map, msg
+
+
+def test_identified_drive_friction_is_taken_off_turning_joints(rclpy_context, spin_until):
+    robot, _, msg = _turning_robot(0.002)
     h = _Harness(rclpy_context, {'tubeset_file': str(TRUTH), 'drive_friction': [0.002],
                                  'max_rate_hz': 10000.0})
     try:
         assert spin_until(h.executor, lambda: h.joints.get_subscription_count() > 0)
-        msg = _joint_state(joint_map.joint_names, joints, efforts, 10**9)
-        msg.velocity = [float(v) for v in velocity]
         h.send(h.joints, msg, spin_until)
         assert spin_until(h.executor, lambda: h.tips)
         p = h.tips[-1].pose.position
@@ -251,15 +257,8 @@ def test_friction_file_replaces_the_parameters_and_a_bad_reload_changes_nothing(
     from std_srvs.srv import Trigger
 
     from ctr_control.friction_identification import FrictionResult, save_friction
-    tubeset = load_tubeset(TRUTH)
-    joint_map = default_joint_map(tubeset)
-    robot = SimulatedRobot(MechanicsModel(tubeset, step=2e-3), joint_map, RigidTransform())
-    joints = np.array([0.5, 4.0, 3.0, 0.01, 0.05])
-    assert robot.update(joints) is None
-    velocity = np.array([0.3, -0.4, 0.5, 0.0, 0.0])
     coulomb, viscous = np.array([0.002, 0.0015, 0.001]), np.array([0.001, 0.002, 0.0005])
-    efforts = np.concatenate([robot.drive_torques + coulomb * np.sign(velocity[:3])
-                              + viscous * velocity[:3], [np.nan, np.nan]])
+    robot, joint_map, msg = _turning_robot(coulomb, viscous)
     names = joint_map.joint_names[:3]
     path = save_friction(tmp_path / 'friction.yaml',
                          FrictionResult(True, 'test', list(names), coulomb, viscous))
@@ -269,12 +268,12 @@ def test_friction_file_replaces_the_parameters_and_a_bad_reload_changes_nothing(
     try:
         assert h.node.friction_source == str(path)
         assert spin_until(h.executor, lambda: h.joints.get_subscription_count() > 0)
-        msg = _joint_state(joint_map.joint_names, joints, efforts, 10**9)
-        msg.velocity = [float(v) for v in velocity]
         h.send(h.joints, msg, spin_until)
         assert spin_until(h.executor, lambda: h.tips)
         assert h.node.estimator.last.base_torques == pytest.approx(
             robot.last.base_torques, abs=1e-12)
+        estimates, _ = h.node._diagnostics()
+        assert 'friction_file' not in estimates.message
         # a broken file: the reload says why and the friction in use stays
         path.write_text('joint_names: [a, b, c]\n')
         client = h.probe.create_client(Trigger, '/shape_estimator/reload_friction')
@@ -313,3 +312,21 @@ def test_bringup_with_the_estimator_is_the_shipped_stack_plus_it_and_its_frictio
     assert topics - {c.name for c in base_checks} == {'ctr/tip_estimate', 'ctr/shape'}
     assert set(ok) - set(base_ok) == {'shape_estimator'}
     assert 'shape_estimator: estimates' in rates.statuses
+
+
+def test_a_configured_friction_file_that_is_absent_is_a_warning(rclpy_context, spin_until,
+                                                                tmp_path):
+    from ctr_common.diagnostics import WARN
+    robot, _, msg = _turning_robot(0.0)
+    absent = tmp_path / 'friction.yaml'
+    h = _Harness(rclpy_context, {'tubeset_file': str(TRUTH), 'friction_file': str(absent),
+                                 'max_rate_hz': 10000.0})
+    try:
+        assert h.node.friction_source == 'parameters'
+        assert spin_until(h.executor, lambda: h.joints.get_subscription_count() > 0)
+        h.send(h.joints, msg, spin_until)
+        estimates, _ = h.node._diagnostics()
+        assert _level(estimates) >= _level(WARN)
+        assert f'friction_file {absent} not found' in estimates.message
+    finally:
+        h.close()
