@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+import re
 import subprocess
 import sys
 
@@ -50,6 +51,27 @@ def test_missing_parameter_file_is_named(tmp_path, node_env):
     assert f"parameter file '{missing}' does not exist" in result.stderr
 
 
+# A smoke line that passed, by its verdict (not by a word anywhere in it: a status message
+# may itself contain "OK").
+_SMOKE_PASSED = re.compile(r'^\[smoke\] (topic .* messages OK|service .*: answered'
+                           r'|tracking .* OK$|diagnostics [^()]*: (OK|WARN \(allowed\)) \(|rate .*'
+                           r'\) (OK|NOT KEPT \(not enforced\))$|PASSED$)')
+
+
+def _smoke_failure(result) -> str:
+    """What made a smoke run fail: its failed checks, the nodes that did not exit cleanly
+    (killed at stop, died during the run) and the end of the nodes' output."""
+    stdout = result.stdout.splitlines()
+    failed = [line[:300] for line in stdout
+              if line.startswith('[smoke]') and not _SMOKE_PASSED.match(line)]
+    exits = [line for line in stdout + result.stderr.splitlines()
+             if line.startswith('[bringup]') and ('exited' in line or 'killed' in line)
+             and 'status 0 (clean)' not in line]
+    tail = [line[:300] for line in result.stderr.splitlines()][-25:]
+    return '\n'.join([f'exit status {result.returncode}', *failed, '--- exits:', *exits,
+                      '--- end of stderr:', *tail])
+
+
 @pytest.mark.parametrize('bringup', [
     None,                                      # config/bringup.yaml, the default stack
     # plus seed 000's shape estimator fed by the drives' torque actual values (0x6077)
@@ -59,12 +81,7 @@ def test_smoke_run_exchanges_a_message_and_a_service_call(node_env, bringup):
     config = [] if bringup is None else ['--config', str(bringup)]
     result = _run(['ctr-bringup', *config, '--smoke', '--timeout', '40'], node_env,
                   timeout=120)
-    # On failure show what failed: the smoke lines that did not pass and the nodes' errors.
-    failed = [line[:300] for line in result.stdout.splitlines()
-              if line.startswith('[smoke]') and not any(
-                  word in line for word in (' OK', 'answered', 'WARN (allowed)'))]
-    errors = [line[:300] for line in result.stderr.splitlines() if 'rror' in line][-20:]
-    assert result.returncode == 0, '\n'.join(failed + ['--- stderr:'] + errors)
+    assert result.returncode == 0, _smoke_failure(result)
     assert '[smoke] PASSED' in result.stdout
     assert 'messages OK' in result.stdout and 'answered' in result.stdout
 
