@@ -13,21 +13,32 @@
 # motor loop, simulated CiA 402 amplifiers on python-can's virtual bus, in-process) -> true
 # joints -> simulated robot (mechanics model of the "true" tubes) -> EM tracker and F/T sensor
 # -> ingest -> adaptive estimator (240 Hz RLS) -> model back to teleop.
+# Nodes with the same `container` run in one process, in one executor on one thread
+# (ctr_container, the rclpy counterpart of a ROS 2 component container): a message between
+# them costs about half of what it costs between processes. `teleoperation` is the master and
+# the 1 kHz loop it clocks (a real master's driver node takes haptic_sim's place), and
+# `estimation` the 240 Hz chain (ingest, RLS) with the idle CPPR service. The driver, which
+# moves the motors, runs alone; so does sim_robot, whose mechanics solve would delay the
+# 1 kHz loop in a shared thread. Measured figures: docs/architecture.md, "Open problems".
 nodes:
   - name: haptic_sim
     executable: haptic_sim
+    container: teleoperation
     params_file: haptic_sim.yaml
   - name: sim_robot
     executable: sim_robot
     params_file: sim_robot.yaml
   - name: sensor_ingest
     executable: sensor_ingest
+    container: estimation
     params_file: sensor_ingest.yaml
   - name: adaptive_estimator
     executable: adaptive_estimator
+    container: estimation
     params_file: adaptive_estimator.yaml
   - name: teleop
     executable: teleop
+    container: teleoperation
     params_file: teleop.yaml
   # Seed 000: shape and tip from the joints and the drives' torques (own process: it costs
   # rclpy's per-message work at the torque rate, which no other node's loop should carry).
@@ -42,6 +53,7 @@ nodes:
   # Seed 001: the CPPR kinetostatic model as a service (Case 1 of the paper).
   - name: cppr_shape_service
     executable: cppr_shape_service
+    container: estimation
     params_file: cppr_shape_service.yaml
   # The hardware driver starts last, once every controller is up: the heavy start-ups above
   # (numba kernels, casadi models) would otherwise stall its motor loop, and a stalled motor

@@ -25,6 +25,7 @@ module and its heavy imports load, so a signal during start-up is a stop request
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 import importlib
 import os
 import signal
@@ -103,6 +104,7 @@ def node_main(module: str) -> Callable[[], int]:
         finally:
             ignore_stop_signals()
     main.__qualname__ = main.__name__ = f'main_of_{module.rsplit(".", 1)[-1]}'
+    main.node_module = module           # ctr_common.container finds the node class by it
     return main
 
 
@@ -153,58 +155,105 @@ def _error(node_name: str, message: str) -> None:
     print(f'{node_name}: error: {message}', file=sys.stderr, flush=True)
 
 
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node to run: its class and its ``--ros-args`` (remaps, parameter files)."""
+
+    node_class: type
+    ros_args: tuple[str, ...] = ()
+
+    @property
+    def name(self) -> str:
+        """The node's name after ``-r __node:=`` (else its class's ``NODE_NAME``)."""
+        return ros_arguments(self.ros_args)[1] or self.node_class.NODE_NAME
+
+
 def run_node(node_class, args: Sequence[str] | None = None) -> int:
     """Run ``node_class()`` until SIGINT/SIGTERM/SIGHUP; return the process exit status.
 
     ``node_class`` has a ``NODE_NAME`` and a ``PARAMETERS`` tuple of
     :class:`ctr_common.params.ParameterSpec`, and its constructor takes no
-    arguments (it calls ``declare_parameters`` itself).
+    positional arguments (it calls ``declare_parameters`` itself).
+    """
+    argv = list(sys.argv if args is None else args)
+    return run_nodes([NodeSpec(node_class, tuple(argv))], argv, per_node_arguments=False)
+
+
+def run_nodes(specs: Sequence[NodeSpec], init_args: Sequence[str],
+              per_node_arguments: bool = True) -> int:
+    """Run the nodes of ``specs`` in this process, in one executor; return the exit status.
+
+    Every node's parameter files are checked before ``rclpy.init``. With
+    ``per_node_arguments`` each node gets its own ``--ros-args`` (``cli_args``: its name,
+    namespace and parameter files apply to it alone: a container, :mod:`ctr_common.container`);
+    otherwise they are the process's (``init_args``). The nodes are constructed in order
+    and shut down in reverse order (``on_shutdown``, then destroyed); an exception in any
+    callback stops every node of the process that way (exit 1).
     """
     stop = install_stop_handlers()
-    argv = list(sys.argv if args is None else args)
-    files, remapped, namespace = ros_arguments(argv)
-    node_name = remapped or node_class.NODE_NAME
+    label = ', '.join(spec.name for spec in specs)
     try:
-        check_parameter_files(files, node_name, getattr(node_class, 'PARAMETERS', ()),
-                              namespace)
+        for spec in specs:
+            files, _, namespace = ros_arguments(spec.ros_args)
+            check_parameter_files(files, spec.name, getattr(spec.node_class, 'PARAMETERS', ()),
+                                  namespace)
+        kind = executor_kind(spec.node_class for spec in specs)
     except ParameterError as exc:
-        _error(node_name, str(exc))
+        _error(label, str(exc))
         return EXIT_CONFIG_ERROR
 
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
     try:
-        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(args=list(init_args), signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # rcl rejects malformed --ros-args
-        _error(node_name, f'rclpy.init failed: {exc}')
+        _error(label, f'rclpy.init failed: {exc}')
         return EXIT_CONFIG_ERROR
 
-    node = None
+    nodes: list = []
     status = EXIT_OK
     try:
         if stop.is_set():               # stopped while importing or initialising
             return EXIT_OK
-        node = node_class()
-        executor = make_executor(getattr(node_class, 'EXECUTOR', None))
-        executor.add_node(node)
+        for spec in specs:
+            kwargs = {'cli_args': list(spec.ros_args)} if per_node_arguments else {}
+            nodes.append((spec.name, spec.node_class(**kwargs)))
+        executor = make_executor(kind)
+        for _, node in nodes:
+            executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
-        _drain(executor, getattr(node_class, 'DRAIN_ON_STOP_S', 0.0))
+        _drain(executor, max(getattr(spec.node_class, 'DRAIN_ON_STOP_S', 0.0)
+                             for spec in specs))
     except ParameterError as exc:
-        _error(node_name, str(exc))
+        _error(label, str(exc))
         status = EXIT_CONFIG_ERROR
     except Exception:
         # Stop motion first (on_shutdown below), explain second.
         status = EXIT_RUNTIME_ERROR
         failure = traceback.format_exc()
     finally:
-        if node is not None:
-            _shutdown_node(node, node_name)
+        for name, node in reversed(nodes):
+            _shutdown_node(node, name)
         if status == EXIT_RUNTIME_ERROR:
-            _error(node_name, f'stopped after an exception in a callback:\n{failure}')
+            _error(label, f'stopped after an exception in a callback:\n{failure}')
         rclpy.try_shutdown()
     return status
+
+
+def executor_kind(node_classes) -> str | None:
+    """Return the executor kind the node classes need in common (``EXECUTOR``; None: default).
+
+    Raises ParameterError when they differ: nodes that share a process share its executor.
+    """
+    kinds = {getattr(cls, 'NODE_NAME', cls.__name__): getattr(cls, 'EXECUTOR', None)
+             for cls in node_classes}
+    if len(set(kinds.values())) > 1:
+        raise ParameterError('EXECUTOR', 'nodes that need different executors cannot share '
+                             'a process: ' + ', '.join(f'{n} {k or "events"}'
+                                                       for n, k in kinds.items()))
+    return next(iter(kinds.values()), None)
 
 
 def _drain(executor, duration_s: float) -> None:

@@ -5,7 +5,8 @@ A node with a deadline loop declares :data:`REALTIME_PARAMETERS` and calls
 priority and the CPU set apply to the calling thread only; the node's other threads, DDS's
 among them, keep the normal scheduler):
 
-- ``thread_priority`` > 0: SCHED_FIFO at that priority (1-99) for the loop thread;
+- ``thread_priority`` > 0: SCHED_FIFO at that priority (1-99) for the loop thread, unless
+  the thread already runs at a higher one (nodes sharing a thread, in a container);
 - ``cpu_affinity``: the CPUs the loop thread may run on (empty: all);
 - ``lock_memory``: ``mlockall(MCL_CURRENT | MCL_FUTURE)`` for the process, so no page fault
   stalls the loop on memory that was swapped out.
@@ -47,7 +48,7 @@ def apply_realtime(priority: int = 0, cpus: Sequence[int] = (), lock_memory: boo
             os.sched_setaffinity(0, cpus)
         except (OSError, ValueError) as exc:
             problems.append(f'CPU affinity {cpus} refused ({exc}); the loop runs on any CPU')
-    if priority > 0:
+    if priority > _fifo_priority_of_this_thread():
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
         except (OSError, AttributeError) as exc:
@@ -61,6 +62,21 @@ def apply_realtime(priority: int = 0, cpus: Sequence[int] = (), lock_memory: boo
             problems.append(f'mlockall refused ({os.strerror(err)}): needs CAP_IPC_LOCK or a '
                             'memlock limit; memory stays pageable')
     return problems
+
+
+def _fifo_priority_of_this_thread() -> int:
+    """Return the calling thread's SCHED_FIFO priority (0 under any other policy).
+
+    A thread that already runs at a higher priority keeps it: in a container
+    (:mod:`ctr_common.container`) several nodes' loops share one thread, which then runs
+    at the highest priority any of them asks for.
+    """
+    try:
+        if os.sched_getscheduler(0) == os.SCHED_FIFO:
+            return os.sched_getparam(0).sched_priority
+    except (OSError, AttributeError):
+        pass
+    return 0
 
 
 def describe_current_thread() -> str:

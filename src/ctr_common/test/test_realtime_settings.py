@@ -45,6 +45,16 @@ def test_priority_and_affinity_apply_to_the_calling_thread_only():
     assert describe_current_thread() == main_before      # this thread untouched
 
 
+@pytest.mark.skipif(not _fifo_permitted(), reason='SCHED_FIFO not permitted for this user')
+def test_a_thread_shared_by_loops_keeps_the_highest_priority_asked_for():
+    """In a container several nodes' loops share one thread: a later, lower request keeps it."""
+    def ask(*priorities):
+        return [(apply_realtime(p), describe_current_thread().split(',')[0])
+                for p in priorities]
+    assert _in_thread(lambda: ask(70, 80, 60)) == [([], 'SCHED_FIFO 70'), ([], 'SCHED_FIFO 80'),
+                                                   ([], 'SCHED_FIFO 80')]
+
+
 def test_a_cpu_that_does_not_exist_is_refused_by_name():
     cpu = os.cpu_count() + 100
     problems = _in_thread(lambda: apply_realtime(0, [cpu]))

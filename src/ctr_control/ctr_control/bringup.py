@@ -88,9 +88,11 @@ class NodeEntry:
     stop_last: bool = False     # signalled only once every other node has exited
     lifecycle: bool = False     # a managed node: configured and activated after it is up
     namespace: str = ''         # '' (the root namespace) or '/robot_a'
+    container: str = ''         # nodes with the same container run in one process
 
 
 NAMESPACE = re.compile(r'(/[A-Za-z_][A-Za-z0-9_]*)+')
+CONTAINER = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
 TRANSITION_TIMEOUT_S = 120.0    # configure: every drive by SDO on a loaded machine
 
 
@@ -162,8 +164,19 @@ def load_bringup(path: Path) -> tuple[list[NodeEntry], list[Expectation], dict |
             if not isinstance(flags[key], bool):
                 raise BringupError(f'{where}.{key}: expected true or false, got '
                                    f'{flags[key]!r}')
+        container = entry.get('container', '')
+        if not isinstance(container, str) or (container and not CONTAINER.fullmatch(container)):
+            raise BringupError(f'{where}.container: expected a name of letters, digits and _, '
+                               f'got {container!r}')
+        if container and (flags['stop_last'] or flags['lifecycle']):
+            raise BringupError(f'{where}.container: a stop_last or lifecycle node (the '
+                               'hardware driver) runs in a process of its own')
         nodes.append(NodeEntry(str(entry['name']), str(entry['executable']), params_paths,
-                               namespace=namespace, **flags))
+                               namespace=namespace, container=container, **flags))
+    names = [n.name for n in nodes]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise BringupError(f'{path}: nodes: names given twice: {", ".join(repeated)}')
     checks = []
     smoke = data.get('smoke') or {}
     for kind, key in (('topic', 'topics'), ('service', 'services')):
@@ -267,19 +280,40 @@ def namespaced_params_file(path: Path, name: str, namespace: str, directory: Pat
     return target
 
 
-def _command(entry: NodeEntry, params_dir: Path | None = None) -> list[str]:
-    exe = shutil.which(entry.executable)
+def _executable(name: str, what: str) -> str:
+    exe = shutil.which(name)
     if exe is None:
-        raise BringupError(f'node {entry.name}: executable {entry.executable!r} is not on PATH '
-                           '(source env.sh, or run tools/bootstrap.sh)')
-    cmd = [exe, '--ros-args', '-r', f'__node:={entry.name}']
+        raise BringupError(f'{what}: executable {name!r} is not on PATH (source env.sh, or run '
+                           'tools/bootstrap.sh)')
+    return exe
+
+
+def _ros_args(entry: NodeEntry, params_dir: Path | None) -> list[str]:
+    """Return the node's namespace and parameter-file arguments (after ``--ros-args``)."""
+    args = []
     files = entry.params_files
     if entry.namespace:
-        cmd += ['-r', f'__ns:={entry.namespace}']
+        args += ['-r', f'__ns:={entry.namespace}']
         files = [namespaced_params_file(f, entry.name, entry.namespace, params_dir)
                  for f in files]
     for params in files:
-        cmd += ['--params-file', str(params)]
+        args += ['--params-file', str(params)]
+    return args
+
+
+def _command(entry: NodeEntry, params_dir: Path | None = None) -> list[str]:
+    exe = _executable(entry.executable, f'node {entry.name}')
+    return [exe, '--ros-args', '-r', f'__node:={entry.name}', *_ros_args(entry, params_dir)]
+
+
+def _container_command(members: Sequence[NodeEntry], params_dir: Path | None = None
+                       ) -> list[str]:
+    """``ctr_container --node NAME EXE --ros-args ...`` for the nodes of one container."""
+    cmd = [_executable('ctr_container', f'container {members[0].container}')]
+    for entry in members:
+        _executable(entry.executable, f'node {entry.name}')      # installed: named if not
+        cmd += ['--node', entry.name, entry.executable, '--ros-args',
+                *_ros_args(entry, params_dir)]
     return cmd
 
 
@@ -302,6 +336,12 @@ class Supervisor:
         """Return True once a stop was requested or a node has exited."""
         return self.stop_requested.is_set() or bool(self.exited())
 
+    def members(self, entry: NodeEntry) -> list[NodeEntry]:
+        """Return the nodes sharing ``entry``'s process: its container's, in file order."""
+        if not entry.container:
+            return [entry]
+        return [n for n in self.nodes if n.container == entry.container]
+
     def start(self, probe=None, ready_timeout_s: float = 60.0) -> None:
         """Start the nodes in file order; raise BringupError if one cannot be started.
 
@@ -317,14 +357,24 @@ class Supervisor:
                 return
             if entry.namespace and self._params_dir is None:
                 self._params_dir = Path(tempfile.mkdtemp(prefix='ctr-bringup-params-'))
-            process = subprocess.Popen(_command(entry, self._params_dir), env=os.environ.copy(),
-                                       stdin=subprocess.DEVNULL, process_group=0,
-                                       preexec_fn=_child_setup)
-            self.processes[entry.name] = process
-            print(f'[bringup] started {entry.name} (pid {process.pid})', flush=True)
+            members = self.members(entry)
+            if entry.name in self.processes:        # started with its container's first node
+                process = self.processes[entry.name]
+            else:
+                command = (_container_command(members, self._params_dir) if entry.container
+                           else _command(entry, self._params_dir))
+                process = subprocess.Popen(command, env=os.environ.copy(),
+                                           stdin=subprocess.DEVNULL, process_group=0,
+                                           preexec_fn=_child_setup)
+                for member in members:
+                    self.processes[member.name] = process
+                    where = f' in container {entry.container}' if entry.container else ''
+                    print(f'[bringup] started {member.name} (pid {process.pid}){where}',
+                          flush=True)
             if probe is not None:
                 self.probe = probe
-                self._wait_ready(probe, entry.name, process, ready_timeout_s)
+                # a container constructs all its nodes before any of them spins
+                self._wait_ready(probe, entry.name, process, ready_timeout_s * len(members))
                 if entry.lifecycle and not self.stop_requested.is_set():
                     self._bring_to_active(probe, entry.name, process)
 
@@ -492,8 +542,9 @@ class Supervisor:
                 process = self.processes[name]
                 if name in lifecycle and name not in self._stopped:
                     self._deactivate(name)
-                if process.poll() is None and name not in self._stopped:
-                    process.send_signal(signal.SIGINT)
+                signalled = any(self.processes[n] is process for n in self._stopped)
+                if process.poll() is None and not signalled:
+                    process.send_signal(signal.SIGINT)      # once per process (container)
                 self._stopped.add(name)
             deadline = time.monotonic() + self.stop_timeout_s
             for name in wave:

@@ -96,7 +96,6 @@ class HapticSimNode(Node):
         q.x, q.y, q.z, q.w = self._orientation
         for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
             self.get_logger().warning(f'loop: {problem}')
-        self.loop_scheduling = describe_current_thread()
 
     def trajectory_time(self, now: float) -> float:
         """Time along the trajectory (s), frozen while held."""
@@ -133,7 +132,7 @@ class HapticSimNode(Node):
     def _diagnostics(self):
         summary = self.stats.summary().diagnostics()
         rate = self._rate.update(self.stats.cycles, time.monotonic())
-        summary.update(rate_in_window_hz=rate, scheduling=self.loop_scheduling)
+        summary.update(rate_in_window_hz=rate, scheduling=describe_current_thread())
         level, rate_text = rate_diagnostic(rate, self.params.rate_hz)
         state = 'holding' if self._held_at is not None else 'tracing'
         return [make_status('haptic_sim: stylus', level, f'{state} at {rate_text}', summary)]

@@ -359,7 +359,7 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
     if client.wait_for_service(timeout_sec=5.0):
         future = client.call_async(Trigger.Request())
         probe.executor.spin_until_future_complete(future, timeout_sec=5.0)
-    pids = {name: p.pid for name, p in supervisor.processes.items() if p.poll() is None}
+    pids = process_pids(supervisor)
     cpu0 = {name: cpu_seconds(pid) for name, pid in pids.items()}
     rss0 = {name: rss_bytes(pid) for name, pid in pids.items()}
     own0 = time.process_time()
@@ -386,17 +386,45 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
             nodes[name] = {'exited': True}
             continue
         nodes[name] = {'cpu_percent': 100.0 * cpu / elapsed, 'rss_start_mb': rss0[name] / 2**20,
-                       'rss_end_mb': rss / 2**20, 'rss_growth_mb': (rss - rss0[name]) / 2**20}
+                       'rss_end_mb': rss / 2**20, 'rss_growth_mb': (rss - rss0[name]) / 2**20,
+                       'nodes': process_members(name)}
     report = _report(rec, nodes, elapsed, own, load0, square, supervisor, topics)
     report['foreign_publishers'] = foreign
     return report
 
 
+def process_pids(supervisor) -> dict[str, int]:
+    """Return the stack's running processes by label: a node's name or ``container NAME: a+b``.
+
+    The nodes of a container share one process: its CPU and memory are counted once.
+    """
+    labels: dict[int, list[str]] = {}
+    containers: dict[int, str] = {}
+    for entry in supervisor.nodes:
+        process = supervisor.processes.get(entry.name)
+        if process is None or process.poll() is not None:
+            continue
+        labels.setdefault(process.pid, []).append(entry.name)
+        if entry.container:
+            containers[process.pid] = entry.container
+    return {(f'container {containers[pid]}: {"+".join(names)}' if pid in containers
+             else names[0]): pid for pid, names in labels.items()}
+
+
+def process_members(label: str) -> list[str]:
+    """Return the node names of a :func:`process_pids` label."""
+    return label.split(': ', 1)[1].split('+') if label.startswith('container ') else [label]
+
+
 def _report(rec: BenchRecorder, nodes: dict, elapsed: float, probe_cpu_s: float, load0,
             square: dict, supervisor, topic_list) -> dict:
     cpu = [v['cpu_percent'] for v in nodes.values() if 'cpu_percent' in v]
-    robot = [v['cpu_percent'] for n, v in nodes.items()
-             if n in ROBOT_PC_NODES and 'cpu_percent' in v]
+    # a process counts to the robot PC when all its nodes run there; one that also hosts a
+    # simulator is counted apart (mixed), never split by a guess
+    robot = [v['cpu_percent'] for n, v in nodes.items() if 'cpu_percent' in v
+             and all(m in ROBOT_PC_NODES for m in process_members(n))]
+    mixed = [v['cpu_percent'] for n, v in nodes.items() if 'cpu_percent' in v
+             and len({m in ROBOT_PC_NODES for m in process_members(n)}) > 1]
     loops = {name: summarize_loop(snaps) for name, snaps in sorted(rec.loops.items())
              if len(snaps) >= 2}
     topics = {name: rec.topic_counts.get(name, 0) / elapsed for name, _ in topic_list}
@@ -423,6 +451,7 @@ def _report(rec: BenchRecorder, nodes: dict, elapsed: float, probe_cpu_s: float,
         'nodes': nodes,
         'cpu_total_cores': sum(cpu) / 100.0,
         'cpu_robot_pc_cores': sum(robot) / 100.0,
+        'cpu_mixed_cores': sum(mixed) / 100.0,
         'probe_cpu_cores': probe_cpu_s / elapsed,
         'loops': loops,
         'topics_hz': topics,
@@ -456,16 +485,19 @@ def format_report(report: dict) -> str:
     lines = [f'machine: {report["machine"]}',
              f'window: {report["duration_s"]:.1f} s; load average '
              f'{report["load_average_start"][0]:.2f} -> {report["load_average_end"][0]:.2f}',
-             '', f'{"node":<22}{"CPU %":>8}{"RSS MB":>9}{"growth MB":>11}']
+             '', f'{"process":<22}{"CPU %":>8}{"RSS MB":>9}{"growth MB":>11}']
     for name, v in report['nodes'].items():
         if 'cpu_percent' in v:
             lines.append(f'{name:<22}{v["cpu_percent"]:>8.1f}{v["rss_end_mb"]:>9.1f}'
                          f'{v["rss_growth_mb"]:>11.2f}')
         else:
             lines.append(f'{name:<22}  exited during the window')
+    mixed = report.get('cpu_mixed_cores', 0.0)
     lines.append(f'{"all nodes":<22}{100 * report["cpu_total_cores"]:>8.1f}   '
-                 f'(robot PC part {100 * report["cpu_robot_pc_cores"]:.1f} %; probe '
-                 f'{100 * report["probe_cpu_cores"]:.1f} %)')
+                 f'(robot PC part {100 * report["cpu_robot_pc_cores"]:.1f} %'
+                 + (f', plus {100 * mixed:.1f} % in processes that also host simulators'
+                    if mixed else '')
+                 + f'; probe {100 * report["probe_cpu_cores"]:.1f} %)')
     lines += ['', f'{"loop":<34}{"conf Hz":>8}{"got Hz":>8}{"overruns":>9}{"p50 ms":>8}'
                   f'{"p99 ms":>8}{"max ms":>8}']
     for name, v in report['loops'].items():

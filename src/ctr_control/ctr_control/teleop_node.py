@@ -180,7 +180,6 @@ class TeleopNode(Node):
         # Threads started later (the executor's) inherit its scheduling; DDS's do not.
         for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
             self.get_logger().warning(f'loop: {problem}')
-        self.loop_scheduling = describe_current_thread()
 
     def _check_against_description(self, model: FourierModel, path, max_velocity) -> None:
         """Refuse a model or velocity limits that disagree with the robot description.
@@ -383,7 +382,7 @@ class TeleopNode(Node):
                   'off_goal_for_s': off_for,
                   'tip_measured_stale': tip_stale, 'last_problem': c.last_problem}
         loop = dict(self.stats.summary().diagnostics(), rate_in_window_hz=rate,
-                    cycle_trigger=p.cycle_trigger, scheduling=self.loop_scheduling)
+                    cycle_trigger=p.cycle_trigger, scheduling=describe_current_thread())
         loop_level, rate_text = rate_diagnostic(rate, p.rate_hz)
         return [make_status('teleop', *self._judge(failures, off_for, worst, tip_stale), values),
                 make_status('teleop: loop', loop_level, rate_text, loop)]

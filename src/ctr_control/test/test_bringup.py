@@ -196,3 +196,62 @@ def test_lifecycle_transition_survives_a_lost_request(replies, expected, sends, 
     assert supervisor.change_state(_Probe(), 'driver', _Running(), 1, timeout_s=30.0) \
         is expected
     assert len(sent) == sends
+
+
+@pytest.mark.parametrize('entry, needle', [
+    ('{name: a, executable: a, container: 3d}', r"nodes\[0\]\.container: expected a name"),
+    ('{name: a, executable: a, container: [x]}', r"nodes\[0\]\.container: expected a name"),
+    ('{name: a, executable: a, container: x, lifecycle: true}',
+     r'nodes\[0\]\.container: a stop_last or lifecycle node .* runs in a process of its own'),
+    ('{name: a, executable: a, container: x, stop_last: true}',
+     r'nodes\[0\]\.container: a stop_last or lifecycle node'),
+])
+def test_bad_container_named(tmp_path, entry, needle):
+    path = tmp_path / 'b.yaml'
+    path.write_text(f'nodes:\n  - {entry}\n')
+    with pytest.raises(BringupError, match=needle):
+        load_bringup(path)
+
+
+def test_node_names_given_twice_are_refused(tmp_path):
+    path = tmp_path / 'b.yaml'
+    path.write_text('nodes:\n  - {name: a, executable: a}\n  - {name: a, executable: b}\n')
+    with pytest.raises(BringupError, match='names given twice: a'):
+        load_bringup(path)
+
+
+def test_a_container_is_one_command_with_each_node_and_its_own_arguments(tmp_path, monkeypatch):
+    from ctr_control import bringup
+
+    monkeypatch.setattr(bringup.shutil, 'which', lambda name: f'/bin/{name}')
+    params = tmp_path / 'h.yaml'
+    params.write_text('haptic_sim:\n  ros__parameters: {}\n')
+    path = tmp_path / 'b.yaml'
+    path.write_text(f'nodes:\n  - {{name: haptic_sim, executable: haptic_sim, container: tele,'
+                    f' params_file: {params}}}\n'
+                    '  - {name: teleop, executable: teleop, container: tele}\n'
+                    '  - {name: can_motor_driver, executable: can_motor_driver}\n')
+    nodes, *_ = load_bringup(path)
+    supervisor = bringup.Supervisor(nodes)
+    assert [n.name for n in supervisor.members(nodes[1])] == ['haptic_sim', 'teleop']
+    assert supervisor.members(nodes[2]) == [nodes[2]]
+    assert bringup._container_command(supervisor.members(nodes[0])) == [
+        '/bin/ctr_container', '--node', 'haptic_sim', 'haptic_sim', '--ros-args',
+        '--params-file', str(params), '--node', 'teleop', 'teleop', '--ros-args']
+
+
+def test_shipped_containers_hold_no_lifecycle_node_and_only_events_executor_nodes():
+    """What shares a process in the shipped bring-ups can: checked before a stack starts."""
+    pytest.importorskip('rclpy', reason='rclpy not importable: source env.sh')
+    from ctr_common.container import node_class_of
+    from ctr_common.node_runner import executor_kind
+
+    for config in ('bringup.yaml', 'bringup_shape_estimator.yaml'):
+        nodes, *_ = load_bringup(CONFIG / config)
+        containers: dict[str, list] = {}
+        for n in nodes:
+            if n.container:
+                containers.setdefault(n.container, []).append(node_class_of(n.executable))
+        assert containers, f'{config}: no container'
+        for classes in containers.values():
+            assert executor_kind(classes) is None      # the EventsExecutor, in common
