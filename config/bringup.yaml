@@ -9,12 +9,14 @@
 # joints -> simulated robot (mechanics model of the "true" tubes) -> EM tracker and F/T sensor
 # -> ingest -> adaptive estimator (240 Hz RLS) -> model back to teleop.
 # Nodes with the same `container` run in one process, in one executor on one thread
-# (ctr_container, the rclpy counterpart of a ROS 2 component container): a message between
-# them costs about half of what it costs between processes. `teleoperation` is the master and
-# the 1 kHz loop it clocks (a real master's driver node takes haptic_sim's place), and
-# `estimation` the 240 Hz chain (ingest, RLS) with the idle CPPR service. The driver, which
-# moves the motors, runs alone; so does sim_robot, whose mechanics solve would delay the
-# 1 kHz loop in a shared thread. Measured figures: docs/architecture.md, "Open problems".
+# (ctr_container, the rclpy counterpart of a ROS 2 component container). `teleoperation` is
+# the master and the 1 kHz loop it clocks (a real master's driver node takes haptic_sim's
+# place): each stylus sample's IK cycle follows its tick in the same thread, which halved
+# teleop's period p99 here (3.1-3.6 -> 1.7-1.8 ms). The driver, which moves the motors, runs
+# alone; so do sim_robot (its mechanics solve would delay the 1 kHz loop in a shared thread)
+# and the 240 Hz chain (ingest and RLS in one container saved 7 % of a core but, one thread
+# at normal priority on a loaded machine, got fewer model updates through: 120-186 against
+# 177-210 Hz). Figures: docs/architecture.md, "Open problems".
 nodes:
   - name: haptic_sim
     executable: haptic_sim
@@ -25,11 +27,9 @@ nodes:
     params_file: sim_robot.yaml
   - name: sensor_ingest
     executable: sensor_ingest
-    container: estimation
     params_file: sensor_ingest.yaml
   - name: adaptive_estimator
     executable: adaptive_estimator
-    container: estimation
     params_file: adaptive_estimator.yaml
   - name: teleop
     executable: teleop
@@ -38,7 +38,6 @@ nodes:
   # Seed 001: the CPPR kinetostatic model as a service (Case 1 of the paper).
   - name: cppr_shape_service
     executable: cppr_shape_service
-    container: estimation
     params_file: cppr_shape_service.yaml
   # The hardware driver starts last, once every controller is up: the heavy start-ups above
   # (numba kernels, casadi models) would otherwise stall its motor loop, and a stalled motor

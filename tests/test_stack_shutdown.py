@@ -50,6 +50,22 @@ def reduced_bringup(tmp_path_factory):
     return path
 
 
+@pytest.fixture(scope='module')
+def container_bringup(tmp_path_factory):
+    """The same three nodes with haptic_sim and teleop in one process (``container``)."""
+    path = tmp_path_factory.mktemp('bringup_container') / 'bringup.yaml'
+    path.write_text(
+        'nodes:\n'
+        f'  - {{name: haptic_sim, executable: haptic_sim, container: teleoperation, '
+        f'params_file: {CONFIG / "haptic_sim.yaml"}}}\n'
+        f'  - {{name: teleop, executable: teleop, container: teleoperation, '
+        f'params_file: {CONFIG / "teleop.yaml"}}}\n'
+        f'  - {{name: can_motor_driver, executable: can_motor_driver, '
+        f'params_file: {CONFIG / "can_motor_driver.yaml"}, stop_last: true, '
+        'lifecycle: true}\n')
+    return path
+
+
 class Stack(StackProcess):
     """The reduced stack of ``reduced_bringup``."""
 
@@ -154,3 +170,28 @@ def test_signal_during_start_up_is_a_clean_stop(delay_s, node_env):
     assert process.returncode == 0, output
     for word in FATAL_WORDS:
         assert word not in output, output
+
+
+def test_ctrl_c_stops_a_container_cleanly_and_its_final_set_point_reaches_the_driver(
+        container_bringup, node_env, tmp_path):
+    stack = Stack(container_bringup, node_env, tmp_path / 'stack.log')
+    pids = stack.wait_running()
+    assert pids['haptic_sim'] == pids['teleop'] != pids['can_motor_driver']   # one process
+    os.killpg(stack.process.pid, signal.SIGINT)
+    code = stack.wait_exit()
+    text = stack.text()
+    assert code == 0, text[-3000:]
+    assert_clean_stop(text)
+
+
+def test_sigterm_to_a_container_stops_the_stack_naming_its_nodes(container_bringup, node_env,
+                                                                  tmp_path):
+    stack = Stack(container_bringup, node_env, tmp_path / 'stack.log')
+    pids = stack.wait_running()
+    os.kill(pids['teleop'], signal.SIGTERM)
+    code = stack.wait_exit()
+    text = stack.text()
+    assert code == 1, text[-3000:]
+    assert re.search(r'(haptic_sim|teleop) exited by itself with status 0 \(clean\): stopping '
+                     'the stack', text), text[-3000:]
+    assert_clean_stop(text)
