@@ -5,12 +5,12 @@ The rclpy counterpart of a ROS 2 component container (``component_container``). 
 ``-r __ns:=``, ``--params-file``), which apply to it alone. The nodes spin in one
 executor on one thread (:func:`ctr_common.node_runner.run_nodes`).
 
-Why: on this project's 2-core machine rclpy's per-message cost, not the control work,
-decides the CPU. A 1 kHz PoseStamped between two processes cost 28-31 % of a core
-(publisher plus subscriber), between two nodes of one process in one executor 14-15 %,
-and in one process with an executor per node 25 % (``docs/architecture.md``, "Executors and
-threads"). ``ctr-bringup`` starts the nodes that a bring-up file gives the same
-``container:`` this way.
+Why: on this project's 2-core machine rclpy's per-message cost weighs as much as the
+control work. A 1 kHz PoseStamped between two processes cost 28-42 % of a core (publisher
+plus subscriber), between two nodes in one executor 14-23 % (``python -m
+ctr_common.hop_bench``; ``docs/architecture.md``, "Executors and threads"), and a cycle
+triggered by a message of the same thread starts without a wake-up of another process.
+``ctr-bringup`` starts the nodes that a bring-up file gives the same ``container:`` this way.
 
 What sharing a process means: the nodes share one thread, so a long callback of one
 delays the others' (a container is for nodes whose callbacks are short against the
