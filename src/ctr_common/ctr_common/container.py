@@ -38,12 +38,13 @@ from ctr_common.node_runner import (
     install_stop_handlers,
     run_nodes,
 )
+from ctr_models.errors import CtrInputError
 
 USAGE = ('usage: ctr_container --node NAME EXECUTABLE [--ros-args ...] '
          '[--node NAME EXECUTABLE [--ros-args ...]] ...')
 
 
-class ContainerError(ValueError):
+class ContainerError(CtrInputError):
     """The container's command line names no node, or a node it cannot run."""
 
 

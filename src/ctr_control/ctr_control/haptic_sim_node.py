@@ -8,6 +8,11 @@ mapping on top). ``trajectory: circle`` traces seed 002's circle instead (sectio
 ``circle_center``, ``circle_radius``; set ``speed`` 0.014 and ``direction``
 (-sin 60, 0, cos 60) for the seed's), from ``ctr_models.trajectories``.
 
+The stylus is sampled on a servo thread of its own at ``rate_hz`` (``ctr_common.periodic``;
+its real-time settings apply to that thread), as a device's driver samples on the device's
+clock, and not by an executor timer that would wait behind other callbacks: in the shipped
+bring-up teleop shares this node's process and executor (``container: teleoperation``).
+
 Topics: ``/haptic/measured_cp`` (geometry_msgs/PoseStamped, sensor-data QoS:
 best effort, keep last 1 — a late stylus sample is worthless, the newest one is
 all that matters). Services: ``~/restart`` (std_srvs/Trigger, trajectory back to
@@ -16,6 +21,7 @@ t = 0), ``~/hold`` (std_srvs/SetBool, freeze the stylus where it is).
 from __future__ import annotations
 
 import sys
+import threading
 import time
 
 from geometry_msgs.msg import PoseStamped
@@ -24,10 +30,11 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from std_srvs.srv import SetBool, Trigger
 
-from ctr_common.diagnostics import DiagnosticsTimer, make_status, rate_diagnostic
+from ctr_common.diagnostics import ERROR, DiagnosticsTimer, make_status, rate_diagnostic
 from ctr_common.loop_stats import LoopStatistics, RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
+from ctr_common.periodic import PeriodicThread
 from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime, describe_current_thread
 from ctr_models.trajectories import CircleTrajectory, SquareTrajectory
 
@@ -62,7 +69,7 @@ class HapticSimNode(Node):
         ParameterSpec('direction', [0.0, 0.0, 1.0], 'Goal tip direction (unit vector).',
                       length=3),
         ParameterSpec('frame_id', 'ctr_base', 'Frame of the published pose.'),
-    ) + REALTIME_PARAMETERS     # for the thread that spins the executor (the publishing loop)
+    ) + REALTIME_PARAMETERS     # for the servo thread (the publishing loop)
 
     def __init__(self, **node_kwargs):
         super().__init__(self.NODE_NAME, **node_kwargs)
@@ -88,43 +95,61 @@ class HapticSimNode(Node):
                                                qos_profile_sensor_data)
         self.create_service(Trigger, '~/restart', self._on_restart)
         self.create_service(SetBool, '~/hold', self._on_hold)
-        self.create_timer(1.0 / p.rate_hz, self._publish)
         DiagnosticsTimer(self, self._diagnostics)
         self._msg = PoseStamped()
         self._msg.header.frame_id = p.frame_id
         q = self._msg.pose.orientation
         q.x, q.y, q.z, q.w = self._orientation
+        # A master's servo loop keeps its own clock, like the device's: a thread of its own,
+        # not an executor timer that waits behind other callbacks (teleop's, in a container).
+        # The lock makes ~/hold and ~/restart take effect between two samples.
+        self._lock = threading.Lock()
+        self._servo_scheduling = 'not started'
+        self.servo = PeriodicThread(self._publish, 1.0 / p.rate_hz, 'haptic-servo', self.stats,
+                                    thread_setup=self._servo_setup)
+        self.servo.start()
+
+    def _servo_setup(self) -> None:
+        p = self.params
         for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
             self.get_logger().warning(f'loop: {problem}')
+        self._servo_scheduling = describe_current_thread()
+
+    def destroy_node(self):
+        """Stop the servo thread first: it must not publish on a destroyed node."""
+        self.servo.stop()
+        return super().destroy_node()
 
     def trajectory_time(self, now: float) -> float:
         """Time along the trajectory (s), frozen while held."""
         return self._held_at if self._held_at is not None else now - self._t0
 
     def _publish(self) -> None:
-        start = time.monotonic()
-        x, y, z = self.trajectory.position(self.trajectory_time(start))
-        msg = self._msg
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = x, y, z
-        self.publisher.publish(msg)
-        self.stats.record(start, time.monotonic())
+        """One servo cycle (timed by the servo thread): the stylus pose of now."""
+        with self._lock:
+            x, y, z = self.trajectory.position(self.trajectory_time(time.monotonic()))
+            msg = self._msg
+            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = x, y, z
+            self.publisher.publish(msg)
 
     def _on_restart(self, _request, response):
-        self._t0 = time.monotonic()
-        if self._held_at is not None:
-            self._held_at = 0.0
+        with self._lock:
+            self._t0 = time.monotonic()
+            if self._held_at is not None:
+                self._held_at = 0.0
         response.success = True
         response.message = 'trajectory restarted at t = 0'
         return response
 
     def _on_hold(self, request, response):
-        now = time.monotonic()
-        if request.data and self._held_at is None:
-            self._held_at = now - self._t0
-        elif not request.data and self._held_at is not None:
-            self._t0 = now - self._held_at
-            self._held_at = None
+        with self._lock:
+            now = time.monotonic()
+            if request.data and self._held_at is None:
+                self._held_at = now - self._t0
+            elif not request.data and self._held_at is not None:
+                self._t0 = now - self._held_at
+                self._held_at = None
         response.success = True
         response.message = 'holding' if request.data else 'tracing'
         return response
@@ -132,7 +157,12 @@ class HapticSimNode(Node):
     def _diagnostics(self):
         summary = self.stats.summary().diagnostics()
         rate = self._rate.update(self.stats.cycles, time.monotonic())
-        summary.update(rate_in_window_hz=rate, scheduling=describe_current_thread())
+        summary.update(rate_in_window_hz=rate, scheduling=self._servo_scheduling,
+                       clock='servo thread')
+        if self.servo.error is not None:
+            return [make_status('haptic_sim: stylus', ERROR, 'servo loop stopped by '
+                                f'{type(self.servo.error).__name__}: {self.servo.error}',
+                                summary)]
         level, rate_text = rate_diagnostic(rate, self.params.rate_hz)
         state = 'holding' if self._held_at is not None else 'tracing'
         return [make_status('haptic_sim: stylus', level, f'{state} at {rate_text}', summary)]

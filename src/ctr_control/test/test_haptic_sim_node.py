@@ -115,3 +115,20 @@ def test_a_zero_direction_is_refused_naming_the_parameter(rclpy_context):
     with pytest.raises(ParameterError, match='direction'):
         HapticSimNode(context=rclpy_context, parameter_overrides=[
             Parameter('direction', value=[0.0, 0.0, 0.0])])
+
+
+def test_a_servo_loop_that_stopped_on_an_error_is_an_error_status(rclpy_context):
+    from rclpy.parameter import Parameter
+
+    from ctr_control.haptic_sim_node import HapticSimNode
+
+    node = HapticSimNode(context=rclpy_context,
+                         parameter_overrides=[Parameter('rate_hz', value=200.0)])
+    try:
+        node.servo.stop()
+        node.servo.error = RuntimeError('publisher gone')     # as the loop thread keeps it
+        (status,) = node._diagnostics()
+        assert status.level == b'\x02'
+        assert status.message == 'servo loop stopped by RuntimeError: publisher gone'
+    finally:
+        node.destroy_node()

@@ -156,8 +156,14 @@ def test_joint_command_in_joint_states_out_and_estop(ros):
         assert not response.success and 'e-stop' in response.message
         assert probe.call(executor, 'reset').success
         assert probe.call(executor, 'enable').success
-        assert spin_until(executor, lambda: near(driver.bank.true_positions(), [0.0] * 5), WAIT_S,
-                          lambda: probe.command([0.0] * 5))
+        # Motion resumes. The goal is mid-range, not a translation's end (0 m): these drives run
+        # without their SYNC-loss fault (overrides), so a stall of this process on a loaded
+        # machine lets a drive coast on its last velocity, and 0.1 s of that past an end is
+        # beyond the drive's own software limit (2 % of the range outside it: EMCY 0x8612,
+        # seen once in CI). Here a stall would have to last 2.6 s to reach a limit.
+        resume = [0.0, 0.0, 0.0, 0.05, 0.09]
+        assert spin_until(executor, lambda: near(driver.bank.true_positions(), resume), WAIT_S,
+                          lambda: probe.command(resume)), driver.driver.faults
         assert probe.call(executor, 'disable').success
     finally:
         bank = driver.bank                  # shutdown releases it (the bus is closed)
