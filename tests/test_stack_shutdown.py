@@ -35,18 +35,24 @@ FATAL_WORDS = ('Fatal Python error', 'Traceback', 'KeyboardInterrupt', 'terminat
 pytestmark = pytest.mark.ros
 
 
+def _reduced_bringup_text(container: str = '') -> str:
+    """haptic_sim, teleop and the driver (stopped last), the first two maybe in a container."""
+    shared = f'container: {container}, ' if container else ''
+    return ('nodes:\n'
+            f'  - {{name: haptic_sim, executable: haptic_sim, {shared}'
+            f'params_file: {CONFIG / "haptic_sim.yaml"}}}\n'
+            f'  - {{name: teleop, executable: teleop, {shared}'
+            f'params_file: {CONFIG / "teleop.yaml"}}}\n'
+            f'  - {{name: can_motor_driver, executable: can_motor_driver, '
+            f'params_file: {CONFIG / "can_motor_driver.yaml"}, stop_last: true, '
+            'lifecycle: true}\n')
+
+
 @pytest.fixture(scope='module')
 def reduced_bringup(tmp_path_factory):
     """A bring-up file with the three nodes of the motion path (the driver stops last)."""
     path = tmp_path_factory.mktemp('bringup') / 'bringup.yaml'
-    path.write_text(
-        'nodes:\n'
-        f'  - {{name: haptic_sim, executable: haptic_sim, '
-        f'params_file: {CONFIG / "haptic_sim.yaml"}}}\n'
-        f'  - {{name: teleop, executable: teleop, params_file: {CONFIG / "teleop.yaml"}}}\n'
-        f'  - {{name: can_motor_driver, executable: can_motor_driver, '
-        f'params_file: {CONFIG / "can_motor_driver.yaml"}, stop_last: true, '
-        'lifecycle: true}\n')
+    path.write_text(_reduced_bringup_text())
     return path
 
 
@@ -54,15 +60,7 @@ def reduced_bringup(tmp_path_factory):
 def container_bringup(tmp_path_factory):
     """The same three nodes with haptic_sim and teleop in one process (``container``)."""
     path = tmp_path_factory.mktemp('bringup_container') / 'bringup.yaml'
-    path.write_text(
-        'nodes:\n'
-        f'  - {{name: haptic_sim, executable: haptic_sim, container: teleoperation, '
-        f'params_file: {CONFIG / "haptic_sim.yaml"}}}\n'
-        f'  - {{name: teleop, executable: teleop, container: teleoperation, '
-        f'params_file: {CONFIG / "teleop.yaml"}}}\n'
-        f'  - {{name: can_motor_driver, executable: can_motor_driver, '
-        f'params_file: {CONFIG / "can_motor_driver.yaml"}, stop_last: true, '
-        'lifecycle: true}\n')
+    path.write_text(_reduced_bringup_text('teleoperation'))
     return path
 
 

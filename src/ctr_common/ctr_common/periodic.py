@@ -28,16 +28,19 @@ SWITCH_INTERVAL_S = 5e-4
 class PeriodicThread:
     """Call ``cycle()`` every ``period_s`` on a daemon thread named ``name``.
 
+    The statistics time ``cycle()`` alone; ``after_cycle(result)``, if given, gets its
+    return value right after, untimed (publishing what the cycle produced).
     ``thread_setup`` runs first on that thread (its real-time settings: they apply to the
-    calling thread only). An exception in ``cycle`` ends the loop; it is kept in ``error``
-    and passed to ``on_error`` (from the loop thread).
+    calling thread only). An exception ends the loop: it is kept in ``error``, passed to
+    ``on_error`` (from the loop thread) and re-raised there (the thread's traceback).
     """
 
-    def __init__(self, cycle: Callable[[], None], period_s: float, name: str,
+    def __init__(self, cycle: Callable[[], object], period_s: float, name: str,
                  stats: LoopStatistics | None = None,
                  thread_setup: Callable[[], None] | None = None,
                  on_error: Callable[[BaseException], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic,
+                 after_cycle: Callable[[object], None] | None = None):
         if not period_s > 0:
             raise ValueError(f'period_s must be positive, got {period_s!r}')
         self.cycle = cycle
@@ -46,6 +49,7 @@ class PeriodicThread:
         self.stats = stats if stats is not None else LoopStatistics(period_s)
         self.thread_setup = thread_setup
         self.on_error = on_error
+        self.after_cycle = after_cycle
         self.clock = clock
         self.error: BaseException | None = None
         self._running = threading.Event()
@@ -81,8 +85,10 @@ class PeriodicThread:
         try:
             while self._running.is_set():
                 start = clock()
-                self.cycle()
+                result = self.cycle()
                 self.stats.record(start, clock())
+                if self.after_cycle is not None:
+                    self.after_cycle(result)
                 deadline += period
                 late = clock() - deadline
                 if late > period:
@@ -92,7 +98,8 @@ class PeriodicThread:
                 delay = deadline - clock()
                 if delay > 0:
                     time.sleep(delay)
-        except Exception as error:
+        except BaseException as error:
             self.error = error
             if self.on_error is not None:
                 self.on_error(error)
+            raise

@@ -60,7 +60,8 @@ def test_an_exception_ends_the_loop_and_is_kept_and_reported(monkeypatch):
         if len(calls) == 3:
             raise RuntimeError('publisher gone')
     loop = PeriodicThread(cycle, 1e-3, 'test', clock=fake.clock, on_error=reported.append)
-    _run(loop)
+    with pytest.raises(RuntimeError, match='publisher gone'):     # re-raised: its traceback
+        _run(loop)
     assert len(calls) == 3
     assert isinstance(loop.error, RuntimeError) and reported == [loop.error]
 
