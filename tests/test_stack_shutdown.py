@@ -126,16 +126,20 @@ def test_sigint_to_the_supervisor_twice_stops_every_node_cleanly(run, reduced_br
     assert_clean_stop(text)
 
 
-@pytest.mark.parametrize('run', range(REPEATS))
-def test_sigterm_to_one_node_stops_the_stack_cleanly(run, reduced_bringup, node_env, tmp_path):
-    stack = Stack(reduced_bringup, node_env, tmp_path / 'stack.log')
+@pytest.mark.parametrize('bringup, run', [('reduced_bringup', r) for r in range(REPEATS)]
+                         + [('container_bringup', 0)])
+def test_sigterm_to_one_node_stops_the_stack_cleanly(bringup, run, request, node_env, tmp_path):
+    stack = Stack(request.getfixturevalue(bringup), node_env, tmp_path / 'stack.log')
     pids = stack.wait_running()
     os.kill(pids['teleop'], signal.SIGTERM)
     code = stack.wait_exit()
     text = stack.text()
-    # A node that left by itself means the stack is incomplete: the supervisor says so.
+    # A node that left by itself means the stack is incomplete: the supervisor says so (in a
+    # container, teleop's process is haptic_sim's too: it names whichever it sees first).
     assert code == 1, text[-3000:]
-    assert 'teleop exited by itself with status 0 (clean): stopping the stack' in text
+    leaver = 'teleop' if bringup == 'reduced_bringup' else '(haptic_sim|teleop)'
+    assert re.search(rf'{leaver} exited by itself with status 0 \(clean\): stopping the stack',
+                     text), text[-3000:]
     assert_clean_stop(text)
 
 
@@ -179,17 +183,4 @@ def test_ctrl_c_stops_a_container_cleanly_and_its_final_set_point_reaches_the_dr
     code = stack.wait_exit()
     text = stack.text()
     assert code == 0, text[-3000:]
-    assert_clean_stop(text)
-
-
-def test_sigterm_to_a_container_stops_the_stack_naming_its_nodes(container_bringup, node_env,
-                                                                  tmp_path):
-    stack = Stack(container_bringup, node_env, tmp_path / 'stack.log')
-    pids = stack.wait_running()
-    os.kill(pids['teleop'], signal.SIGTERM)
-    code = stack.wait_exit()
-    text = stack.text()
-    assert code == 1, text[-3000:]
-    assert re.search(r'(haptic_sim|teleop) exited by itself with status 0 \(clean\): stopping '
-                     'the stack', text), text[-3000:]
     assert_clean_stop(text)
