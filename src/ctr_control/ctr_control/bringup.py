@@ -19,6 +19,11 @@ driver) is then taken through its lifecycle by the standard services of lifecycl
 (``<node>/get_state``, ``<node>/change_state``): configure, then activate; a refused
 transition stops the bring-up, naming the node (the node logs why).
 
+Nodes given the same ``container: NAME`` run in one process (``ctr_container``, one
+executor: ``ctr_common.container``), started when the first of them is reached; each still
+reports up on its own, and the process is signalled once at the stop. A ``stop_last`` or
+``lifecycle`` node (the hardware driver) runs in a process of its own.
+
 ``namespace: /robot_a`` in the bring-up file, or ``--namespace /robot_a`` (which wins), puts
 every node, the probe and the smoke checks under that namespace (``-r __ns:=``): the nodes use
 relative names, so a second robot's stack runs beside the first one without crossing. The
