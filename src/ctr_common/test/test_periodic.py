@@ -46,7 +46,8 @@ def test_cycles_keep_absolute_deadlines_and_skip_missed_slots(monkeypatch):
     assert [round((s - 100.0) * 1e3, 9) for s in starts] == [0.0, 1.0, 2.0, 5.5, 6.0]
     assert loop.stats.cycles == 5
     summary = loop.stats.summary()
-    assert summary.overruns >= 2          # the two skipped slots (and the long cycle itself)
+    assert summary.overruns == 3          # the long cycle itself and the two skipped slots
+    assert summary.late_starts == 1       # slot 5's cycle, 3.5 ms after the one before
 
 
 def test_an_exception_ends_the_loop_and_is_kept_and_reported(monkeypatch):

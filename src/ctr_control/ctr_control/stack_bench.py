@@ -359,9 +359,9 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
     if client.wait_for_service(timeout_sec=5.0):
         future = client.call_async(Trigger.Request())
         probe.executor.spin_until_future_complete(future, timeout_sec=5.0)
-    pids = process_pids(supervisor)
-    cpu0 = {name: cpu_seconds(pid) for name, pid in pids.items()}
-    rss0 = {name: rss_bytes(pid) for name, pid in pids.items()}
+    processes = stack_processes(supervisor)
+    cpu0 = {name: cpu_seconds(pid) for name, (pid, _) in processes.items()}
+    rss0 = {name: rss_bytes(pid) for name, (pid, _) in processes.items()}
     own0 = time.process_time()
     load0 = os.getloadavg()
     rec.t0 = time.monotonic()
@@ -378,42 +378,34 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
     elapsed = time.monotonic() - rec.t0
     own = time.process_time() - own0
     nodes = {}
-    for name, pid in pids.items():
+    for name, (pid, members) in processes.items():
         try:
             cpu = cpu_seconds(pid) - cpu0[name]
             rss = rss_bytes(pid)
         except OSError:       # exited during the window
-            nodes[name] = {'exited': True}
+            nodes[name] = {'exited': True, 'nodes': members}
             continue
         nodes[name] = {'cpu_percent': 100.0 * cpu / elapsed, 'rss_start_mb': rss0[name] / 2**20,
                        'rss_end_mb': rss / 2**20, 'rss_growth_mb': (rss - rss0[name]) / 2**20,
-                       'nodes': process_members(name)}
+                       'nodes': members}
     report = _report(rec, nodes, elapsed, own, load0, square, supervisor, topics)
     report['foreign_publishers'] = foreign
     return report
 
 
-def process_pids(supervisor) -> dict[str, int]:
-    """Return the stack's running processes by label: a node's name or ``container NAME: a+b``.
+def stack_processes(supervisor) -> dict[str, tuple[int, list[str]]]:
+    """Return the stack's running processes: label -> (pid, node names), in file order.
 
-    The nodes of a container share one process: its CPU and memory are counted once.
+    The label is the node's name, or ``container NAME: a+b`` for the nodes of a container,
+    which share one process: its CPU and memory are counted once.
     """
-    labels: dict[int, list[str]] = {}
-    containers: dict[int, str] = {}
+    found: dict[int, tuple[str, list[str]]] = {}
     for entry in supervisor.nodes:
         process = supervisor.processes.get(entry.name)
-        if process is None or process.poll() is not None:
-            continue
-        labels.setdefault(process.pid, []).append(entry.name)
-        if entry.container:
-            containers[process.pid] = entry.container
-    return {(f'container {containers[pid]}: {"+".join(names)}' if pid in containers
-             else names[0]): pid for pid, names in labels.items()}
-
-
-def process_members(label: str) -> list[str]:
-    """Return the node names of a :func:`process_pids` label."""
-    return label.split(': ', 1)[1].split('+') if label.startswith('container ') else [label]
+        if process is not None and process.poll() is None:
+            found.setdefault(process.pid, (entry.container, []))[1].append(entry.name)
+    return {(f'container {container}: {"+".join(names)}' if container else names[0]):
+            (pid, names) for pid, (container, names) in found.items()}
 
 
 def _report(rec: BenchRecorder, nodes: dict, elapsed: float, probe_cpu_s: float, load0,
@@ -421,10 +413,10 @@ def _report(rec: BenchRecorder, nodes: dict, elapsed: float, probe_cpu_s: float,
     cpu = [v['cpu_percent'] for v in nodes.values() if 'cpu_percent' in v]
     # a process counts to the robot PC when all its nodes run there; one that also hosts a
     # simulator is counted apart (mixed), never split by a guess
-    robot = [v['cpu_percent'] for n, v in nodes.items() if 'cpu_percent' in v
-             and all(m in ROBOT_PC_NODES for m in process_members(n))]
-    mixed = [v['cpu_percent'] for n, v in nodes.items() if 'cpu_percent' in v
-             and len({m in ROBOT_PC_NODES for m in process_members(n)}) > 1]
+    robot = [v['cpu_percent'] for v in nodes.values() if 'cpu_percent' in v
+             and all(m in ROBOT_PC_NODES for m in v['nodes'])]
+    mixed = [v['cpu_percent'] for v in nodes.values() if 'cpu_percent' in v
+             and len({m in ROBOT_PC_NODES for m in v['nodes']}) > 1]
     loops = {name: summarize_loop(snaps) for name, snaps in sorted(rec.loops.items())
              if len(snaps) >= 2}
     topics = {name: rec.topic_counts.get(name, 0) / elapsed for name, _ in topic_list}

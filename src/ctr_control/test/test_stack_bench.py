@@ -117,3 +117,27 @@ def test_estimate_errors_compare_with_the_truth_at_the_estimate_stamp():
     keep = (t < 0.45) | (t > 0.55)
     assert estimate_errors(stamps, estimates, t[keep], truth[keep]).shape == (2,)
     assert estimate_errors([], [], t, truth).size == 0
+
+
+def test_a_containers_process_is_counted_once_with_its_nodes():
+    from types import SimpleNamespace
+
+    from ctr_control.bringup import NodeEntry
+    from ctr_control.stack_bench import stack_processes
+
+    class Running:
+        def __init__(self, pid):
+            self.pid = pid
+
+        def poll(self):
+            return None
+
+    shared, alone = Running(11), Running(12)
+    nodes = [NodeEntry('haptic_sim', 'haptic_sim', container='teleoperation'),
+             NodeEntry('teleop', 'teleop', container='teleoperation'),
+             NodeEntry('can_motor_driver', 'can_motor_driver')]
+    supervisor = SimpleNamespace(nodes=nodes, processes={'haptic_sim': shared, 'teleop': shared,
+                                                         'can_motor_driver': alone})
+    assert stack_processes(supervisor) == {
+        'container teleoperation: haptic_sim+teleop': (11, ['haptic_sim', 'teleop']),
+        'can_motor_driver': (12, ['can_motor_driver'])}

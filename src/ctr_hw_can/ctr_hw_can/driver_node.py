@@ -50,6 +50,7 @@ from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_statu
 from ctr_common.loop_stats import RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, declare_parameters
+from ctr_common.periodic import SWITCH_INTERVAL_S
 from ctr_common.qos import COMMAND_QOS
 from ctr_common.realtime import apply_realtime, describe_current_thread
 from ctr_hw_can.busload import BusLoadError
@@ -578,7 +579,9 @@ def main(args=None) -> int:
     # The motor loop, the simulated drives and the executor share one interpreter: with
     # CPython's default 5 ms GIL switch interval a waking motor-loop thread can wait a whole
     # 5 ms behind a busy executor; 0.5 ms bounds that wait to a fraction of a motor cycle.
-    sys.setswitchinterval(5e-4)
+    # Set before the simulated drives' thread starts (the motor loop's PeriodicThread sets
+    # it too, when the driver is activated).
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     return run_node(CanMotorDriverNode, args)
 
 
