@@ -374,10 +374,16 @@ class ShapeEstimatorNode(Node):
         new_drops = self.dropped - self._dropped_seen
         drops = (f'; {new_drops} inputs dropped in the window: {self.last_problem}'
                  if new_drops else '')
+        # asked for identified friction, running without it: the estimate carries it (said
+        # whatever else the status says)
+        friction = (f'; friction_file {p.friction_file} not found: drive friction from the '
+                    'parameters (friction_identification/identify writes it)'
+                    if p.torque_source == 'joint_effort' and p.friction_file
+                    and self.friction_source == 'parameters' else '')
         age = self._now() - self._torque_rx
         if age > p.torque_timeout_s:
             return make_status(name, ERROR, f'torques stale for {age:.2f} s; last estimate '
-                               f'kept{drops}', values)
+                               f'kept{drops}{friction}', values)
         level, text = rate_diagnostic(rate, min(p.rate_hz, p.max_rate_hz))
         if new_drops:
             level = max(level, WARN)
@@ -387,12 +393,9 @@ class ShapeEstimatorNode(Node):
             level = max(level, WARN)
             text += (f'; drive torques miss the balance by up to {window:.4f} N·m '
                      '(friction or a drive fault biases the estimate)')
-        if p.torque_source == 'joint_effort' and p.friction_file \
-                and self.friction_source == 'parameters':
-            # asked for identified friction, running without it: the estimate carries it
+        if friction:
             level = max(level, WARN)
-            text += (f'; friction_file {p.friction_file} not found: drive friction from the '
-                     'parameters (friction_identification/identify writes it)')
+            text += friction
         if 'solve_p99_s' in values:
             text += f'; solve p99 {values["solve_p99_s"] * 1e3:.3f} ms'
         return make_status(name, level, text, values)
