@@ -8,10 +8,12 @@ haptic_sim:
     speed: 0.016                # m/s
     direction: [0.0, 0.0, 1.0]
     frame_id: ctr_base
-    # Real-time settings of the simulated master's 1 kHz stream (a real master's driver runs
-    # at the device's own priority; docs/architecture.md, "Real-time settings"):
+    subscriber_check_s: 0.05    # the pose goes to DDS only while a subscriber is matched
+    # Real-time settings of the simulated master's 1 kHz servo thread, which also runs
+    # teleop's cycles when teleop shares the process (a real master's driver runs at the
+    # device's own priority; docs/architecture.md, "Real-time settings"):
     # SCHED_FIFO priority (0: normal scheduler), CPUs ([-1]: all), mlockall. Refused settings
     # are one WARN each at start; the loop then runs without them.
-    thread_priority: 70
+    thread_priority: 80
     cpu_affinity: [-1]
     lock_memory: false

@@ -19,6 +19,9 @@ teleop:
     feedforward_window_s: 0.02  # velocity feed-forward: mean set-point velocity over 20 ms
     auto_engage: true
     cycle_trigger: haptic       # a cycle per stylus sample (the master's 1 kHz is the clock)
+    # auto: when haptic_sim shares teleop's process (container: teleoperation, the master
+    # listed first) its samples come in-process and each cycle runs on its servo thread
+    haptic_input: auto
     command_rate_hz: 500.0      # set points at the motor loop's rate (IK at rate_hz)
     final_setpoint_ack_timeout_s: 0.5   # shutdown: wait for the driver to have the last one
     hold_rate_hz: 100.0         # hold set points while the stylus stream is silent
@@ -26,9 +29,11 @@ teleop:
     tracking_warn_after_s: 10.0 # off the goal longer than one lap of the square: WARN
     tracking_error_limit: 0.01  # m: a tip this far from the goal is WARN at once
     tip_timeout_s: 0.5
-    # Real-time settings of the 1 kHz loop (docs/architecture.md, "Real-time settings"):
-    # SCHED_FIFO priority (0: normal scheduler), CPUs ([-1]: all), mlockall. Refused settings
-    # are one WARN each at start; the loop then runs without them.
-    thread_priority: 80
+    # Real-time settings of the thread that spins teleop's executor (docs/architecture.md,
+    # "Real-time settings"): the 1 kHz loop's thread when the stylus comes by topic; with it
+    # in-process the loop runs on haptic_sim's servo thread (80) and this thread takes the
+    # joints and models just below it. SCHED_FIFO priority (0: normal scheduler), CPUs ([-1]:
+    # all), mlockall. Refused settings are one WARN each at start; the loop then runs anyway.
+    thread_priority: 75
     cpu_affinity: [-1]
     lock_memory: false

@@ -15,7 +15,12 @@ bring-up teleop shares this node's process and executor (``container: teleoperat
 
 Topics: ``/haptic/measured_cp`` (geometry_msgs/PoseStamped, sensor-data QoS:
 best effort, keep last 1 — a late stylus sample is worthless, the newest one is
-all that matters). Services: ``~/restart`` (std_srvs/Trigger, trajectory back to
+all that matters), published while some subscriber is matched over DDS (checked every
+``subscriber_check_s``; a sample nobody takes costs the servo loop for nothing).
+A node of the same process (teleop in the ``teleoperation`` container) takes every sample
+in-process instead (:mod:`ctr_common.intra_process`): called on the servo thread right
+after the sample, untimed by this loop's statistics, with no message built or taken.
+Services: ``~/restart`` (std_srvs/Trigger, trajectory back to
 t = 0), ``~/hold`` (std_srvs/SetBool, freeze the stylus where it is).
 """
 from __future__ import annotations
@@ -30,6 +35,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from std_srvs.srv import SetBool, Trigger
 
+from ctr_common import intra_process
 from ctr_common.diagnostics import ERROR, DiagnosticsTimer, make_status, rate_diagnostic
 from ctr_common.loop_stats import LoopStatistics, RateWindow
 from ctr_common.node_runner import run_node
@@ -69,6 +75,9 @@ class HapticSimNode(Node):
         ParameterSpec('direction', [0.0, 0.0, 1.0], 'Goal tip direction (unit vector).',
                       length=3),
         ParameterSpec('frame_id', 'ctr_base', 'Frame of the published pose.'),
+        ParameterSpec('subscriber_check_s', 0.05, 'How often the servo loop looks for DDS '
+                      'subscribers of the pose (s): a new one gets samples within this.',
+                      min=1e-3, max=1.0),
     ) + REALTIME_PARAMETERS     # for the servo thread (the publishing loop)
 
     def __init__(self, **node_kwargs):
@@ -86,6 +95,7 @@ class HapticSimNode(Node):
                                                    direction=tuple(p.direction))
         except ValueError as exc:
             raise ParameterError('direction', str(exc)) from None
+        self._direction = tuple(float(v) for v in self.trajectory.unit_direction())
         self._orientation = quaternion_from_z_axis(self.trajectory.unit_direction())
         self._t0 = time.monotonic()
         self._held_at: float | None = 0.0 if p.trajectory == 'hold' else None
@@ -105,8 +115,13 @@ class HapticSimNode(Node):
         # The lock makes ~/hold and ~/restart take effect between two samples.
         self._lock = threading.Lock()
         self._servo_scheduling = 'not started'
-        self.servo = PeriodicThread(self._publish, 1.0 / p.rate_hz, 'haptic-servo', self.stats,
-                                    thread_setup=self._servo_setup)
+        self.local = intra_process.advertise(self.publisher.topic_name)
+        self.samples_published = 0
+        self._dds_subscribers = 0
+        self._next_subscriber_check = 0.0
+        self.servo = PeriodicThread(self._sample, 1.0 / p.rate_hz, 'haptic-servo', self.stats,
+                                    thread_setup=self._servo_setup,
+                                    after_cycle=self._deliver_in_process)
         self.servo.start()
 
     def _servo_setup(self) -> None:
@@ -118,20 +133,32 @@ class HapticSimNode(Node):
     def destroy_node(self):
         """Stop the servo thread first: it must not publish on a destroyed node."""
         self.servo.stop()
+        intra_process.withdraw(self.local)
         return super().destroy_node()
 
     def trajectory_time(self, now: float) -> float:
         """Time along the trajectory (s), frozen while held."""
         return self._held_at if self._held_at is not None else now - self._t0
 
-    def _publish(self) -> None:
-        """One servo cycle (timed by the servo thread): the stylus pose of now."""
+    def _sample(self) -> tuple[float, float, float]:
+        """One servo cycle (timed by the servo thread): the stylus pose of now, to DDS."""
+        now = time.monotonic()
         with self._lock:
-            x, y, z = self.trajectory.position(self.trajectory_time(time.monotonic()))
+            x, y, z = self.trajectory.position(self.trajectory_time(now))
+        if now >= self._next_subscriber_check:
+            self._next_subscriber_check = now + self.params.subscriber_check_s
+            self._dds_subscribers = self.publisher.get_subscription_count()
+        if self._dds_subscribers:
             msg = self._msg
             msg.header.stamp = self.get_clock().now().to_msg()
             msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = x, y, z
             self.publisher.publish(msg)
+            self.samples_published += 1
+        return x, y, z
+
+    def _deliver_in_process(self, position: tuple[float, float, float]) -> None:
+        """After the timed cycle: the sample to this process's subscribers (teleop's cycle)."""
+        self.local.deliver(position, self._direction)
 
     def _on_restart(self, _request, response):
         with self._lock:
@@ -158,7 +185,9 @@ class HapticSimNode(Node):
         summary = self.stats.summary().diagnostics()
         rate = self._rate.update(self.stats.cycles, time.monotonic())
         summary.update(rate_in_window_hz=rate, scheduling=self._servo_scheduling,
-                       clock='servo thread')
+                       clock='servo thread', dds_subscribers=self._dds_subscribers,
+                       samples_published=self.samples_published,
+                       in_process_subscribers=self.local.subscriber_count)
         if self.servo.error is not None:
             return [make_status('haptic_sim: stylus', ERROR, 'servo loop stopped by '
                                 f'{type(self.servo.error).__name__}: {self.servo.error}',

@@ -16,7 +16,14 @@ start: the master must not take over a robot that a procedure has moved elsewher
 A cycle runs on each stylus sample (``cycle_trigger: haptic``, the default: the haptic
 device's 1 kHz servo loop is the clock, as with seed 002's Phantom Omni, and no 1 kHz timer
 of its own costs a wake-up every millisecond), or on a timer at ``rate_hz``
-(``cycle_trigger: timer``). With the haptic trigger a timer at ``hold_rate_hz`` keeps
+(``cycle_trigger: timer``). When the master's node shares this process (``container:
+teleoperation``: it is constructed first) and ``haptic_input`` is ``auto``, the stylus
+samples come in-process (:mod:`ctr_common.intra_process`): each cycle runs on the master's
+servo thread right after its sample, with no message built, sent or taken (the way
+ros2_control calls a hardware interface from the controller's loop); otherwise, or with
+``haptic_input: topic``, from the topic. Every callback holds the node's lock, so the
+servo thread's cycles and the executor's callbacks (joints, models, services) take turns.
+With the haptic trigger a timer at ``hold_rate_hz`` keeps
 publishing hold set points while the stylus stream is silent, so the driver's command
 watchdog sees a controller that is alive and holding. Each cycle is timed
 (:class:`ctr_common.loop_stats.LoopStatistics`: overruns of the period are counted and
@@ -33,8 +40,10 @@ start (ParameterError naming the parameter and the values).
 from __future__ import annotations
 
 from collections import deque
+import functools
 import math
 import sys
+import threading
 import time
 
 from geometry_msgs.msg import PoseStamped
@@ -45,6 +54,7 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
+from ctr_common import intra_process
 from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status, rate_diagnostic
 from ctr_common.loop_stats import LoopStatistics, RateWindow
 from ctr_common.node_runner import run_node
@@ -59,6 +69,15 @@ from ctr_interfaces.msg import FourierModel as FourierModelMsg
 from ctr_models.fourier import FourierModel, FourierModelError
 from ctr_models.joints import description_mismatch
 from ctr_models.robot_description import DescriptionError, load_robot_joints
+
+
+def _locked(method):
+    """Run ``method`` holding the node's lock (the servo thread may run cycles meanwhile)."""
+    @functools.wraps(method)
+    def locked(self, *args, **kwargs):
+        with self._lock:
+            return method(self, *args, **kwargs)
+    return locked
 
 
 class TeleopNode(Node):
@@ -107,15 +126,22 @@ class TeleopNode(Node):
         ParameterSpec('command_rate_hz', 500.0, 'Set points published per second at most '
                       "(the motor loop's rate; the IK still runs every cycle).", min=10.0,
                       max=5000.0),
+        ParameterSpec('haptic_input', 'auto', "'auto' (in-process when the master's node "
+                      "shares this process, else the topic) or 'topic'.",
+                      choices=('auto', 'topic')),
         ParameterSpec('hold_rate_hz', 100.0, "With cycle_trigger 'haptic': hold set points "
                       'per second while the stylus stream is silent.', min=10.0, max=1000.0),
         ParameterSpec('joint_goal_timeout_s', 0.5, 'A ~/joint_goal older than this (s) ends '
                       'the joint-space motion.', min=1e-3, max=5.0),
     ) + REALTIME_PARAMETERS     # for the thread that spins the executor: the loop's thread
+    # (with in-process stylus samples the cycles run on the master's servo thread, whose
+    # own settings apply to them; this thread then takes the joints, models and services)
 
     def __init__(self, **node_kwargs):
         super().__init__(self.NODE_NAME, **node_kwargs)
         p = self.params = declare_parameters(self, self.PARAMETERS)
+        self._lock = threading.RLock()
+        self._stopped = False               # on_shutdown has run: no cycle after the last
         path = resolve_config_path(p.model_file)
         try:
             self.robot = load_robot_joints(resolve_config_path(p.robot_description))
@@ -150,8 +176,14 @@ class TeleopNode(Node):
                                  qos_profile_sensor_data)
         self.create_subscription(FourierModelMsg, 'ctr/kinematic_model', self._on_model,
                                  MODEL_QOS)
-        self.create_subscription(PoseStamped, 'haptic/measured_cp', self._on_haptic,
-                                 qos_profile_sensor_data)
+        haptic_topic = self.resolve_topic_name('haptic/measured_cp')
+        self.haptic_stream = (intra_process.find(haptic_topic) if p.haptic_input == 'auto'
+                              else None)
+        if self.haptic_stream is None:
+            self.create_subscription(PoseStamped, 'haptic/measured_cp', self._on_haptic,
+                                     qos_profile_sensor_data)
+        self._loop_thread: int | None = None
+        self._loop_scheduling = 'no cycle yet'
         # The measured (registered, filtered) tip against the goal of its instant: how well
         # the loop really tracks, which the IK residual (model space) cannot tell.
         self.create_subscription(PoseStamped, 'ctr/tip_measured', self._on_tip,
@@ -180,6 +212,18 @@ class TeleopNode(Node):
         # Threads started later (the executor's) inherit its scheduling; DDS's do not.
         for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
             self.get_logger().warning(f'loop: {problem}')
+        if self.haptic_stream is not None:      # last: cycles may start at once
+            self.haptic_stream.subscribe(self._on_local_haptic)
+            self.get_logger().info(f'{haptic_topic}: in-process from the master\'s servo '
+                                   'thread (its node shares this process)')
+
+    def destroy_node(self):
+        """Leave the in-process stylus stream first: no cycle on a destroyed node."""
+        with self._lock:
+            self._stopped = True
+            if self.haptic_stream is not None:
+                self.haptic_stream.unsubscribe(self._on_local_haptic)
+        return super().destroy_node()
 
     def _check_against_description(self, model: FourierModel, path, max_velocity) -> None:
         """Refuse a model or velocity limits that disagree with the robot description.
@@ -210,6 +254,18 @@ class TeleopNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     # -- inputs -------------------------------------------------------------------------------
+    @_locked
+    def _on_local_haptic(self, position: tuple, direction: tuple) -> None:
+        """Take a stylus sample in-process (on the master's servo thread), as ``_on_haptic``."""
+        if self._stopped:
+            return
+        self._haptic_position = np.array(position)
+        self._haptic_direction = np.array(direction)
+        self._haptic_time = self._now()
+        if self.params.cycle_trigger == 'haptic':
+            self._cycle()
+
+    @_locked
     def _on_haptic(self, msg) -> None:
         p, q = msg.pose.position, msg.pose.orientation
         position = np.array([p.x, p.y, p.z])
@@ -225,6 +281,7 @@ class TeleopNode(Node):
         if self.params.cycle_trigger == 'haptic':
             self._cycle()
 
+    @_locked
     def _on_tip(self, msg: PoseStamped) -> None:
         stamp = stamp_seconds(msg.header.stamp)
         goal = next((g for t, g in reversed(self._goals) if t <= stamp), None)
@@ -243,6 +300,7 @@ class TeleopNode(Node):
         else:
             self._off_goal_since = None
 
+    @_locked
     def _on_joints(self, msg: JointState) -> None:
         try:
             joints = joint_positions(msg, self.joint_names)
@@ -251,6 +309,7 @@ class TeleopNode(Node):
             return
         self.controller.set_measured_joints(joints)
 
+    @_locked
     def _on_joint_goal(self, msg: JointState) -> None:
         try:
             goal = joint_positions(msg, self.joint_names)
@@ -267,16 +326,27 @@ class TeleopNode(Node):
         fields = {k: getattr(msg, k) for k in (
             'version', 'order', 'variable_names', 'wavelengths', 'output_names',
             'coefficients_per_output', 'coefficients', 'source')}
-        try:
+        try:        # parsed outside the lock: the loop does not wait for it
             model = FourierModel.from_message_fields(fields, self.controller.joint_map)
+        except ValueError as exc:   # FourierModelError is a ValueError
+            with self._lock:
+                self.rejected_models += 1
+                self.controller.counters.last_problem = (f'model version {msg.version} '
+                                                         f'rejected: {exc}')
+            return
+        with self._lock:
             if self.model_updates and model.version <= self.controller.model.version:
                 return   # an older or repeated estimate
-            self.controller.set_model(model)
+            try:
+                self.controller.set_model(model)
+            except ValueError as exc:   # IKInputError is a ValueError
+                self.rejected_models += 1
+                self.controller.counters.last_problem = (f'model version {msg.version} '
+                                                         f'rejected: {exc}')
+                return
             self.model_updates += 1
-        except ValueError as exc:   # FourierModelError and IKInputError are ValueErrors
-            self.rejected_models += 1
-            self.controller.counters.last_problem = f'model version {msg.version} rejected: {exc}'
 
+    @_locked
     def _on_engage(self, request, response):
         if request.data and self._joint_goal is not None and \
                 self._now() - self._joint_goal_time <= self.params.joint_goal_timeout_s:
@@ -294,6 +364,7 @@ class TeleopNode(Node):
         return response
 
     # -- the loop -----------------------------------------------------------------------------
+    @_locked
     def _cycle_if_silent(self) -> None:
         """Hold timer (haptic trigger): run a cycle once the stylus stream has gone silent.
 
@@ -304,8 +375,12 @@ class TeleopNode(Node):
         if time.perf_counter() - self._last_cycle > self.params.haptic_timeout_s:
             self._cycle()
 
+    @_locked
     def _cycle(self) -> None:
         start = self._last_cycle = time.perf_counter()
+        if self._loop_thread != threading.get_ident():     # the thread that runs the loop
+            self._loop_thread = threading.get_ident()
+            self._loop_scheduling = describe_current_thread()
         c = self.controller
         now = self._now()
         joint_motion = (self._joint_goal is not None
@@ -337,8 +412,16 @@ class TeleopNode(Node):
             self.command_pub.publish(msg)
         self.stats.record(start, time.perf_counter())
 
+    @_locked
     def on_shutdown(self) -> None:
-        """Leave the robot holding where it is: one last zero-velocity set point."""
+        """Leave the robot holding where it is: one last zero-velocity set point.
+
+        No cycle runs after it: the in-process stylus stream is unsubscribed and the node
+        marked stopped while holding the lock (a cycle then running has finished).
+        """
+        self._stopped = True
+        if self.haptic_stream is not None:
+            self.haptic_stream.unsubscribe(self._on_local_haptic)
         c = self.controller
         if c.command is not None:
             msg = self._command
@@ -359,6 +442,7 @@ class TeleopNode(Node):
             self.get_logger().info(f'final set point (zero velocity) published, stamp '
                                    f'{msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}')
 
+    @_locked
     def _diagnostics(self):
         """Two statuses: 'teleop' (control: engaged, goals reached) and 'teleop: loop' (rate)."""
         c = self.controller.counters
@@ -382,7 +466,8 @@ class TeleopNode(Node):
                   'off_goal_for_s': off_for,
                   'tip_measured_stale': tip_stale, 'last_problem': c.last_problem}
         loop = dict(self.stats.summary().diagnostics(), rate_in_window_hz=rate,
-                    cycle_trigger=p.cycle_trigger, scheduling=describe_current_thread())
+                    cycle_trigger=p.cycle_trigger, scheduling=self._loop_scheduling,
+                    haptic_input='in-process' if self.haptic_stream is not None else 'topic')
         loop_level, rate_text = rate_diagnostic(rate, p.rate_hz)
         return [make_status('teleop', *self._judge(failures, off_for, worst, tip_stale), values),
                 make_status('teleop: loop', loop_level, rate_text, loop)]
