@@ -72,7 +72,7 @@ smoke:
   # Not enforced yet: with every node its own process the stack does not keep these rates on
   # a 2-core machine (docs/architecture.md, "Open problems"); the smoke prints them.
   rates:
-    enforce: false
+    enforce: true
     min_fraction: 0.95
     statuses: ['haptic_sim: stylus', 'teleop: loop', 'can_motor_driver: motor loop',
                'sim_robot: tracker', 'adaptive_estimator: updates']

@@ -54,6 +54,7 @@ On a full ROS 2 install the same nodes start with ``ros2 run <pkg> <exe>``.
 from __future__ import annotations
 
 import argparse
+import collections
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 import importlib
@@ -99,6 +100,11 @@ class NodeEntry:
 NAMESPACE = re.compile(r'(/[A-Za-z_][A-Za-z0-9_]*)+')
 CONTAINER = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
 TRANSITION_TIMEOUT_S = 120.0    # configure: every drive by SDO on a loaded machine
+# The smoke's rate check judges statuses sent at least this long after its own fast
+# subscriptions ended (statuses come every 1 s and cover the second before), waiting at most
+# RATE_WAIT_S for the windows it averages.
+RATE_WINDOW_S = 1.2
+RATE_WAIT_S = 15.0
 
 
 def normalize_namespace(namespace: str, where: str = 'namespace') -> str:
@@ -143,6 +149,7 @@ class RateCheck:
     statuses: tuple[str, ...]
     min_fraction: float = 0.95
     enforce: bool = True
+    windows: int = 5          # consecutive 1 s windows averaged: the rate over 5 s
 
 
 def load_bringup(path: Path) -> tuple[list[NodeEntry], list[Expectation], dict | None,
@@ -232,7 +239,12 @@ def _rate_check(path: Path, spec) -> RateCheck | None:
     enforce = spec.get('enforce', True)
     if not isinstance(enforce, bool):
         raise BringupError(f'{where}.enforce: expected true or false, got {enforce!r}')
-    return RateCheck(tuple(str(n) for n in spec['statuses']), float(fraction), enforce)
+    windows = spec.get('windows', 5)
+    if isinstance(windows, bool) or not isinstance(windows, int) or not 1 <= windows <= 30:
+        raise BringupError(f'{where}.windows: expected a whole number in [1, 30], '
+                           f'got {windows!r}')
+    return RateCheck(tuple(str(n) for n in spec['statuses']), float(fraction), enforce,
+                     windows)
 
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -589,6 +601,8 @@ class DiagnosticsWatch:
         self.node = rclpy.create_node(name, namespace=namespace or '/')
         self.prefix = namespace_prefix(self.node.get_namespace())
         self.latest: dict[str, object] = {}
+        # the last statuses of each name with their time.monotonic() of arrival
+        self.history: dict[str, collections.deque] = {}
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_array, 50)
         # one executor for the probe's life (rclpy.spin_once(node) adds and removes the node
         # on the global executor at every call: a third of a core at the bench's rates)
@@ -598,8 +612,11 @@ class DiagnosticsWatch:
     def _on_array(self, msg) -> None:
         from ctr_common.diagnostics import own_statuses
 
+        now = time.monotonic()
         for status in own_statuses(msg.status, self.prefix):
             self.latest[status.name] = status
+            self.history.setdefault(status.name, collections.deque(maxlen=30)).append(
+                (now, status))
 
     def spin_once(self, timeout_s: float) -> None:
         """Process pending callbacks, waiting at most ``timeout_s``."""
@@ -626,17 +643,21 @@ def _check_topics_and_services(probe, checks, supervisor, deadline) -> bool:
 
     node = probe.node
     received: dict[str, list] = {c.name: [] for c in checks if c.kind == 'topic'}
+    subscriptions = {}
     for c in checks:
         if c.kind == 'topic':
-            node.create_subscription(_import_type(c.type_name), c.name,
-                                     lambda msg, n=c.name: received[n].append(msg),
-                                     qos_profile_sensor_data)
+            subscriptions[c.name] = node.create_subscription(
+                _import_type(c.type_name), c.name,
+                lambda msg, n=c.name: received[n].append(msg), qos_profile_sensor_data)
     ok = True
     for c in checks:
         if c.kind == 'topic':
             while len(received[c.name]) < c.count and time.monotonic() < deadline \
                     and not supervisor.should_stop():
                 probe.spin_once(0.05)
+            # checked: unsubscribe (a 1 kHz stream taken by the probe costs the stack CPU,
+            # and a publisher with no subscriber left may stop building its messages)
+            node.destroy_subscription(subscriptions.pop(c.name))
             got = len(received[c.name])
             passed = got >= c.count
             sample = str(received[c.name][-1])[:160] + '...' if got else ''
@@ -678,9 +699,18 @@ def _check_tracking(probe, spec: dict, supervisor, deadline) -> bool:
             newest[key] = (p.x, p.y, p.z)
         return store
 
-    probe.node.create_subscription(PoseStamped, spec['actual'], keep('actual'), 10)
-    probe.node.create_subscription(PoseStamped, spec['goal'], keep('goal'),
-                                   qos_profile_sensor_data)
+    subscriptions = (
+        probe.node.create_subscription(PoseStamped, spec['actual'], keep('actual'), 10),
+        probe.node.create_subscription(PoseStamped, spec['goal'], keep('goal'),
+                                       qos_profile_sensor_data))
+    try:
+        return _wait_for_tracking(probe, spec, newest, supervisor, deadline)
+    finally:
+        for subscription in subscriptions:
+            probe.node.destroy_subscription(subscription)
+
+
+def _wait_for_tracking(probe, spec: dict, newest: dict, supervisor, deadline) -> bool:
     within, hold = float(spec['within_m']), float(spec['hold_s'])
     spec = dict(spec, actual=probe.node.resolve_topic_name(spec['actual']),
                 goal=probe.node.resolve_topic_name(spec['goal']))
@@ -728,23 +758,57 @@ def _check_diagnostics(probe, node_names: Sequence[str], skip: Sequence[str] = (
     return ok
 
 
-def _check_rates(probe, spec: RateCheck) -> bool:
-    """Each listed loop's rate over its last diagnostics window against its configured rate."""
-    ok = True
-    for name in spec.statuses:
-        status = probe.latest.get(name)
-        values = {kv.key: kv.value for kv in status.values} if status is not None else {}
+def window_rates(history, after: float, count: int) -> tuple[list[float], float] | None:
+    """Return the first ``count`` window rates received after ``after``, and the configured one.
+
+    ``history`` holds (arrival time, status) pairs; each status carries
+    ``rate_in_window_hz`` over its 1 s window and ``rate_configured_hz``. None until
+    ``count`` such statuses have come, or when a status lacks a rate.
+    """
+    rates, configured = [], None
+    for arrived, status in history:
+        if arrived < after:
+            continue
+        values = {kv.key: kv.value for kv in status.values}
         try:
-            achieved = float(values['rate_in_window_hz'])
+            rates.append(float(values['rate_in_window_hz']))
             configured = float(values['rate_configured_hz'])
         except (KeyError, ValueError):
-            print(f'[smoke] rate {name}: NO RATE REPORTED', flush=True)
+            return None
+        if len(rates) == count:
+            return rates, configured
+    return None
+
+
+def _check_rates(probe, spec: RateCheck, since: float, deadline: float) -> bool:
+    """Each listed loop's rate over ``spec.windows`` diagnostics windows against its own.
+
+    The windows judged began after ``since`` (time.monotonic(): when the smoke's own
+    subscriptions to the stack's fast topics ended; statuses come every second and cover
+    the second before): the probe taking a 1 kHz stream is the observer's load, not the
+    stack's, which the bench leaves out the same way. Consecutive windows are averaged (a
+    rate over ``windows`` seconds: one second of a shared machine is a coin toss at 95 %),
+    and the slowest window is printed beside. Waits for them until ``deadline``.
+    """
+    after = since + RATE_WINDOW_S
+    def judged(name):
+        return window_rates(probe.history.get(name, ()), after, spec.windows)
+    while time.monotonic() < deadline and any(judged(n) is None for n in spec.statuses):
+        probe.spin_once(0.05)
+    ok = True
+    for name in spec.statuses:
+        found = judged(name)
+        if found is None:
+            print(f'[smoke] rate {name}: NO RATE REPORTED in {spec.windows} windows', flush=True)
             ok = False
             continue
+        rates, configured = found
+        achieved = sum(rates) / len(rates)
         kept = achieved >= spec.min_fraction * configured
         ok = ok and kept
         word = 'OK' if kept else ('NOT KEPT' if spec.enforce else 'NOT KEPT (not enforced)')
-        print(f'[smoke] rate {name}: {achieved:.1f} of {configured:.0f} Hz '
+        print(f'[smoke] rate {name}: {achieved:.1f} of {configured:.0f} Hz over '
+              f'{len(rates)} s, slowest second {min(rates):.1f} Hz '
               f'(needs {100 * spec.min_fraction:.0f} %) {word}', flush=True)
     return ok or not spec.enforce
 
@@ -757,10 +821,11 @@ def run_smoke(checks: Sequence[Expectation], tracking: dict | None,
     ok = _check_topics_and_services(probe, checks, supervisor, deadline)
     if tracking:
         ok = _check_tracking(probe, tracking, supervisor, deadline) and ok
+    probe_done = time.monotonic()        # the probe takes no stack topic from here on
     if diagnostics_ok:
         ok = _check_diagnostics(probe, diagnostics_ok, rates.statuses if rates else ()) and ok
     if rates:
-        ok = _check_rates(probe, rates) and ok
+        ok = _check_rates(probe, rates, probe_done, time.monotonic() + RATE_WAIT_S) and ok
     return ok
 
 

@@ -255,3 +255,35 @@ def test_shipped_containers_hold_no_lifecycle_node_and_only_events_executor_node
         assert containers, f'{config}: no container'
         for classes in containers.values():
             assert executor_kind(classes) is None      # the EventsExecutor, in common
+
+
+def _rate_status(rate, configured=240.0):
+    from types import SimpleNamespace
+
+    kv = [SimpleNamespace(key='rate_in_window_hz', value=str(rate)),
+          SimpleNamespace(key='rate_configured_hz', value=str(configured))]
+    return SimpleNamespace(values=kv)
+
+
+def test_the_smoke_rate_is_the_mean_of_the_windows_after_the_probe_stopped():
+    from ctr_control.bringup import window_rates
+
+    # arrivals at t = 0..9 s; the probe's own subscriptions ended at 3.0 (+1.2 s margin):
+    # the windows that arrived at 5 s and later began after it
+    history = [(float(t), _rate_status(r)) for t, r in
+               enumerate([10.0, 20.0, 30.0, 40.0, 200.0, 240.0, 230.0, 238.0, 236.0, 1.0])]
+    rates, configured = window_rates(history, 3.0 + 1.2, 4)
+    assert rates == [240.0, 230.0, 238.0, 236.0] and configured == 240.0
+    assert window_rates(history, 3.0 + 1.2, 5) == ([240.0, 230.0, 238.0, 236.0, 1.0], 240.0)
+    assert window_rates(history, 3.0 + 1.2, 6) is None          # not yet enough windows
+    bare = [(5.0, _rate_status(1.0))]
+    bare[0][1].values.pop(0)
+    assert window_rates(bare, 0.0, 1) is None                   # no rate in the status
+
+
+def test_a_bad_rate_window_count_is_named(tmp_path):
+    path = tmp_path / 'b.yaml'
+    path.write_text("nodes:\n  - {name: a, executable: a}\nsmoke:\n"
+                    "  rates: {statuses: ['a: loop'], windows: 0}\n")
+    with pytest.raises(BringupError, match=re.escape('smoke.rates.windows')):
+        load_bringup(path)

@@ -1,0 +1,84 @@
+# Nodes that `ctr-bringup` starts (each with --ros-args -r __node:=NAME --params-file FILE),
+# and what `ctr-bringup --smoke` checks. Paths are relative to this file.
+# Topic and service names are relative: they resolve in the stack's namespace (none here: the
+# root, so ctr/joint_command is /ctr/joint_command; `namespace: /robot_a` below, or
+# `ctr-bringup --namespace /robot_a`, puts the whole stack under /robot_a). /diagnostics is global.
+#
+# The simulated loop of seed 002: haptic master -> teleop (1 kHz IK) -> CAN driver (500 Hz
+# motor loop, simulated CiA 402 amplifiers on python-can's virtual bus, in-process) -> true
+# joints -> simulated robot (mechanics model of the "true" tubes) -> EM tracker and F/T sensor
+# -> ingest -> adaptive estimator (240 Hz RLS) -> model back to teleop.
+# Nodes with the same `container` run in one process, in one executor on one thread
+# (ctr_container, the rclpy counterpart of a ROS 2 component container). `teleoperation` is
+# the master and the 1 kHz loop it clocks (a real master's driver node takes haptic_sim's
+# place): each stylus sample's IK cycle runs without another process's wake-up, which cut
+# teleop's period p99 here from 3.1-3.6 to 1.9-2.0 ms. The driver, which moves the motors, runs
+# alone; so do sim_robot (its mechanics solve would delay the 1 kHz loop in a shared thread)
+# and the 240 Hz chain (ingest and RLS in one container saved 7 % of a core but, one thread
+# at normal priority on a loaded machine, got fewer model updates through: 120-186 against
+# 177-210 Hz). Figures: docs/architecture.md, "Open problems".
+nodes:
+  - name: haptic_sim
+    executable: haptic_sim
+    container: teleoperation
+    params_file: haptic_sim.yaml
+  - name: sim_robot
+    executable: sim_robot
+    params_file: sim_robot.yaml
+  - name: sensor_ingest
+    executable: sensor_ingest
+    params_file: sensor_ingest.yaml
+  - name: adaptive_estimator
+    executable: adaptive_estimator
+    params_file: adaptive_estimator.yaml
+  - name: teleop
+    executable: teleop
+    container: teleoperation
+    params_file: teleop.yaml
+  # Seed 001: the CPPR kinetostatic model as a service (Case 1 of the paper).
+  - name: cppr_shape_service
+    executable: cppr_shape_service
+    params_file: cppr_shape_service.yaml
+  # The hardware driver starts last, once every controller is up: the heavy start-ups above
+  # (numba kernels, casadi models) would otherwise stall its motor loop, and a stalled motor
+  # loop faults the drives (as it should). Until it runs, teleop and sim_robot wait (WARN).
+  # It also stops last (stop_last): once every other node has exited, so that teleop's final
+  # zero-velocity set point reaches it before it ramps to zero and disables the drives.
+  # It is a lifecycle node (lifecycle): once up, ctr-bringup configures it (bus opened, drives
+  # configured by SDO) and activates it (drives enabled); at the stop it deactivates it (ramp to
+  # zero, drives disabled) before its SIGINT.
+  - name: can_motor_driver
+    executable: can_motor_driver
+    params_files: [can_motor_driver.yaml, /tmp/rt/robot_values.yaml]
+    stop_last: true
+    lifecycle: true
+smoke:
+  topics:
+    - {name: haptic/measured_cp, type: geometry_msgs/msg/PoseStamped, count: 100}
+    - {name: ctr/joint_command, type: sensor_msgs/msg/JointState, count: 100}
+    - {name: ctr/joint_states, type: sensor_msgs/msg/JointState, count: 50}
+    - {name: em_tracker/raw, type: geometry_msgs/msg/PoseStamped, count: 24}
+    - {name: ctr/tip_measured, type: geometry_msgs/msg/PoseStamped, count: 24}
+    - {name: ctr/base_wrench, type: geometry_msgs/msg/WrenchStamped, count: 10}
+    - {name: ctr/kinematic_model, type: ctr_interfaces/msg/FourierModel, count: 5}
+  services:
+    - {name: haptic_sim/restart, type: std_srvs/srv/Trigger}
+    - {name: sensor_ingest/tare, type: std_srvs/srv/Trigger}
+    # Case 1 bent by 2 mm of push-pull: a real solve of the seed-001 model.
+    - name: cppr/solve_shape
+      type: ctr_interfaces/srv/SolveCpprShape
+      request: {actuation: [0.002, -0.002]}
+  # The loops' rates over their last diagnostics window, against the configured rates.
+  # Not enforced yet: with every node its own process the stack does not keep these rates on
+  # a 2-core machine (docs/architecture.md, "Open problems"); the smoke prints them.
+  rates:
+    enforce: false
+    min_fraction: 0.95
+    statuses: ['haptic_sim: stylus', 'teleop: loop', 'can_motor_driver: motor loop',
+               'sim_robot: tracker', 'adaptive_estimator: updates']
+  # No status of these nodes may be in error at the end (a faulted driver fails the smoke).
+  diagnostics_ok: [can_motor_driver, teleop, sim_robot, sensor_ingest, adaptive_estimator,
+                   cppr_shape_service]
+  # The robot's true tip must follow the master's square within 5 mm for 3 s (the first lap
+  # from the start pose is 4-5 mm off at worst, later laps within about 1 mm).
+  tracking: {actual: sim/tip_pose, goal: haptic/measured_cp, within_m: 0.005, hold_s: 3.0}
