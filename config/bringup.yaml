@@ -68,12 +68,14 @@ smoke:
     - name: cppr/solve_shape
       type: ctr_interfaces/srv/SolveCpprShape
       request: {actuation: [0.002, -0.002]}
-  # The loops' rates over their last diagnostics window, against the configured rates.
-  # Not enforced yet: with every node its own process the stack does not keep these rates on
-  # a 2-core machine (docs/architecture.md, "Open problems"); the smoke prints them.
+  # The loops' rates against their configured rates (at least min_fraction), averaged over
+  # `windows` one-second diagnostics windows that begin after the smoke's own subscriptions to
+  # the stack's topics have ended (a probe taking the 1 kHz stylus stream loads the machine).
+  # Enforced: a loop below 95 % fails the smoke (docs/architecture.md, "Bring-up").
   rates:
     enforce: true
     min_fraction: 0.95
+    windows: 5
     statuses: ['haptic_sim: stylus', 'teleop: loop', 'can_motor_driver: motor loop',
                'sim_robot: tracker', 'adaptive_estimator: updates']
   # No status of these nodes may be in error at the end (a faulted driver fails the smoke).

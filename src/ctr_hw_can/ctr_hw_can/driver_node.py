@@ -50,7 +50,7 @@ from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_statu
 from ctr_common.loop_stats import RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, declare_parameters
-from ctr_common.periodic import SWITCH_INTERVAL_S
+from ctr_common.periodic import SWITCH_INTERVAL_S, PeriodicThread
 from ctr_common.qos import COMMAND_QOS
 from ctr_common.realtime import apply_realtime, describe_current_thread
 from ctr_hw_can.busload import BusLoadError
@@ -112,6 +112,7 @@ class CanMotorDriverNode(LifecycleNode):
             raise ParameterError(error.field, error.reason) from None
         # opened by configure, closed by cleanup/shutdown/error
         self.bus = self.sim_bus = self.bank = self.driver = self.runner = None
+        self.truth_thread: PeriodicThread | None = None
         self.configure_error = ''
         self._estop_pending = False          # e-stop pressed while unconfigured
         self._accepting = False              # set points followed only while active
@@ -132,7 +133,9 @@ class CanMotorDriverNode(LifecycleNode):
         if p.simulate_amplifiers:
             self.true_pub = self.create_publisher(JointState, 'sim/true_joint_states',
                                                   qos_profile_sensor_data)
-            self.create_timer(1.0 / p.true_state_rate_hz, self._publish_true_states)
+            # the truth is the simulated hardware's: sampled on a thread at the simulated
+            # drives' priority (started with them), not by an executor timer that a loaded
+            # machine delays or skips (each skipped truth instant is a lost tracker sample)
             self.torques = BaseTorqueInput(self, self.config.joints)
         self.create_timer(0.1, self._log_events)
         DiagnosticsTimer(self, self._diagnostics, p.diagnostics_period_s)
@@ -212,6 +215,10 @@ class CanMotorDriverNode(LifecycleNode):
         if self.bank is not None:
             self.bank.power_on()
             self.bank.start(thread_setup=self._setup_sim_thread)
+            self.truth_thread = PeriodicThread(self._publish_true_states,
+                                               1.0 / p.true_state_rate_hz, 'sim-truth',
+                                               thread_setup=self._setup_sim_thread)
+            self.truth_thread.start()
         # configuration by SDO blocks on each response while the motor-loop thread receives
         self.runner.start()
 
@@ -333,6 +340,9 @@ class CanMotorDriverNode(LifecycleNode):
             if not self.driver.stopped:             # loop dead or drives not answering
                 self.driver.stop_now()
             self._log_driver_events()
+        if self.truth_thread is not None:
+            self.truth_thread.stop()
+            self.truth_thread = None
         if self.bank is not None:
             self.bank.stop()
             self.torques.bank = None
