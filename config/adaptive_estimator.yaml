@@ -17,3 +17,10 @@ adaptive_estimator:
     # come at the motor-loop rate (250 Hz) through DDS, tip samples at 240 Hz.
     max_joint_age_s: 0.05
     frame_id: ctr_base
+    # Real-time settings of the executor thread, which runs each RLS update (the 240 Hz
+    # chain of seed 002; docs/architecture.md, "Real-time settings"): below the simulated
+    # tracker (60), above the normally scheduled rest. SCHED_FIFO priority (0: normal
+    # scheduler), CPUs ([-1]: all), mlockall; refused settings are one WARN each at start.
+    thread_priority: 0
+    cpu_affinity: [-1]
+    lock_memory: false

@@ -18,3 +18,10 @@ sensor_ingest:
     # The registration node's file (seed 002's circle fit) replaces em_to_base_* at start when
     # set; '' keeps the parameters (the shipped simulated tracker is the identity).
     registration_file: ''
+    # Real-time settings of the executor thread, which registers and filters each tracker
+    # sample (the 240 Hz chain of seed 002; docs/architecture.md, "Real-time settings"): below the simulated
+    # tracker (60), above the normally scheduled rest. SCHED_FIFO priority (0: normal
+    # scheduler), CPUs ([-1]: all), mlockall; refused settings are one WARN each at start.
+    thread_priority: 0
+    cpu_affinity: [-1]
+    lock_memory: false

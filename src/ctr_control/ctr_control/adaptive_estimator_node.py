@@ -29,6 +29,7 @@ from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
 from ctr_common.qos import MODEL_QOS
+from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime, describe_current_thread
 from ctr_control.estimation import JointHistory, JointHistoryError
 from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_interfaces.msg import FourierModel as FourierModelMsg
@@ -65,7 +66,7 @@ class AdaptiveEstimatorNode(Node):
         ParameterSpec('max_joint_age_s', 0.01, 'Largest gap between a tip sample and the '
                       'newest joints that still pairs them (s).', min=1e-4, max=1.0),
         ParameterSpec('frame_id', 'ctr_base', 'Frame of the published model.'),
-    )
+    ) + REALTIME_PARAMETERS     # for the executor thread: the 240 Hz chain's loop
 
     def __init__(self, **node_kwargs):
         super().__init__(self.NODE_NAME, **node_kwargs)
@@ -107,6 +108,9 @@ class AdaptiveEstimatorNode(Node):
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/enable', self._on_enable)
         DiagnosticsTimer(self, self._diagnostics)
+        # This (main) thread spins the executor: each tracker sample's work runs on it.
+        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
+            self.get_logger().warning(f'loop: {problem}')
         self._publish(force=True)
 
     def _warm_up(self) -> None:
@@ -189,7 +193,8 @@ class AdaptiveEstimatorNode(Node):
         # model): seed 002 adapts at the EM tracker's 240 Hz
         rate = self._update_rate.update(stats.updates, time.monotonic())
         updates = {'rate_configured_hz': self.params.update_rate_hz,
-                   'rate_in_window_hz': rate, 'updates': stats.updates}
+                   'rate_in_window_hz': rate, 'updates': stats.updates,
+                   'scheduling': describe_current_thread()}
         if not self.adapting:
             return [make_status('adaptive_estimator', WARN, 'adaptation paused', values),
                     make_status('adaptive_estimator: updates', OK, 'paused', updates)]

@@ -150,6 +150,11 @@ class RateCheck:
     min_fraction: float = 0.95
     enforce: bool = True
     windows: int = 5          # consecutive 1 s windows averaged: the rate over 5 s
+    report_only: tuple[str, ...] = ()   # of ``statuses``: printed, never failing the run
+
+    def enforced(self, name: str) -> bool:
+        """Whether a loop below its rate fails the smoke."""
+        return self.enforce and name not in self.report_only
 
 
 def load_bringup(path: Path) -> tuple[list[NodeEntry], list[Expectation], dict | None,
@@ -243,8 +248,13 @@ def _rate_check(path: Path, spec) -> RateCheck | None:
     if isinstance(windows, bool) or not isinstance(windows, int) or not 1 <= windows <= 30:
         raise BringupError(f'{where}.windows: expected a whole number in [1, 30], '
                            f'got {windows!r}')
-    return RateCheck(tuple(str(n) for n in spec['statuses']), float(fraction), enforce,
-                     windows)
+    statuses = tuple(str(n) for n in spec['statuses'])
+    report_only = spec.get('report_only', [])
+    if not isinstance(report_only, list) or not set(map(str, report_only)) <= set(statuses):
+        raise BringupError(f'{where}.report_only: expected a list of names from statuses, '
+                           f'got {report_only!r}')
+    return RateCheck(statuses, float(fraction), enforce, windows,
+                     tuple(str(n) for n in report_only))
 
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -800,17 +810,18 @@ def _check_rates(probe, spec: RateCheck, since: float, deadline: float) -> bool:
         found = judged(name)
         if found is None:
             print(f'[smoke] rate {name}: NO RATE REPORTED in {spec.windows} windows', flush=True)
-            ok = False
+            ok = ok and not spec.enforced(name)
             continue
         rates, configured = found
         achieved = sum(rates) / len(rates)
         kept = achieved >= spec.min_fraction * configured
-        ok = ok and kept
-        word = 'OK' if kept else ('NOT KEPT' if spec.enforce else 'NOT KEPT (not enforced)')
+        ok = ok and (kept or not spec.enforced(name))
+        word = 'OK' if kept else ('NOT KEPT' if spec.enforced(name) else
+                                  'NOT KEPT (not enforced)')
         print(f'[smoke] rate {name}: {achieved:.1f} of {configured:.0f} Hz over '
               f'{len(rates)} s, slowest second {min(rates):.1f} Hz '
               f'(needs {100 * spec.min_fraction:.0f} %) {word}', flush=True)
-    return ok or not spec.enforce
+    return ok
 
 
 def run_smoke(checks: Sequence[Expectation], tracking: dict | None,

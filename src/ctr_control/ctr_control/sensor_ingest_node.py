@@ -28,6 +28,7 @@ from std_srvs.srv import Trigger
 from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
+from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime, describe_current_thread
 from ctr_control.em_registration import load_registration
 from ctr_control.geometry import RigidTransform, matrix_to_quaternion, quaternion_to_matrix
 from ctr_control.ingest import TipPositionFilter, WrenchBias, WrenchError
@@ -63,7 +64,7 @@ class SensorIngestNode(Node):
         ParameterSpec('frame_id', 'ctr_base', 'Frame of the published data.'),
         ParameterSpec('registration_file', '', "Registration file (the registration node's); "
                       "'' : the em_to_base_* parameters."),
-    )
+    ) + REALTIME_PARAMETERS     # for the executor thread: the 240 Hz chain's loop
 
     def __init__(self, **node_kwargs):
         super().__init__(self.NODE_NAME, **node_kwargs)
@@ -103,6 +104,9 @@ class SensorIngestNode(Node):
         self.create_service(Trigger, '~/tare', self._on_tare)
         self.create_service(Trigger, '~/reload_registration', self._on_reload_registration)
         DiagnosticsTimer(self, self._diagnostics)
+        # This (main) thread spins the executor: each tracker sample's work runs on it.
+        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
+            self.get_logger().warning(f'loop: {problem}')
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -193,7 +197,7 @@ class SensorIngestNode(Node):
             'accepted': c.accepted, 'outliers': c.rejected_outlier,
             'non_finite': c.rejected_nonfinite, 'out_of_order': c.rejected_out_of_order,
             'filter_reinitialisations': self.tip_filter.reinitialisations,
-            'last_rejection': self.last_rejection})
+            'last_rejection': self.last_rejection, 'scheduling': describe_current_thread()})
         ft = self._stream_status('F/T sensor', self._last_ft_rx, self.params.ft_timeout_s, {
             'taring': self.wrench.taring, 'bias': np.round(self.wrench.bias, 6).tolist(),
             'saturated_samples': self.saturated_samples,

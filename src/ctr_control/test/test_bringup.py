@@ -287,3 +287,15 @@ def test_a_bad_rate_window_count_is_named(tmp_path):
                     "  rates: {statuses: ['a: loop'], windows: 0}\n")
     with pytest.raises(BringupError, match=re.escape('smoke.rates.windows')):
         load_bringup(path)
+
+
+def test_report_only_rates_are_printed_but_do_not_fail(tmp_path):
+    path = tmp_path / 'b.yaml'
+    path.write_text("nodes:\n  - {name: a, executable: a}\nsmoke:\n"
+                    "  rates: {statuses: ['a: loop', 'a: chain'], report_only: ['a: chain']}\n")
+    _, _, _, _, rates = load_bringup(path)
+    assert rates.enforced('a: loop') and not rates.enforced('a: chain')
+    path.write_text("nodes:\n  - {name: a, executable: a}\nsmoke:\n"
+                    "  rates: {statuses: ['a: loop'], report_only: ['b: other']}\n")
+    with pytest.raises(BringupError, match=re.escape('smoke.rates.report_only')):
+        load_bringup(path)
