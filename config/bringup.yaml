@@ -71,15 +71,15 @@ smoke:
   # The loops' rates against their configured rates (at least min_fraction), averaged over
   # `windows` one-second diagnostics windows that begin after the smoke's own subscriptions to
   # the stack's topics have ended (a probe taking the 1 kHz stylus stream loads the machine).
-  # Enforced for the 1 kHz loops and the motor loop: one below 95 % fails the smoke. The
-  # 240 Hz chain (simulated tracker, RLS) is printed only (report_only): on this 2-core
-  # machine it kept 95 % in 16 of 21 smoke runs of session 7, so enforcing it would fail about
-  # one run in four (docs/architecture.md, "Open problems").
+  # Enforced for the 1 kHz loops, the motor loop and the simulated tracker: one below 95 %
+  # fails the smoke. RLS updates are printed only (report_only): in 20 consecutive smoke runs
+  # of session 7 every enforced loop passed (the tracker 239.1-240.2 Hz) but RLS kept 95 % in
+  # 17 (210-240 Hz) (docs/architecture.md, "Open problems").
   rates:
     enforce: true
     min_fraction: 0.95
     windows: 5
-    report_only: ['sim_robot: tracker', 'adaptive_estimator: updates']
+    report_only: ['adaptive_estimator: updates']
     statuses: ['haptic_sim: stylus', 'teleop: loop', 'can_motor_driver: motor loop',
                'sim_robot: tracker', 'adaptive_estimator: updates']
   # No status of these nodes may be in error at the end (a faulted driver fails the smoke).
