@@ -259,8 +259,14 @@ class TeleopNode(Node):
         """Take a stylus sample in-process (on the master's servo thread), as ``_on_haptic``."""
         if self._stopped:
             return
-        self._haptic_position = np.array(position)
-        self._haptic_direction = np.array(direction)
+        position, direction = np.array(position), np.array(direction)
+        if not (np.all(np.isfinite(position)) and np.all(np.isfinite(direction))
+                and np.linalg.norm(direction) > 1e-9):
+            self.controller.counters.invalid_goals += 1
+            self.controller.counters.last_problem = 'non-finite stylus pose dropped'
+            return
+        self._haptic_position = position
+        self._haptic_direction = direction / np.linalg.norm(direction)
         self._haptic_time = self._now()
         if self.params.cycle_trigger == 'haptic':
             self._cycle()

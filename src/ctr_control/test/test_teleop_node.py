@@ -219,6 +219,12 @@ def test_teleop_beside_the_master_cycles_in_process_and_stops_at_its_final_set_p
         assert {kv.key: kv.value for kv in loop.values}['haptic_input'] == 'in-process'
         # nobody subscribes over DDS: the master builds and publishes no message
         assert master.samples_published == 0
+        # a bad sample from the in-process stream is dropped and counted, like a bad message
+        before = node.controller.counters.invalid_goals
+        node._on_local_haptic((float('nan'), 0.0, 0.2), (0.0, 0.0, 1.0))
+        node._on_local_haptic((0.0, 0.0, 0.2), (0.0, 0.0, 0.0))
+        assert node.controller.counters.invalid_goals == before + 2
+        assert np.all(np.isfinite(node._haptic_position))
         node.controller.set_measured_joints(Q0)
         node.on_shutdown()                  # publishes the final zero-velocity set point
         final = list(node._command.position)
