@@ -11,12 +11,14 @@
 # Nodes with the same `container` run in one process, in one executor on one thread
 # (ctr_container, the rclpy counterpart of a ROS 2 component container). `teleoperation` is
 # the master and the 1 kHz loop it clocks (a real master's driver node takes haptic_sim's
-# place): each stylus sample's IK cycle runs without another process's wake-up, which cut
-# teleop's period p99 here from 3.1-3.6 to 1.9-2.0 ms. The driver, which moves the motors, runs
-# alone; so do sim_robot (its mechanics solve would delay the 1 kHz loop in a shared thread)
-# and the 240 Hz chain (ingest and RLS in one container saved 7 % of a core but, one thread
-# at normal priority on a loaded machine, got fewer model updates through: 120-186 against
-# 177-210 Hz). Figures: docs/architecture.md, "Open problems".
+# place): each stylus sample reaches teleop in-process (ctr_common.intra_process, the master
+# listed first) and its IK cycle runs on the master's servo thread, with no message built or
+# taken: teleop's period p99 here went from 3.1-3.6 ms (two processes) to 1.34-1.50 ms.
+# The driver, which moves the motors, runs alone; so do sim_robot (its mechanics solve
+# would delay the 1 kHz loop in a shared thread) and the 240 Hz chain (ingest and RLS in one
+# container saved 7 % of a core but, one thread at normal priority on a loaded machine, got
+# fewer model updates through: 120-186 against 177-210 Hz).
+# Figures: docs/architecture.md, "Open problems".
 nodes:
   - name: haptic_sim
     executable: haptic_sim
