@@ -211,6 +211,8 @@ class BenchRecorder:
     estimate_points: list = field(default_factory=list)
     statuses: dict = field(default_factory=dict)
     first_values: dict = field(default_factory=dict)
+    first_stamps: dict = field(default_factory=dict)    # of each status name in the window
+    last_stamps: dict = field(default_factory=dict)
     tip_topic: str = '/sim/tip_pose'      # resolved in the probe's namespace
 
     def on_topic(self, name: str) -> None:
@@ -241,10 +243,41 @@ class BenchRecorder:
         for status in msg.status:
             values = {kv.key: kv.value for kv in status.values}
             self.first_values.setdefault(status.name, values)
+            self.first_stamps.setdefault(status.name, stamp)
+            self.last_stamps[status.name] = stamp
             self.statuses[status.name] = (status, values)
             snap = loop_snapshot(stamp, values)
             if snap is not None:
                 self.loops[status.name].append(snap)
+
+
+# The 240 Hz chain of seed 002, stage by stage, by the counters in the nodes' own statuses:
+# (label, status name, value key). Item 2 of issue 9 asks that every RLS update reach teleop.
+CHAIN_COUNTERS = (
+    ('tracker samples', 'sim_robot: tracker', 'samples'),
+    ('ingest accepted', 'sensor_ingest: EM tracker', 'accepted'),
+    ('RLS updates', 'adaptive_estimator', 'updates'),
+    ('models taken by teleop', 'teleop', 'model_updates'),
+)
+
+
+def chain_rates(first_values: dict, values: dict, first_stamps: dict, last_stamps: dict
+                ) -> dict[str, float]:
+    """Return each chain stage's rate (Hz) over the window, from its status counters.
+
+    Each stage's counter difference between its first and last status in the window, over
+    the time between those statuses' stamps; stages without two statuses are left out.
+    """
+    rates = {}
+    for label, name, key in CHAIN_COUNTERS:
+        try:
+            count = float(values[name][key]) - float(first_values[name][key])
+            span = last_stamps[name] - first_stamps[name]
+        except (KeyError, ValueError):
+            continue
+        if span > 0:
+            rates[label] = count / span
+    return rates
 
 
 def node_parameters(nodes, executable: str, parameters) -> dict | None:
@@ -430,6 +463,8 @@ def _report(rec: BenchRecorder, nodes: dict, elapsed: float, probe_cpu_s: float,
                            'p99_m': float(np.percentile(errors, 99)),
                            'max_m': float(errors.max())}
     driver = _driver_counters(rec)
+    chain = chain_rates(rec.first_values, {n: v for n, (_, v) in rec.statuses.items()},
+                        rec.first_stamps, rec.last_stamps)
     estimate: dict = {'samples': len(rec.estimate_stamps)}
     errors = estimate_errors(rec.estimate_stamps, rec.estimate_points, rec.tip_stamps,
                              rec.tip_points)
@@ -447,6 +482,7 @@ def _report(rec: BenchRecorder, nodes: dict, elapsed: float, probe_cpu_s: float,
         'probe_cpu_cores': probe_cpu_s / elapsed,
         'loops': loops,
         'topics_hz': topics,
+        'chain_hz': chain,
         'tracking': tracking,
         'shape_estimate': estimate,
         'driver': driver,
@@ -498,6 +534,10 @@ def format_report(report: dict) -> str:
                      f'{1e3 * v["period_p99_s"]:>8.2f}{1e3 * v["period_max_s"]:>8.2f}')
     lines += ['', f'{"topic":<28}{"Hz":>8}']
     lines += [f'{name:<28}{hz:>8.1f}' for name, hz in report['topics_hz'].items()]
+    chain = report.get('chain_hz', {})
+    if chain:
+        lines += ['', '240 Hz chain (the nodes\' own counters): ' + ', '.join(
+            f'{label} {hz:.1f} Hz' for label, hz in chain.items())]
     tracking = report['tracking']
     lines += ['', f'tip path error (true tip to the master\'s square), {tracking["samples"]} '
                   'samples:']

@@ -141,3 +141,18 @@ def test_a_containers_process_is_counted_once_with_its_nodes():
     assert stack_processes(supervisor) == {
         'container teleoperation: haptic_sim+teleop': (11, ['haptic_sim', 'teleop']),
         'can_motor_driver': (12, ['can_motor_driver'])}
+
+
+def test_chain_rates_from_the_status_counters_over_their_own_stamps():
+    from ctr_control.stack_bench import chain_rates
+
+    first = {'sim_robot: tracker': {'samples': '100'}, 'adaptive_estimator': {'updates': '50'},
+             'teleop': {'model_updates': '40'}}
+    last = {'sim_robot: tracker': {'samples': '2500'}, 'adaptive_estimator': {'updates': '2210'},
+            'teleop': {'model_updates': 'n/a'}}
+    first_stamps = {'sim_robot: tracker': 10.0, 'adaptive_estimator': 10.5, 'teleop': 10.0}
+    last_stamps = {'sim_robot: tracker': 20.0, 'adaptive_estimator': 19.5, 'teleop': 20.0}
+    rates = chain_rates(first, last, first_stamps, last_stamps)
+    # 2400 samples in 10 s; 2160 updates in 9 s; a counter that is not a number, and a stage
+    # never seen (ingest), are left out rather than reported as zero
+    assert rates == {'tracker samples': 240.0, 'RLS updates': 240.0}
