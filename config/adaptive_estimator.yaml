@@ -16,6 +16,9 @@ adaptive_estimator:
     # A tip sample may be newer than the newest joint state by up to this much: joint states
     # come at the motor-loop rate (250 Hz) through DDS, tip samples at 240 Hz.
     max_joint_age_s: 0.05
+    # A tip sample between two joint states farther apart than this (states lost) is not
+    # paired: the joints in between are unknown (unpaired_tip_samples counts it).
+    max_joint_gap_s: 0.02
     frame_id: ctr_base
     # Real-time settings of the executor thread, which runs each RLS update (the 240 Hz
     # chain of seed 002; docs/architecture.md, "Real-time settings"): below the simulated

@@ -9,6 +9,14 @@ subscribed best effort, teleop published reliable: the shutdown tests caught it)
 """
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+# A reader of a stream in which every sample counts (the tracker's tips feed RLS: a lost one
+# is a lost update): best effort like sensor data, but a reader whose process stalls keeps
+# 0.2 s of samples at 240 Hz and works through them, where sensor-data QoS (depth 5) keeps
+# 20 ms. (It did not change what the bench measures under load, ingest accepting 220-223 of
+# 239.5 tracker samples a second in 120 s benches at load 2-6, so that loss has another cause;
+# without the bench's probe, at load 2, ingest accepts every sample.)
+EVERY_SAMPLE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+
 # The kinematic model: a late subscriber (teleop restarted) must get the newest estimate.
 MODEL_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                        reliability=ReliabilityPolicy.RELIABLE)

@@ -19,7 +19,6 @@ import time
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
@@ -28,7 +27,7 @@ from ctr_common.loop_stats import RateLimiter, RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
-from ctr_common.qos import MODEL_QOS
+from ctr_common.qos import EVERY_SAMPLE_QOS, MODEL_QOS
 from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime, describe_current_thread
 from ctr_control.estimation import JointHistory, JointHistoryError
 from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
@@ -65,6 +64,9 @@ class AdaptiveEstimatorNode(Node):
         ParameterSpec('adapt', True, 'Adapt from the start (else publish the offline model).'),
         ParameterSpec('max_joint_age_s', 0.01, 'Largest gap between a tip sample and the '
                       'newest joints that still pairs them (s).', min=1e-4, max=1.0),
+        ParameterSpec('max_joint_gap_s', 0.02, 'Largest gap between two joint states that a '
+                      'tip sample is paired across by interpolation (s; 250 Hz: 4 ms).',
+                      min=1e-4, max=1.0),
         ParameterSpec('frame_id', 'ctr_base', 'Frame of the published model.'),
     ) + REALTIME_PARAMETERS     # for the executor thread: the 240 Hz chain's loop
 
@@ -91,7 +93,8 @@ class AdaptiveEstimatorNode(Node):
         self._warm_up()
         self.joint_names = list(self.offline.joint_map.joint_names)
         self.history = JointHistory(len(self.joint_names),
-                                    max_extrapolation_s=p.max_joint_age_s)
+                                    max_extrapolation_s=p.max_joint_age_s,
+                                    max_gap_s=p.max_joint_gap_s)
         self.adapting = p.adapt
         self.unpaired = 0
         self.skipped = 0
@@ -102,9 +105,13 @@ class AdaptiveEstimatorNode(Node):
         self._published_version = -1
         self.model_pub = self.create_publisher(FourierModelMsg, 'ctr/kinematic_model',
                                                MODEL_QOS)
+        # every joint state kept too (EVERY_SAMPLE_QOS): a tip is paired with the joints
+        # around its stamp, and a gap in them leaves it unpaired (max_joint_gap_s)
         self.create_subscription(JointState, 'ctr/joint_states', self._on_joints,
-                                 qos_profile_sensor_data)
-        self.create_subscription(PoseStamped, 'ctr/tip_measured', self._on_tip, 10)
+                                 EVERY_SAMPLE_QOS)
+        # reliable, and 0.2 s of tips kept: a stalled estimator works through them later
+        # rather than losing updates (each is paired with the joints of its own stamp)
+        self.create_subscription(PoseStamped, 'ctr/tip_measured', self._on_tip, 50)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/enable', self._on_enable)
         DiagnosticsTimer(self, self._diagnostics)

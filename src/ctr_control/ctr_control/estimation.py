@@ -9,6 +9,8 @@ or newer than the newest joints by more than ``max_extrapolation_s`` is refused 
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ctr_models.errors import CtrInputError
@@ -21,7 +23,8 @@ class JointHistoryError(CtrInputError):
 class JointHistory:
     """Ring buffer of (time, joints) with linear interpolation at a given time."""
 
-    def __init__(self, n_joints: int, capacity: int = 512, max_extrapolation_s: float = 0.01):
+    def __init__(self, n_joints: int, capacity: int = 512, max_extrapolation_s: float = 0.01,
+                 max_gap_s: float = math.inf):
         if n_joints < 1 or capacity < 2:
             raise JointHistoryError('need n_joints >= 1 and capacity >= 2')
         self._t = np.full(capacity, -np.inf)
@@ -30,6 +33,7 @@ class JointHistory:
         self._count = 0
         self.capacity = capacity
         self.max_extrapolation_s = max_extrapolation_s
+        self.max_gap_s = max_gap_s      # joints farther apart are not interpolated between
 
     def __len__(self) -> int:
         return self._count
@@ -62,5 +66,8 @@ class JointHistory:
             return self._q[order[-1]].copy()
         k = int(np.searchsorted(times, t, side='right'))
         t0, t1 = times[k - 1], times[k]
+        if t1 - t0 > self.max_gap_s:     # samples lost between: the motion there is unknown
+            raise JointHistoryError(f'tip sample falls in a {t1 - t0:.4f} s gap of the joint '
+                                    f'history (at most {self.max_gap_s:g} s is interpolated)')
         w = (t - t0) / (t1 - t0)
         return (1.0 - w) * self._q[order[k - 1]] + w * self._q[order[k]]

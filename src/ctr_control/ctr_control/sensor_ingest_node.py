@@ -1,8 +1,10 @@
 """F/T + EM-tracker ingest node: raw sensor streams in, registered and filtered out.
 
 Subscribes ``/em_tracker/raw`` (geometry_msgs/PoseStamped, tracker frame, 240 Hz) and
-``/ft_sensor/raw`` (geometry_msgs/WrenchStamped, sensor frame, 1 kHz), both with
-sensor-data QoS (best effort, newest sample only). Publishes ``/ctr/tip_measured``
+``/ft_sensor/raw`` (geometry_msgs/WrenchStamped, sensor frame, 1 kHz), both best effort:
+the F/T stream with sensor-data QoS (newest samples only), the tracker's with
+``EVERY_SAMPLE_QOS`` (0.2 s of samples kept: each is an RLS update). Publishes
+``/ctr/tip_measured``
 (PoseStamped in ``ctr_base``: registered, Kalman-filtered position, registered
 orientation) and ``/ctr/base_wrench`` (WrenchStamped in ``ctr_base``, bias removed), with
 the sensor's own time stamps. Service ``~/tare`` (std_srvs/Trigger) re-estimates the F/T
@@ -28,6 +30,7 @@ from std_srvs.srv import Trigger
 from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
+from ctr_common.qos import EVERY_SAMPLE_QOS
 from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime, describe_current_thread
 from ctr_control.em_registration import load_registration
 from ctr_control.geometry import RigidTransform, matrix_to_quaternion, quaternion_to_matrix
@@ -98,7 +101,7 @@ class SensorIngestNode(Node):
         self.tip_pub = self.create_publisher(PoseStamped, 'ctr/tip_measured', 10)
         self.wrench_pub = self.create_publisher(WrenchStamped, 'ctr/base_wrench', 10)
         self.create_subscription(PoseStamped, 'em_tracker/raw', self._on_em,
-                                 qos_profile_sensor_data)
+                                 EVERY_SAMPLE_QOS)
         self.create_subscription(WrenchStamped, 'ft_sensor/raw', self._on_ft,
                                  qos_profile_sensor_data)
         self.create_service(Trigger, '~/tare', self._on_tare)

@@ -34,3 +34,12 @@ def test_out_of_order_and_nonfinite_rejected():
     assert h.add(1.0, [0.0])
     assert not h.add(1.0, [1.0]) and not h.add(0.5, [1.0]) and not h.add(2.0, [np.nan])
     assert len(h) == 1
+
+
+def test_a_tip_in_a_gap_of_the_joint_history_is_not_paired():
+    h = JointHistory(1, max_gap_s=0.02)
+    for t, q in ((0.000, 0.0), (0.004, 0.4), (0.104, 10.4)):     # states lost in between
+        assert h.add(t, [q])
+    assert h.at(0.002)[0] == pytest.approx(0.2)                  # 4 ms apart: interpolated
+    with pytest.raises(JointHistoryError, match='0.1000 s gap'):
+        h.at(0.05)
