@@ -63,10 +63,11 @@ can_motor_driver:
     auto_enable: false
     fault_on_error_frame: true
     simulate_amplifiers: true
-    # the simulated amplifiers stand in for hardware, which no controller preempts: above
-    # teleop (80), below the motor loop (90); at the normal scheduler they starved on a
-    # loaded machine and ran old velocity commands for tenths of a second (joints 0.5 rad
-    # off their set points, docs/architecture.md)
+    # the simulated amplifiers (and the truth stream, /sim/true_joint_states, on a thread of
+    # its own) stand in for hardware, which no controller preempts: above teleop's loop (80,
+    # haptic_sim's servo thread), below the motor loop (90); at the normal scheduler they
+    # starved on a loaded machine and ran old velocity commands for tenths of a second
+    # (joints 0.5 rad off their set points, docs/architecture.md)
     sim_thread_priority: 85
     sim_time_constants_s: [0.004, 0.004, 0.004, 0.004, 0.004]
     sim_acceleration_limits: [30.0, 30.0, 30.0, 0.4, 0.4]
