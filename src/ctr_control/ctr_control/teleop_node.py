@@ -71,6 +71,10 @@ from ctr_models.joints import description_mismatch
 from ctr_models.robot_description import DescriptionError, load_robot_joints
 
 
+def _unit(vector: np.ndarray) -> np.ndarray:
+    return vector / np.linalg.norm(vector)
+
+
 def _locked(method):
     """Run ``method`` holding the node's lock (the servo thread may run cycles meanwhile)."""
     @functools.wraps(method)
@@ -257,32 +261,28 @@ class TeleopNode(Node):
     @_locked
     def _on_local_haptic(self, position: tuple, direction: tuple) -> None:
         """Take a stylus sample in-process (on the master's servo thread), as ``_on_haptic``."""
-        if self._stopped:
-            return
-        position, direction = np.array(position), np.array(direction)
-        if not (np.all(np.isfinite(position)) and np.all(np.isfinite(direction))
-                and np.linalg.norm(direction) > 1e-9):
-            self.controller.counters.invalid_goals += 1
-            self.controller.counters.last_problem = 'non-finite stylus pose dropped'
-            return
-        self._haptic_position = position
-        self._haptic_direction = direction / np.linalg.norm(direction)
-        self._haptic_time = self._now()
-        if self.params.cycle_trigger == 'haptic':
-            self._cycle()
+        if not self._stopped:
+            self._take_stylus(np.array(position), np.array(direction), _unit)
 
     @_locked
     def _on_haptic(self, msg) -> None:
         p, q = msg.pose.position, msg.pose.orientation
-        position = np.array([p.x, p.y, p.z])
-        quat = np.array([q.x, q.y, q.z, q.w])
-        if not (np.all(np.isfinite(position)) and np.all(np.isfinite(quat))
-                and np.linalg.norm(quat) > 1e-9):
+        self._take_stylus(np.array([p.x, p.y, p.z]), np.array([q.x, q.y, q.z, q.w]),
+                          quaternion_z_axis)
+
+    def _take_stylus(self, position: np.ndarray, orientation: np.ndarray, tip_axis) -> None:
+        """Keep a stylus sample (``tip_axis(orientation)``: its tip direction), run a cycle.
+
+        A sample that is not finite, or whose orientation (quaternion or direction) is
+        zero, is dropped and counted; the last good one stays.
+        """
+        if not (np.all(np.isfinite(position)) and np.all(np.isfinite(orientation))
+                and np.linalg.norm(orientation) > 1e-9):
             self.controller.counters.invalid_goals += 1
             self.controller.counters.last_problem = 'non-finite stylus pose dropped'
             return
         self._haptic_position = position
-        self._haptic_direction = quaternion_z_axis(quat)
+        self._haptic_direction = tip_axis(orientation)
         self._haptic_time = self._now()
         if self.params.cycle_trigger == 'haptic':
             self._cycle()

@@ -258,3 +258,29 @@ def test_teleop_with_haptic_input_topic_subscribes_and_the_master_publishes(
         executor.shutdown()
         node.destroy_node()
         master.destroy_node()
+
+
+def test_a_stylus_message_that_is_not_finite_is_dropped_and_counted(rclpy_context):
+    from rclpy.parameter import Parameter
+
+    from ctr_control.teleop_node import TeleopNode
+
+    node = TeleopNode(context=rclpy_context, parameter_overrides=[
+        Parameter('thread_priority', value=0), Parameter('cycle_trigger', value='timer')])
+    try:
+        def pose(xyz, quat):
+            x, y, z = xyz
+            qx, qy, qz, qw = quat
+            return SimpleNamespace(pose=SimpleNamespace(
+                position=SimpleNamespace(x=x, y=y, z=z),
+                orientation=SimpleNamespace(x=qx, y=qy, z=qz, w=qw)))
+
+        node._on_haptic(pose((0.0, 0.0, 0.2), (1.0, 0.0, 0.0, 0.0)))   # pi about x: tip -z
+        np.testing.assert_allclose(node._haptic_direction, [0.0, 0.0, -1.0], atol=1e-12)
+        before = node.controller.counters.invalid_goals
+        node._on_haptic(pose((0.0, np.nan, 0.2), (0.0, 0.0, 0.0, 1.0)))
+        node._on_haptic(pose((0.0, 0.0, 0.2), (0.0, 0.0, 0.0, 0.0)))
+        assert node.controller.counters.invalid_goals == before + 2
+        np.testing.assert_allclose(node._haptic_position, [0.0, 0.0, 0.2])   # the good one
+    finally:
+        node.destroy_node()
