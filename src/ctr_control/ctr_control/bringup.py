@@ -511,11 +511,17 @@ class Supervisor:
             ok = self.change_state(probe, name, process, transition, stoppable=True)
             if self.stop_requested.is_set():
                 return                          # stopping: stop() deactivates if needed
+            if ok:
+                # a successful transition ends in its goal state (the node said so, or its
+                # state read as the goal): asking again would only add a wait that a node
+                # busy on a loaded machine may not answer in time (a CI run: 10 s unanswered
+                # after a configure that had succeeded)
+                state = self.TRANSITION_STATES[transition][2]
+                continue
             state = self.lifecycle_state(probe, name, process)
-            if not ok:
-                raise BringupError(f'node {name}: lifecycle {word} '
-                                   f'{"refused" if ok is False else "not answered"} (now '
-                                   f'{state or "unknown"}; its log says why)')
+            raise BringupError(f'node {name}: lifecycle {word} '
+                               f'{"refused" if ok is False else "not answered"} (now '
+                               f'{state or "unknown"}; its log says why)')
         if self.stop_requested.is_set():
             return
         if state != 'active':

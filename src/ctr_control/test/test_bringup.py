@@ -198,6 +198,25 @@ def test_lifecycle_transition_survives_a_lost_request(replies, expected, sends, 
     assert len(sent) == sends
 
 
+def test_activation_follows_a_successful_configure_without_asking_the_state_again(
+        monkeypatch):
+    pytest.importorskip('lifecycle_msgs.srv', reason='needs lifecycle_msgs: source env.sh')
+    from ctr_control.bringup import Supervisor
+
+    supervisor = Supervisor([])
+    calls = []
+
+    def fake_call(probe, srv_type, service, request, process, timeout_s, stoppable=False):
+        calls.append(service.rsplit('/', 1)[1])
+        if service.endswith('change_state'):
+            return _Reply(success=True)
+        # get_state: answered once at the start, then never (a node busy on a loaded machine)
+        return _Reply(label='unconfigured') if calls.count('get_state') == 1 else None
+    monkeypatch.setattr(supervisor, '_call', fake_call)
+    supervisor._bring_to_active(_Probe(), 'driver', _Running())      # no BringupError
+    assert calls == ['get_state', 'change_state', 'change_state']    # configure, activate
+
+
 @pytest.mark.parametrize('entry, needle', [
     ('{name: a, executable: a, container: 3d}', r"nodes\[0\]\.container: expected a name"),
     ('{name: a, executable: a, container: [x]}', r"nodes\[0\]\.container: expected a name"),
