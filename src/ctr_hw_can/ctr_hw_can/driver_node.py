@@ -394,6 +394,9 @@ class CanMotorDriverNode(LifecycleNode):
         self._log_driver_events()
         if self.runner.error is not None:
             raise RuntimeError(f'motor loop stopped: {self.runner.error!r}')
+        if self.truth_thread is not None and self.truth_thread.error is not None:
+            # as the motor loop's: a dead truth stream stops the node (motion first), loudly
+            raise RuntimeError(f'simulated truth stream stopped: {self.truth_thread.error!r}')
 
     # --- services ---------------------------------------------------------------------------
 

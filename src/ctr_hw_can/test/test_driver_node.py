@@ -204,3 +204,23 @@ def test_sim_amplifier_node_publishes_true_states(ros):
         executor.shutdown()
         node.destroy_node()
         probe.node.destroy_node()
+
+
+def test_a_truth_stream_that_stopped_on_an_error_stops_the_node_naming_it(ros):
+    driver = CanMotorDriverNode(overrides())
+    try:
+        assert driver.truth_thread is not None and driver.truth_thread.running
+        driver._log_events()                      # running: nothing to report
+
+        def broken():
+            raise ValueError('simulated publish failure')
+        driver.truth_thread.cycle = broken
+        end = time.monotonic() + WAIT_S
+        while driver.truth_thread.error is None and time.monotonic() < end:
+            time.sleep(0.01)
+        with pytest.raises(RuntimeError, match='simulated truth stream stopped: '
+                                               ".*simulated publish failure"):
+            driver._log_events()
+    finally:
+        driver.on_shutdown()
+        driver.destroy_node()
