@@ -81,6 +81,17 @@ class LoopStatistics:
             self._last_start = start_s
             self.cycles += 1
 
+    def reset(self) -> None:
+        """Forget every recorded cycle (a measurement window starts now).
+
+        The object stays the one the loop records into: replacing it would leave the loop
+        recording into the old one (the CAN bench's real-time window measured nothing that
+        way).
+        """
+        with self._lock:
+            self.cycles = self.overruns = self.late_starts = 0
+            self._first_start = self._last_start = None
+
     def add_missed(self, slots: int) -> None:
         """Count ``slots`` skipped deadlines as overruns."""
         with self._lock:

@@ -67,3 +67,16 @@ def test_a_rate_not_yet_measured_is_not_ok():
     assert rate_diagnostic(249.0, 250.0) == (OK, '249 of 250 Hz')
     assert rate_diagnostic(230.0, 250.0)[0] == WARN
     assert rate_diagnostic(190.0, 250.0)[0] == ERROR
+
+
+def test_reset_starts_a_new_window_in_the_same_object():
+    stats = LoopStatistics(period_s=0.001, window=8)
+    for i in range(4):
+        stats.record(i * 0.001, i * 0.001 + 0.002)    # four overruns
+    stats.reset()
+    for i in range(10, 13):
+        stats.record(i * 0.001, i * 0.001 + 0.0002)
+    summary = stats.summary()
+    assert summary.cycles == 3 and summary.overruns == 0
+    assert summary.achieved_rate_hz == pytest.approx(1000.0)
+    assert summary.duration_max_s == pytest.approx(0.0002)   # the old cycles are gone

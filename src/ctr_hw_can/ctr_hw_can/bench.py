@@ -167,7 +167,7 @@ def run_realtime(rate_hz: float = 500.0, duration_s: float = 5.0, n_drives: int 
         feeder.start()
         _wait(lambda: False, 0.5)
         errors[:] = [0.0] * n_drives
-        runner.timing = type(runner.timing)(runner.period_s)
+        runner.timing.reset()
         driver.take_latencies()
         before = driver.status()
         time.sleep(duration_s)
