@@ -33,6 +33,7 @@ from ctr_hw_can.config import (
     seed002_joints,
 )
 from ctr_hw_can.driver import MotorDriver, Phase
+from ctr_hw_can.lean_virtual import LeanVirtualBus
 from ctr_hw_can.runner import MotorLoopRunner
 from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
 from ctr_hw_can.virtual_rig import VirtualRig, unique_channel
@@ -102,9 +103,8 @@ class _ThreadedRig:
     """
 
     def __init__(self, config: DriverConfig, factory_defaults: bool = False):
-        self.driver_bus = can.Bus(interface='virtual', channel=config.channel,
-                                  receive_own_messages=True)
-        self.sim_bus = can.Bus(interface='virtual', channel=config.channel)
+        self.driver_bus = LeanVirtualBus(channel=config.channel, receive_own_messages=True)
+        self.sim_bus = LeanVirtualBus(channel=config.channel)
         self.bank = SimulatedAmplifierBank.for_joints(
             self.sim_bus, config.joints, _dynamics(config), sync_timeout_s=0.0,
             factory_defaults=factory_defaults)

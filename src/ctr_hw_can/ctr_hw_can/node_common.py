@@ -15,6 +15,7 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
 from ctr_common.params import ParameterError
+from ctr_hw_can.lean_virtual import LeanVirtualBus
 
 __all__ = ['BaseTorqueInput', 'joint_state', 'open_bus', 'torque_models']
 
@@ -23,13 +24,16 @@ def open_bus(interface: str, channel: str, bitrate: int,
              receive_own_messages: bool = False) -> can.BusABC:
     """Open a python-can bus; raise ParameterError naming ``interface`` when it cannot.
 
+    ``virtual`` opens a :class:`~ctr_hw_can.lean_virtual.LeanVirtualBus` (python-can's
+    virtual bus without its deepcopy per frame; it shares python-can's channels).
+
     ``receive_own_messages``: the bus echoes what this process sends, with its send time
     (the driver stamps its SYNCs by their echo: :meth:`MotorDriver._on_sync_echo`).
     """
     try:
         if interface == 'virtual':
-            return can.Bus(interface='virtual', channel=channel,
-                           receive_own_messages=receive_own_messages)
+            # python-can's virtual bus, minus its deepcopy per frame (lean_virtual)
+            return LeanVirtualBus(channel=channel, receive_own_messages=receive_own_messages)
         return can.Bus(interface=interface, channel=channel, bitrate=bitrate,
                        receive_own_messages=receive_own_messages)
     except (can.CanError, OSError, ValueError, ImportError) as error:

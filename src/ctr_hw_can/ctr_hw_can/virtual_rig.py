@@ -24,6 +24,7 @@ from ctr_hw_can.config import (
     seed002_joints,
 )
 from ctr_hw_can.driver import JointSample, MotorDriver, Phase
+from ctr_hw_can.lean_virtual import LeanVirtualBus
 from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
 
 
@@ -63,8 +64,8 @@ class VirtualRig:
                               sdo_timeout_s=max(config.sdo_timeout_s, 2.0),
                               startup_timeout_s=max(config.startup_timeout_s, 2.0))
         self.clock = clock or ManualClock()
-        self.driver_bus = can.Bus(interface='virtual', channel=self.channel)
-        self.sim_bus = can.Bus(interface='virtual', channel=self.channel)
+        self.driver_bus = LeanVirtualBus(channel=self.channel)
+        self.sim_bus = LeanVirtualBus(channel=self.channel)
         self._injector: can.BusABC | None = None
         dynamics = dynamics or seed002_dynamics(self.config.joints)
         self.bank = SimulatedAmplifierBank.for_joints(self.sim_bus, self.config.joints,
