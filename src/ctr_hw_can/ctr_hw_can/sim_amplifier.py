@@ -769,14 +769,32 @@ class SimulatedAmplifierBank:
                 time.sleep(0.001)
             with self._lock:
                 now = self.clock()
-                if msg is not None:
-                    # a drive acts at a frame's arrival on the wire (it samples at the SYNC):
-                    # take the frame's send time (python-can stamps it with time.time()),
-                    # not the moment this thread got to it, for the frame and what is due
-                    if msg.timestamp:
-                        now = min(now, max(now - (time.time() - msg.timestamp), now - 1.0))
+                # every frame already waiting is handled before the drives tick once: the
+                # driver sends a cycle's frames as one burst, and a tick of every drive
+                # after each of them was most of this thread's CPU
+                while msg is not None:
+                    now = self._arrival_time(msg)
                     self._handle(msg, now)
+                    msg = self._recv_waiting()
                 self._tick(now)
+
+    def _arrival_time(self, msg: can.Message) -> float:
+        """Return when ``msg`` reached the drives, on the bank's clock.
+
+        A drive acts at a frame's arrival on the wire (it samples at the SYNC): the frame's
+        send time (python-can stamps it with time.time()), not the moment this thread got to
+        it, counts for the frame and for what is due; at most 1 s back.
+        """
+        now = self.clock()
+        if msg.timestamp:
+            now = min(now, max(now - (time.time() - msg.timestamp), now - 1.0))
+        return now
+
+    def _recv_waiting(self) -> can.Message | None:
+        try:
+            return self.bus.recv(timeout=0.0)
+        except can.CanError:
+            return None
 
     def _handle(self, msg: can.Message, now: float) -> None:
         if msg.is_error_frame:
