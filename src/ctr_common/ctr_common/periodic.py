@@ -21,12 +21,13 @@ import threading
 import time
 
 from ctr_common.loop_stats import LoopStatistics
+from ctr_common.realtime import name_os_thread
 
 SWITCH_INTERVAL_S = 5e-4
 
 
 class PeriodicThread:
-    """Call ``cycle()`` every ``period_s`` on a daemon thread named ``name``.
+    """Call ``cycle()`` every ``period_s`` on a daemon thread named ``name`` (its OS name too).
 
     The statistics time ``cycle()`` alone; ``after_cycle(result)``, if given, gets its
     return value right after, untimed (publishing what the cycle produced).
@@ -78,6 +79,7 @@ class PeriodicThread:
         return self._thread is not None and self._thread.is_alive()
 
     def _run(self) -> None:
+        name_os_thread(self.name)
         if self.thread_setup is not None:
             self.thread_setup()
         clock, period = self.clock, self.period_s

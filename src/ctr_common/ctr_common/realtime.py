@@ -33,6 +33,23 @@ REALTIME_PARAMETERS = (
 )
 
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
+_PR_SET_NAME = 15
+# Threads whose OS name starts with this run simulated devices (drives, the truth stream):
+# the stack benchmark counts their CPU to the simulators, not to the robot PC.
+SIMULATOR_THREAD_PREFIX = 'sim-'
+
+
+def name_os_thread(name: str) -> bool:
+    """Give the calling thread ``name`` (at most 15 bytes) as its OS name; True if it took.
+
+    Python 3.11 names its threads for itself only; the OS name is what ``top -H``,
+    ``/proc/PID/task/TID/comm`` and the stack benchmark see.
+    """
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(_PR_SET_NAME, name.encode()[:15], 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
 
 
 def apply_realtime(priority: int = 0, cpus: Sequence[int] = (), lock_memory: bool = False

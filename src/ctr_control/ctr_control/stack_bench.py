@@ -4,7 +4,9 @@ Brings the stack up as ``ctr-bringup`` does (every node its own process), lets i
 restarts the haptic master's trajectory, then measures for SECONDS:
 
 - per node, from outside (``/proc``): CPU in % of one core (user + system time of all its
-  threads over the window) and resident memory at the start and the end;
+  threads over the window) and resident memory at the start and the end; the robot-PC part
+  leaves out the threads that run simulated devices in a robot process (OS thread names
+  ``sim-*``: the driver's simulated drives and truth stream);
 - per loop, from the nodes' own ``/diagnostics`` (every loop counts its cycles and keeps
   its recent periods): configured and achieved rate (cycles counted over the window),
   overruns in the window, period p50/p99 (the median over the 1 s diagnostics snapshots of
@@ -32,6 +34,7 @@ import time
 
 import numpy as np
 
+from ctr_common.realtime import SIMULATOR_THREAD_PREFIX
 from ctr_control.messages import stamp_seconds
 from ctr_models import json_util as strict_json
 from ctr_models.timing import machine_description
@@ -67,6 +70,31 @@ def cpu_seconds(pid: int) -> float:
         fields = f.read().rsplit(')', 1)[1].split()
     # fields[0] is the state (field 3); utime and stime are fields 14 and 15
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def simulator_thread_cpu_seconds(pid: int) -> dict[int, float]:
+    """CPU time (s) of each thread of ``pid`` that runs a simulated device, by thread id.
+
+    Those are the threads whose OS name starts with ``SIMULATOR_THREAD_PREFIX`` (the
+    simulated drives and truth stream in the driver's process: a robot PC does not run them).
+    """
+    out = {}
+    for tid in os.listdir(f'/proc/{pid}/task'):
+        try:
+            with open(f'/proc/{pid}/task/{tid}/comm', encoding='utf-8') as f:
+                if not f.read().startswith(SIMULATOR_THREAD_PREFIX):
+                    continue
+            with open(f'/proc/{pid}/task/{tid}/stat', encoding='ascii') as f:
+                fields = f.read().rsplit(')', 1)[1].split()
+        except OSError:       # the thread ended meanwhile
+            continue
+        out[int(tid)] = (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    return out
+
+
+def simulator_share_seconds(before: dict[int, float], after: dict[int, float]) -> float:
+    """CPU (s) the simulator threads used between two snapshots (a new thread from 0)."""
+    return sum(t - before.get(tid, 0.0) for tid, t in after.items())
 
 
 def rss_bytes(pid: int) -> int:
@@ -394,6 +422,7 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
         probe.executor.spin_until_future_complete(future, timeout_sec=5.0)
     processes = stack_processes(supervisor)
     cpu0 = {name: cpu_seconds(pid) for name, (pid, _) in processes.items()}
+    sim0 = {name: simulator_thread_cpu_seconds(pid) for name, (pid, _) in processes.items()}
     rss0 = {name: rss_bytes(pid) for name, (pid, _) in processes.items()}
     own0 = time.process_time()
     load0 = os.getloadavg()
@@ -414,11 +443,14 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
     for name, (pid, members) in processes.items():
         try:
             cpu = cpu_seconds(pid) - cpu0[name]
+            sim = simulator_share_seconds(sim0[name], simulator_thread_cpu_seconds(pid))
             rss = rss_bytes(pid)
         except OSError:       # exited during the window
             nodes[name] = {'exited': True, 'nodes': members}
             continue
-        nodes[name] = {'cpu_percent': 100.0 * cpu / elapsed, 'rss_start_mb': rss0[name] / 2**20,
+        nodes[name] = {'cpu_percent': 100.0 * cpu / elapsed,
+                       'simulator_threads_cpu_percent': 100.0 * sim / elapsed,
+                       'rss_start_mb': rss0[name] / 2**20,
                        'rss_end_mb': rss / 2**20, 'rss_growth_mb': (rss - rss0[name]) / 2**20,
                        'nodes': members}
     report = _report(rec, nodes, elapsed, own, load0, square, supervisor, topics)
@@ -441,15 +473,27 @@ def stack_processes(supervisor) -> dict[str, tuple[int, list[str]]]:
             (pid, names) for pid, (container, names) in found.items()}
 
 
+def cpu_budget(nodes: dict) -> dict[str, float]:
+    """Return the CPU figures of issue 9's budget (cores) from the per-process figures.
+
+    A process counts to the robot PC when all its nodes run there, without its threads that
+    run simulated devices (``simulator_threads_cpu_percent``: the driver's simulated drives);
+    one that also hosts a simulator node is counted apart (mixed), never split by a guess.
+    """
+    measured = [v for v in nodes.values() if 'cpu_percent' in v]
+    robot = [v for v in measured if all(m in ROBOT_PC_NODES for m in v['nodes'])]
+    robot_sim = sum(v.get('simulator_threads_cpu_percent', 0.0) for v in robot)
+    mixed = [v for v in measured if len({m in ROBOT_PC_NODES for m in v['nodes']}) > 1]
+    return {
+        'cpu_total_cores': sum(v['cpu_percent'] for v in measured) / 100.0,
+        'cpu_robot_pc_cores': (sum(v['cpu_percent'] for v in robot) - robot_sim) / 100.0,
+        'cpu_robot_pc_simulator_threads_cores': robot_sim / 100.0,
+        'cpu_mixed_cores': sum(v['cpu_percent'] for v in mixed) / 100.0,
+    }
+
+
 def _report(rec: BenchRecorder, nodes: dict, elapsed: float, probe_cpu_s: float, load0,
             square: dict, supervisor, topic_list) -> dict:
-    cpu = [v['cpu_percent'] for v in nodes.values() if 'cpu_percent' in v]
-    # a process counts to the robot PC when all its nodes run there; one that also hosts a
-    # simulator is counted apart (mixed), never split by a guess
-    robot = [v['cpu_percent'] for v in nodes.values() if 'cpu_percent' in v
-             and all(m in ROBOT_PC_NODES for m in v['nodes'])]
-    mixed = [v['cpu_percent'] for v in nodes.values() if 'cpu_percent' in v
-             and len({m in ROBOT_PC_NODES for m in v['nodes']}) > 1]
     loops = {name: summarize_loop(snaps) for name, snaps in sorted(rec.loops.items())
              if len(snaps) >= 2}
     topics = {name: rec.topic_counts.get(name, 0) / elapsed for name, _ in topic_list}
@@ -476,9 +520,7 @@ def _report(rec: BenchRecorder, nodes: dict, elapsed: float, probe_cpu_s: float,
         'duration_s': elapsed,
         'load_average_start': list(load0), 'load_average_end': list(os.getloadavg()),
         'nodes': nodes,
-        'cpu_total_cores': sum(cpu) / 100.0,
-        'cpu_robot_pc_cores': sum(robot) / 100.0,
-        'cpu_mixed_cores': sum(mixed) / 100.0,
+        **cpu_budget(nodes),
         'probe_cpu_cores': probe_cpu_s / elapsed,
         'loops': loops,
         'topics_hz': topics,
@@ -521,8 +563,11 @@ def format_report(report: dict) -> str:
         else:
             lines.append(f'{name:<22}  exited during the window')
     mixed = report.get('cpu_mixed_cores', 0.0)
+    sim_threads = report.get('cpu_robot_pc_simulator_threads_cores', 0.0)
     lines.append(f'{"all nodes":<22}{100 * report["cpu_total_cores"]:>8.1f}   '
                  f'(robot PC part {100 * report["cpu_robot_pc_cores"]:.1f} %'
+                 + (f' without its simulated-device threads, {100 * sim_threads:.1f} %'
+                    if sim_threads else '')
                  + (f', plus {100 * mixed:.1f} % in processes that also host simulators'
                     if mixed else '')
                  + f'; probe {100 * report["probe_cpu_cores"]:.1f} %)')

@@ -1,5 +1,6 @@
 """The stack benchmark: path error to the square, laps, loop rates from diagnostics."""
 import math
+import time
 
 import numpy as np
 import pytest
@@ -156,3 +157,51 @@ def test_chain_rates_from_the_status_counters_over_their_own_stamps():
     # 2400 samples in 10 s; 2160 updates in 9 s; a counter that is not a number, and a stage
     # never seen (ingest), are left out rather than reported as zero
     assert rates == {'tracker samples': 240.0, 'RLS updates': 240.0}
+
+
+def test_simulator_threads_are_read_by_their_os_name_and_left_out_of_the_robot_pc():
+    import os
+    import threading
+
+    from ctr_common.realtime import name_os_thread
+    from ctr_control.stack_bench import (
+        cpu_budget,
+        simulator_share_seconds,
+        simulator_thread_cpu_seconds,
+    )
+
+    before = simulator_thread_cpu_seconds(os.getpid())
+    named, done = threading.Event(), threading.Event()
+
+    def simulated_device():
+        assert name_os_thread('sim-test-device')
+        named.set()
+        total = 0
+        while not done.is_set():          # burn CPU until measured
+            total += 1
+    thread = threading.Thread(target=simulated_device, daemon=True)
+    thread.start()
+    named.wait(5.0)
+    try:
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            after = simulator_thread_cpu_seconds(os.getpid())
+            if simulator_share_seconds(before, after) >= 0.05:
+                break
+    finally:
+        done.set()
+        thread.join(5.0)
+    assert simulator_share_seconds(before, after) >= 0.05   # the named thread's own time
+    assert threading.get_native_id() not in after           # this thread is not 'sim-'
+
+    nodes = {'can_motor_driver': {'cpu_percent': 50.0, 'simulator_threads_cpu_percent': 30.0,
+                                  'nodes': ['can_motor_driver']},
+             'sensor_ingest': {'cpu_percent': 10.0, 'nodes': ['sensor_ingest']},
+             'sim_robot': {'cpu_percent': 40.0, 'nodes': ['sim_robot']},
+             'container teleoperation: haptic_sim+teleop': {
+                 'cpu_percent': 20.0, 'nodes': ['haptic_sim', 'teleop']}}
+    budget = cpu_budget(nodes)
+    assert budget['cpu_total_cores'] == pytest.approx(1.2)
+    assert budget['cpu_robot_pc_cores'] == pytest.approx(0.3)    # 50 - 30 + 10
+    assert budget['cpu_robot_pc_simulator_threads_cores'] == pytest.approx(0.3)
+    assert budget['cpu_mixed_cores'] == pytest.approx(0.2)

@@ -43,6 +43,7 @@ import time
 
 import can
 
+from ctr_common.realtime import name_os_thread
 from ctr_hw_can import cia402 as co
 from ctr_hw_can import codec
 from ctr_hw_can.config import AmplifierDynamics, JointConfig, default_eds_path
@@ -757,6 +758,7 @@ class SimulatedAmplifierBank:
             self._thread = None
 
     def _run(self, thread_setup: Callable[[], None] | None = None) -> None:
+        name_os_thread('sim-amplifiers')     # the stack bench counts it to the simulators
         if thread_setup is not None:
             thread_setup()
         while self._running:
