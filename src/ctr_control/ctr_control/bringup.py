@@ -894,7 +894,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                              "than the loops' period windows (4096 periods: 16 s at 250 Hz), "
                              'so that no start-up stall counts (default 20)')
     parser.add_argument('--all-topics', action='store_true',
-                        help='bench: count the 1 kHz topics too (costs the probe CPU)')
+                        help='bench: count the 1 kHz topics and the on-demand wrench too '
+                             '(costs the probe CPU, and the stack the wrench stream)')
     parser.add_argument('--json', type=Path, metavar='FILE',
                         help='bench: also write the report to FILE as JSON')
     parser.add_argument('--trace', type=Path, metavar='FILE.npz',

@@ -36,6 +36,7 @@ from rclpy.qos import qos_profile_sensor_data
 from std_srvs.srv import SetBool, Trigger
 
 from ctr_common import intra_process
+from ctr_common.demand import SubscriberDemand
 from ctr_common.diagnostics import ERROR, DiagnosticsTimer, make_status, rate_diagnostic
 from ctr_common.loop_stats import LoopStatistics, RateWindow
 from ctr_common.node_runner import run_node
@@ -117,8 +118,7 @@ class HapticSimNode(Node):
         self._servo_scheduling = 'not started'
         self.local = intra_process.advertise(self.publisher.topic_name)
         self.samples_published = 0
-        self._dds_subscribers = 0
-        self._next_subscriber_check = 0.0
+        self._dds_demand = SubscriberDemand(self.publisher, p.subscriber_check_s)
         self.servo = PeriodicThread(self._sample, 1.0 / p.rate_hz, 'haptic-servo', self.stats,
                                     thread_setup=self._servo_setup,
                                     after_cycle=self._deliver_in_process)
@@ -145,10 +145,7 @@ class HapticSimNode(Node):
         now = time.monotonic()
         with self._lock:
             x, y, z = self.trajectory.position(self.trajectory_time(now))
-        if now >= self._next_subscriber_check:
-            self._next_subscriber_check = now + self.params.subscriber_check_s
-            self._dds_subscribers = self.publisher.get_subscription_count()
-        if self._dds_subscribers:
+        if self._dds_demand():
             msg = self._msg
             msg.header.stamp = self.get_clock().now().to_msg()
             msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = x, y, z
@@ -185,7 +182,7 @@ class HapticSimNode(Node):
         summary = self.stats.summary().diagnostics()
         rate = self._rate.update(self.stats.cycles, time.monotonic())
         summary.update(rate_in_window_hz=rate, scheduling=self._servo_scheduling,
-                       clock='servo thread', dds_subscribers=self._dds_subscribers,
+                       clock='servo thread', dds_subscribers=self._dds_demand.subscribers,
                        samples_published=self.samples_published,
                        in_process_subscribers=self.local.subscriber_count)
         if self.servo.error is not None:

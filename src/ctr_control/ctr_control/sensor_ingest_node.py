@@ -7,13 +7,15 @@ the F/T stream with sensor-data QoS (newest samples only), the tracker's with
 ``/ctr/tip_measured``
 (PoseStamped in ``ctr_base``: registered, Kalman-filtered position, registered
 orientation) and ``/ctr/base_wrench`` (WrenchStamped in ``ctr_base``, bias removed), with
-the sensor's own time stamps. Service ``~/tare`` (std_srvs/Trigger) re-estimates the F/T
-bias over the next ``ft_tare_samples`` samples. ``registration_file`` (written by the
-registration node, :mod:`ctr_control.registration_node`) replaces the ``em_to_base_*``
-parameters at start when it names a file; ``~/reload_registration`` (std_srvs/Trigger) reads
-it again (a missing or invalid file is refused and changes nothing). Bad samples
-(non-finite, out of order, outliers beyond the gate) are dropped and counted; a stream
-that stops for longer than its timeout is reported on /diagnostics as an error. The work is done by
+the sensor's own time stamps; the wrench only while it has a subscriber (looked up every
+50 ms: ``ctr_common.demand``; every F/T sample is still corrected and supervised). Service
+``~/tare`` (std_srvs/Trigger) re-estimates the F/T bias over the next ``ft_tare_samples``
+samples. ``registration_file`` (written by the registration node,
+:mod:`ctr_control.registration_node`) replaces the ``em_to_base_*`` parameters at start when
+it names a file; ``~/reload_registration`` (std_srvs/Trigger) reads it again (a missing or
+invalid file is refused and changes nothing). Bad samples (non-finite, out of order,
+outliers beyond the gate) are dropped and counted; a stream that stops for longer than its
+timeout is reported on /diagnostics as an error. The work is done by
 :mod:`ctr_control.ingest`.
 """
 from __future__ import annotations
@@ -27,6 +29,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from std_srvs.srv import Trigger
 
+from ctr_common.demand import SubscriberDemand
 from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
@@ -100,6 +103,10 @@ class SensorIngestNode(Node):
         self._last_ft_rx: float | None = None
         self.tip_pub = self.create_publisher(PoseStamped, 'ctr/tip_measured', 10)
         self.wrench_pub = self.create_publisher(WrenchStamped, 'ctr/base_wrench', 10)
+        # the default bring-up has no reader of the wrench (a shape estimator or a recorder
+        # is one): corrected and supervised always, built and published only while read
+        self._wrench_demand = SubscriberDemand(self.wrench_pub)
+        self.wrenches_published = 0
         self.create_subscription(PoseStamped, 'em_tracker/raw', self._on_em,
                                  EVERY_SAMPLE_QOS)
         self.create_subscription(WrenchStamped, 'ft_sensor/raw', self._on_ft,
@@ -151,12 +158,15 @@ class SensorIngestNode(Node):
         self.saturated_samples += int(saturated)
         if self.wrench.taring:
             return  # the bias is being measured: nothing trustworthy to publish yet
+        if not self._wrench_demand():
+            return
         out = WrenchStamped()
         out.header.stamp = msg.header.stamp
         out.header.frame_id = self.params.frame_id
         out.wrench.force.x, out.wrench.force.y, out.wrench.force.z = (float(v) for v in w[:3])
         out.wrench.torque.x, out.wrench.torque.y, out.wrench.torque.z = (float(v) for v in w[3:])
         self.wrench_pub.publish(out)
+        self.wrenches_published += 1
 
     def _on_tare(self, _request, response):
         self.wrench.start_tare(self.params.ft_tare_samples)
@@ -204,7 +214,9 @@ class SensorIngestNode(Node):
         ft = self._stream_status('F/T sensor', self._last_ft_rx, self.params.ft_timeout_s, {
             'taring': self.wrench.taring, 'bias': np.round(self.wrench.bias, 6).tolist(),
             'saturated_samples': self.saturated_samples,
-            'non_finite': self.wrench.rejected_nonfinite})
+            'non_finite': self.wrench.rejected_nonfinite,
+            'published': self.wrenches_published,
+            'subscribers': self._wrench_demand.subscribers})
         level = WARN if 'not registered' in self.registration_source else OK
         t = self.registration
         registration = make_status('sensor_ingest: registration', level,

@@ -4,7 +4,8 @@ Subscribes ``/sim/true_joint_states`` (sensor_msgs/JointState from the simulated
 amplifiers: where the motors really are). At the EM rate (240 Hz on average, seed 002: the
 truth instants that :class:`ctr_control.sim_robot.SampleClock` picks) it solves the mechanics
 model of the "true" tube set at those joints (warm-started) and publishes ``/sim/tip_pose``
-(the truth, ctr_base, for evaluation only), ``/em_tracker/raw`` (tracker frame, noisy) and
+(the truth, ctr_base, for evaluation only: built only while subscribed, ``ctr_common.
+demand``), ``/em_tracker/raw`` (tracker frame, noisy) and
 ``/sim/base_torques`` (sensor_msgs/JointState, the three rotation joints' ``effort``: the
 torque each drive holds, N·m, sign in :attr:`ctr_control.sim_robot.SimulatedRobot.
 drive_torques`; the simulated amplifiers report it as their torque actual value), all
@@ -27,6 +28,7 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
+from ctr_common.demand import SubscriberDemand
 from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status, rate_diagnostic
 from ctr_common.loop_stats import RateWindow
 from ctr_common.node_runner import run_node
@@ -102,6 +104,8 @@ class SimRobotNode(Node):
         self.bad_joint_messages = 0
         self.last_problem = ''
         self.tip_pub = self.create_publisher(PoseStamped, 'sim/tip_pose', 10)
+        # the truth is read by benches, the smoke run and experiments, not by the stack
+        self._tip_demand = SubscriberDemand(self.tip_pub)
         self.em_pub = self.create_publisher(PoseStamped, 'em_tracker/raw',
                                             qos_profile_sensor_data)
         self.ft_pub = self.create_publisher(WrenchStamped, 'ft_sensor/raw',
@@ -157,12 +161,13 @@ class SimRobotNode(Node):
             self.last_problem = f'mechanics: {problem}'
         if not np.all(np.isfinite(self.robot.tip_position)):
             return
-        truth = PoseStamped()
-        truth.header.stamp = stamp
-        truth.header.frame_id = 'ctr_base'
-        _fill_pose(truth, self.robot.tip_position,
-                   matrix_to_quaternion(self.robot.tip_rotation))
-        self.tip_pub.publish(truth)
+        if self._tip_demand():
+            truth = PoseStamped()
+            truth.header.stamp = stamp
+            truth.header.frame_id = 'ctr_base'
+            _fill_pose(truth, self.robot.tip_position,
+                       matrix_to_quaternion(self.robot.tip_rotation))
+            self.tip_pub.publish(truth)
         position, quaternion = self.robot.em_sample()
         em = PoseStamped()
         em.header.stamp = stamp

@@ -47,9 +47,12 @@ ROBOT_PC_NODES = ('can_motor_driver', 'teleop', 'sensor_ingest', 'adaptive_estim
 # The 1 kHz streams are counted only with --all-topics: receiving them costs the probe
 # about a tenth of a core each, which the stack under test then lacks; their rates are the
 # publishing loops' own (haptic_sim: stylus, teleop) in the loop table.
-FAST_TOPICS = (
+# So are the streams built only while somebody reads them (ctr_common.demand) and that the
+# default bring-up does not read: subscribing would make them cost what the stack saves.
+ALL_TOPICS_ONLY = (
     ('haptic/measured_cp', 'geometry_msgs/msg/PoseStamped'),
     ('ctr/joint_command', 'sensor_msgs/msg/JointState'),
+    ('ctr/base_wrench', 'geometry_msgs/msg/WrenchStamped'),
 )
 BENCH_TOPICS = (
     ('ctr/joint_states', 'sensor_msgs/msg/JointState'),
@@ -57,7 +60,6 @@ BENCH_TOPICS = (
     ('em_tracker/raw', 'geometry_msgs/msg/PoseStamped'),
     ('ctr/tip_measured', 'geometry_msgs/msg/PoseStamped'),
     ('ft_sensor/raw', 'geometry_msgs/msg/WrenchStamped'),
-    ('ctr/base_wrench', 'geometry_msgs/msg/WrenchStamped'),
     ('ctr/kinematic_model', 'ctr_interfaces/msg/FourierModel'),
 )
 
@@ -366,7 +368,7 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
 
     node = probe.node
     rec = BenchRecorder()
-    topics = (FAST_TOPICS if all_topics else ()) + BENCH_TOPICS
+    topics = (ALL_TOPICS_ONLY if all_topics else ()) + BENCH_TOPICS
     # relative names (the probe's namespace: the stack's), reported as resolved
     topics = tuple((node.resolve_topic_name(name), t) for name, t in topics)
     for name, type_name in topics:

@@ -151,3 +151,50 @@ def test_registration_file_loaded_at_start_and_reloaded_on_request(rclpy_context
         assert node._diagnostics()[2].level == b'\x01'      # WARN
     finally:
         node.destroy_node()
+
+
+def test_wrench_built_only_while_subscribed_and_every_sample_still_corrected(
+        rclpy_context, spin_until):
+    ros = rclpy_context
+    from geometry_msgs.msg import WrenchStamped
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.qos import qos_profile_sensor_data
+
+    from ctr_control.sensor_ingest_node import SensorIngestNode
+
+    node = SensorIngestNode(context=ros, parameter_overrides=[
+        Parameter('ft_tare_samples', value=3)])   # the start-up tare: the first three
+    probe = rclpy.create_node('probe', context=ros)
+    executor = SingleThreadedExecutor(context=ros)
+    executor.add_node(node)
+    executor.add_node(probe)
+    ft = probe.create_publisher(WrenchStamped, '/ft_sensor/raw', qos_profile_sensor_data)
+
+    def send(value):
+        msg = WrenchStamped()
+        msg.wrench.force.z = value
+        seen = node.wrench.samples_seen
+        ft.publish(msg)
+        assert spin_until(executor, lambda: node.wrench.samples_seen > seen)
+
+    try:
+        assert spin_until(executor, lambda: ft.get_subscription_count() > 0)
+        for _ in range(5):
+            send(1.0)
+        assert node.wrench.samples_seen == 5 and node.wrenches_published == 0
+        send(float('nan'))                        # still supervised: refused and counted
+        assert node.wrench.rejected_nonfinite == 1
+        wrenches = []
+        probe.create_subscription(WrenchStamped, '/ctr/base_wrench', wrenches.append, 10)
+        assert spin_until(executor, lambda: node.wrench_pub.get_subscription_count() > 0)
+        time.sleep(0.06)                          # past the demand's next look
+        send(2.0)
+        assert spin_until(executor, lambda: len(wrenches) == 1)
+        assert wrenches[0].wrench.force.z == pytest.approx(1.0)   # bias 1.0 removed
+        assert node.wrenches_published == 1
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        probe.destroy_node()
