@@ -13,6 +13,7 @@ to the offline model), ``~/enable`` (std_srvs/SetBool: adaptation on/off).
 """
 from __future__ import annotations
 
+import array
 import sys
 import time
 
@@ -103,6 +104,8 @@ class AdaptiveEstimatorNode(Node):
         self._update_rate = RateWindow()
         self._limiter = RateLimiter(p.publish_rate_hz)
         self._published_version = -1
+        self._model_msg = FourierModelMsg(**self.offline.to_message_fields())
+        self._model_msg.header.frame_id = p.frame_id
         self.model_pub = self.create_publisher(FourierModelMsg, 'ctr/kinematic_model',
                                                MODEL_QOS)
         # every joint state kept too (EVERY_SAMPLE_QOS): a tip is paired with the joints
@@ -128,15 +131,22 @@ class AdaptiveEstimatorNode(Node):
         scratch.update(joints, self.offline.evaluate(joints).position)
 
     def _publish(self, force: bool = False) -> None:
-        model = self.estimator.current_model()
-        if not force and (model.version == self._published_version
+        version = self.estimator.version
+        if not force and (version == self._published_version
                           or not self._limiter.allow(time.monotonic())):
             return
-        msg = FourierModelMsg(**model.to_message_fields())
+        coefficients, source, version = self.estimator.current_coefficients()
+        # the template carries the offline model's structure (names, order, wavelengths);
+        # an update changes only these. Building the message from current_model()'s fields
+        # checked every coefficient again: a third of this node's CPU at 240 Hz.
+        msg = self._model_msg
+        msg.version, msg.source = version, source
+        flat = array.array('d')
+        flat.frombytes(np.ascontiguousarray(coefficients, dtype=np.float64).tobytes())
+        msg.coefficients = flat
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = self.params.frame_id
         self.model_pub.publish(msg)
-        self._published_version = model.version
+        self._published_version = version
 
     def _on_joints(self, msg: JointState) -> None:
         try:

@@ -135,6 +135,12 @@ def test_published_model_learns_the_robot_and_pause_and_reset_do_what_they_say(s
     assert s.spin_until(lambda: s.node.estimator.rls.stats.updates >= 290), (
         s.node.estimator.rls.stats, s.node.skipped, s.node.unpaired, s.node.last_problem)
     learnt = _model_of(s, s.received[-1])
+    # the message carries the offline model's structure and the update's version and source
+    msg, fields = s.received[-1], offline.to_message_fields()
+    assert msg.source == 'rls' and msg.header.frame_id == 'ctr_base'
+    for key in ('order', 'variable_names', 'output_names', 'coefficients_per_output'):
+        assert list(np.atleast_1d(getattr(msg, key))) == list(np.atleast_1d(fields[key])), key
+    np.testing.assert_array_equal(msg.wavelengths, fields['wavelengths'])
     # (the newest few may be held back by the publish-rate token bucket)
     assert offline.version + 250 < learnt.version <= s.node.estimator.version
     # the newest published model predicts the robot, not the offline model: on the path,
@@ -167,6 +173,7 @@ def test_published_model_learns_the_robot_and_pause_and_reset_do_what_they_say(s
     assert s.spin_until(lambda: len(s.received) > count)
     reset = _model_of(s, s.received[-1])
     np.testing.assert_allclose(reset.coefficients, offline.coefficients)
+    assert s.received[-1].source == 'offline_fit' and reset.version > learnt.version
 
 
 def test_bad_samples_are_refused_by_name_and_change_nothing(stack):

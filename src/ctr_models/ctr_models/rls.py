@@ -314,12 +314,22 @@ class FourierModelEstimator:
         """Return the model with the current estimate (``source`` 'rls' once adapted)."""
         if self._version == self._offline.version:
             return self._offline
+        coefficients, source, version = self.current_coefficients()
+        return self._offline.with_coefficients(coefficients, source, version)
+
+    def current_coefficients(self) -> tuple[np.ndarray, str, int]:
+        """Return what :meth:`current_model` would carry: (coefficients, source, version).
+
+        Without building (and validating) a model: a publisher at the update rate needs
+        only these (the rest of the model is the offline one's).
+        """
+        if self._version == self._offline.version:
+            return self._offline.coefficients, self._offline.source, self._version
         if self.rls.stats.updates == 0:   # reset since: offline coefficients, newer version
-            return self._offline.with_coefficients(self._offline.coefficients, 'offline_fit',
-                                                   self._version)
+            return self._offline.coefficients, 'offline_fit', self._version
         coefficients = self._offline.coefficients.copy()
         coefficients[self._rows] = self.rls.coefficients
-        return self._offline.with_coefficients(coefficients, 'rls', self._version)
+        return coefficients, 'rls', self._version
 
     def reset(self) -> None:
         """Return to the offline model (its coefficients and M_0); the version keeps growing."""

@@ -161,6 +161,9 @@ def test_estimator_learns_a_rigidly_displaced_robot():
         assert estimator.update(joints, measured)
     adapted = estimator.current_model()
     assert adapted.source == 'rls' and adapted.version == model.version + 1000
+    coefficients, source, version = estimator.current_coefficients()   # the same, unbuilt
+    np.testing.assert_array_equal(coefficients, adapted.coefficients)
+    assert (source, version) == (adapted.source, adapted.version)
     for theta in (0.5, -2.0):
         joints = jm.coordinates_to_joints([theta, 0.01, 1.0, -1.0, 0.03])
         rot = np.array([[np.cos(theta), -np.sin(theta), 0], [np.sin(theta), np.cos(theta), 0],
