@@ -10,6 +10,7 @@ point at the stop is its own teleop's final one.
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 import re
 import signal
@@ -159,19 +160,30 @@ def test_two_namespaced_stacks_do_not_cross(node_env, rclpy_context, tmp_path):
         # a set point the drivers refuse (a joint missing): on the bare root-namespace name it
         # reaches neither; on /robot_a's it reaches robot A's driver only
         bad = JointState(name=NAMES[:4], position=[0.0] * 4)
+        # The driver keeps only the newest set point (depth 1) and its teleop sends one every
+        # 2 ms: a driver that its loaded machine delays takes teleop's, never the probe's (a
+        # full suite run saw 15 s of tries without one). Where the probe's must arrive, robot
+        # A's teleop is paused (SIGSTOP) meanwhile: the driver then hears the probe only (its
+        # watchdog ramps to zero: no motion), and teleop resumes afterwards.
+        teleop_a = int(re.search(r'\[bringup\] started teleop \(pid (\d+)\)',
+                                 stacks['a'].text()).group(1))
         for topic, rejected in (('/ctr/joint_command', {'a': '0', 'b': '0'}),
                                 ('/robot_a/ctr/joint_command', {'a': 'more', 'b': '0'})):
             publisher = node.create_publisher(JointState, topic, QoSProfile(depth=1))
-            spin(1.5, lambda p=publisher: p.publish(bad))
-            spin(2.5)                           # two diagnostics periods
-            # the driver keeps only the newest set point (depth 1) and its teleop sends one a
-            # millisecond: on a loaded machine the probe's may always be overtaken, so where
-            # it must arrive, keep sending until the driver reports it (at most 15 s)
-            end = time.monotonic() + 15.0
-            while time.monotonic() < end and any(
-                    drivers[k][1]['commands_rejected'] == '0'
-                    for k in 'ab' if rejected[k] == 'more'):
-                spin(0.5, lambda p=publisher: p.publish(bad))
+            paused = rejected['a'] == 'more'
+            if paused:
+                os.kill(teleop_a, signal.SIGSTOP)
+            try:
+                spin(1.5, lambda p=publisher: p.publish(bad))
+                spin(2.5)                           # two diagnostics periods
+                end = time.monotonic() + 15.0
+                while time.monotonic() < end and any(
+                        drivers[k][1]['commands_rejected'] == '0'
+                        for k in 'ab' if rejected[k] == 'more'):
+                    spin(0.5, lambda p=publisher: p.publish(bad))
+            finally:
+                if paused:
+                    os.kill(teleop_a, signal.SIGCONT)
             spin(2.5)
             node.destroy_publisher(publisher)
             seen = {key: drivers[key][1]['commands_rejected'] for key in 'ab'}

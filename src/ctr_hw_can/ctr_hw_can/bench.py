@@ -53,6 +53,7 @@ class RealtimeResult:
     frame_errors: int
     faults: tuple[str, ...]
     max_tracking_error: tuple[float, ...]   # |true position - set point| per joint, joint units
+    cpu_fraction: float = math.nan   # CPU of the process over the window, in cores
 
 
 def _bench_config(rate_hz: float, n_drives: int) -> DriverConfig:
@@ -170,7 +171,9 @@ def run_realtime(rate_hz: float = 500.0, duration_s: float = 5.0, n_drives: int 
         runner.timing.reset()
         driver.take_latencies()
         before = driver.status()
+        cpu0, wall0 = time.process_time(), time.monotonic()
         time.sleep(duration_s)
+        cpu_fraction = (time.process_time() - cpu0) / (time.monotonic() - wall0)
         after = driver.status()
         loop = runner.timing.summary()
         latencies = driver.take_latencies()
@@ -187,7 +190,8 @@ def run_realtime(rate_hz: float = 500.0, duration_s: float = 5.0, n_drives: int 
         frames_sent=after.counters.frames_sent - before.counters.frames_sent,
         frames_received=after.counters.frames_received - before.counters.frames_received,
         frame_errors=sum(after.frame_errors.values()),
-        faults=tuple(f.text() for f in after.faults), max_tracking_error=tuple(errors))
+        faults=tuple(f.text() for f in after.faults), max_tracking_error=tuple(errors),
+        cpu_fraction=cpu_fraction)
 
 
 def run_stepped(rate_hz: float = 500.0, cycles: int = 5000, n_drives: int = 5) -> TimingSummary:
@@ -229,6 +233,8 @@ def format_realtime(result: RealtimeResult, duration_s: float, command_rate_hz: 
         f'  frames seen by the driver: {result.frames_sent} sent, {result.frames_received} '
         f'received; load from them {100 * result.measured_load:.1f} % (no stuffing)',
         f'  frame errors {result.frame_errors}; faults: {list(result.faults) or "none"}',
+        f'  CPU of the process over the window: {100 * result.cpu_fraction:.1f} % of a core '
+        '(driver, simulated drives, virtual bus and feeder)',
         '  max |true position - set point|: ' + ', '.join(
             f'{e:.2e}' for e in result.max_tracking_error)
         + ' (rad or m; sampled by the feeder thread, includes the set point age)',
