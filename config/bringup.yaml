@@ -74,9 +74,11 @@ smoke:
   # `windows` one-second diagnostics windows that begin after the smoke's own subscriptions to
   # the stack's topics have ended (a probe taking the 1 kHz stylus stream loads the machine).
   # Enforced for the 1 kHz loops, the motor loop and the simulated tracker: one below 95 %
-  # fails the smoke. RLS updates are printed only (report_only): in 20 consecutive smoke runs
-  # of session 7 every enforced loop passed (the tracker 239.1-240.2 Hz) but RLS kept 95 % in
-  # 17 (210-240 Hz) (docs/architecture.md, "Open problems").
+  # fails the smoke. RLS updates are printed only (report_only): at the normal scheduler the
+  # estimator's process stalls now and then (session 8: 3 of 7 runs below 95 %, slowest
+  # seconds 24-95 Hz); at SCHED_FIFO 50 (ingest 55) RLS kept up with the tracker, but 3 of 19
+  # runs failed on the stylus, teleop and tracker rates instead (docs/architecture.md, "Open
+  # problems").
   rates:
     enforce: true
     min_fraction: 0.95

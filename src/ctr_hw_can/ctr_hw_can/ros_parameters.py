@@ -161,7 +161,8 @@ def _timing_specs() -> tuple[ParameterSpec, ...]:
         ParameterSpec('simulate_amplifiers', False, 'run simulated amplifiers in this process '
                       'on the same bus (how the stack runs without hardware)'),
         ParameterSpec('sim_thread_priority', 0, 'SCHED_FIFO priority of the in-process '
-                      "simulated amplifiers' thread (0: normal scheduler): they stand in for "
+                      "simulated amplifiers' thread and of the truth stream's "
+                      '(/sim/true_joint_states; 0: normal scheduler): they stand in for '
                       'hardware, which no controller preempts', min=0, max=99),
         ParameterSpec('diagnostics_period_s', 1.0, 'period of /diagnostics, s', min=0.1,
                       max=60.0),
