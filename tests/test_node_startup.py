@@ -72,15 +72,19 @@ def _smoke_failure(result) -> str:
                       '--- end of stderr:', *tail])
 
 
-@pytest.mark.parametrize('bringup', [
-    None,                                      # config/bringup.yaml, the default stack
-    # plus seed 000's shape estimator fed by the drives' torque actual values (0x6077)
-    REPO_ROOT / 'config' / 'bringup_shape_estimator.yaml',
+@pytest.mark.parametrize('bringup, checks_timeout_s', [
+    (None, 40),                                # config/bringup.yaml, the default stack
+    # plus seed 000's shape estimator fed by the drives' torque actual values (0x6077): nine
+    # processes on two cores, whose topic, service and tracking checks once ran past 40 s in
+    # a fresh-clone CI run (the services and tracking then had no time left: "NO ANSWER",
+    # "best inf mm"); the checks are the same, the time for them is longer
+    (REPO_ROOT / 'config' / 'bringup_shape_estimator.yaml', 60),
 ])
-def test_smoke_run_exchanges_a_message_and_a_service_call(node_env, bringup):
+def test_smoke_run_exchanges_a_message_and_a_service_call(node_env, bringup,
+                                                          checks_timeout_s):
     config = [] if bringup is None else ['--config', str(bringup)]
-    result = _run(['ctr-bringup', *config, '--smoke', '--timeout', '40'], node_env,
-                  timeout=120)
+    result = _run(['ctr-bringup', *config, '--smoke', '--timeout', str(checks_timeout_s)],
+                  node_env, timeout=150)
     assert result.returncode == 0, _smoke_failure(result)
     assert '[smoke] PASSED' in result.stdout
     assert 'messages OK' in result.stdout and 'answered' in result.stdout
