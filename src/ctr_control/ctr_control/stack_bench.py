@@ -66,12 +66,17 @@ BENCH_TOPICS = (
 
 # --- /proc ---------------------------------------------------------------------------------
 
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of process ``pid`` and all its threads (s)."""
-    with open(f'/proc/{pid}/stat', encoding='ascii') as f:
+def _stat_cpu_seconds(stat_path: str) -> float:
+    """User + system CPU time (s) in a ``/proc`` ``stat`` file (a process's or a thread's)."""
+    with open(stat_path, encoding='ascii') as f:
         fields = f.read().rsplit(')', 1)[1].split()
     # fields[0] is the state (field 3); utime and stime are fields 14 and 15
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process ``pid`` and all its threads (s)."""
+    return _stat_cpu_seconds(f'/proc/{pid}/stat')
 
 
 def simulator_thread_cpu_seconds(pid: int) -> dict[int, float]:
@@ -86,11 +91,9 @@ def simulator_thread_cpu_seconds(pid: int) -> dict[int, float]:
             with open(f'/proc/{pid}/task/{tid}/comm', encoding='utf-8') as f:
                 if not f.read().startswith(SIMULATOR_THREAD_PREFIX):
                     continue
-            with open(f'/proc/{pid}/task/{tid}/stat', encoding='ascii') as f:
-                fields = f.read().rsplit(')', 1)[1].split()
+            out[int(tid)] = _stat_cpu_seconds(f'/proc/{pid}/task/{tid}/stat')
         except OSError:       # the thread ended meanwhile
             continue
-        out[int(tid)] = (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
     return out
 
 
