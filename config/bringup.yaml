@@ -51,7 +51,7 @@ nodes:
   # zero, drives disabled) before its SIGINT.
   - name: can_motor_driver
     executable: can_motor_driver
-    params_file: can_motor_driver.yaml
+    params_files: [can_motor_driver.yaml, can_motor_driver_sim.yaml]
     stop_last: true
     lifecycle: true
 smoke:

@@ -61,7 +61,7 @@ nodes:
   # zero-velocity set point reaches it before it ramps to zero and disables the drives.
   - name: can_motor_driver
     executable: can_motor_driver
-    params_file: can_motor_driver.yaml
+    params_files: [can_motor_driver.yaml, can_motor_driver_sim.yaml]
     stop_last: true
     lifecycle: true
 smoke:

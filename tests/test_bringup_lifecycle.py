@@ -29,7 +29,8 @@ def test_refused_configure_stops_the_bringup_naming_the_node(node_env, tmp_path)
     bringup.write_text(
         'nodes:\n'
         f'  - {{name: can_motor_driver, executable: can_motor_driver, params_files: '
-        f'[{CONFIG / "can_motor_driver.yaml"}, {overlay}], stop_last: true, lifecycle: true}}\n')
+        f'[{CONFIG / "can_motor_driver.yaml"}, {CONFIG / "can_motor_driver_sim.yaml"}, '
+        f'{overlay}], stop_last: true, lifecycle: true}}\n')
     result = subprocess.run(['ctr-bringup', '--config', str(bringup)], env=node_env,
                             capture_output=True, text=True, timeout=180,
                             stdin=subprocess.DEVNULL)

@@ -36,7 +36,8 @@ def bringup_file(path: Path, namespace_key: str = '', hold: bool = False) -> Pat
     relaxed = path.with_name(path.stem + '_timeouts.yaml')
     relaxed.write_text('can_motor_driver:\n  ros__parameters:\n    feedback_timeout_s: 0.6\n'
                        '    heartbeat_timeout_s: 2.0\n    sim_sync_timeout_s: 2.0\n')
-    driver = [str(CONFIG / 'can_motor_driver.yaml'), str(relaxed)]
+    driver = [str(CONFIG / 'can_motor_driver.yaml'), str(CONFIG / 'can_motor_driver_sim.yaml'),
+              str(relaxed)]
     if hold:
         overlay = path.with_name(path.stem + '_hold.yaml')
         overlay.write_text('haptic_sim:\n  ros__parameters:\n    trajectory: hold\n')

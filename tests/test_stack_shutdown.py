@@ -44,7 +44,8 @@ def _reduced_bringup_text(container: str = '') -> str:
             f'  - {{name: teleop, executable: teleop, {shared}'
             f'params_file: {CONFIG / "teleop.yaml"}}}\n'
             f'  - {{name: can_motor_driver, executable: can_motor_driver, '
-            f'params_file: {CONFIG / "can_motor_driver.yaml"}, stop_last: true, '
+            f'params_files: [{CONFIG / "can_motor_driver.yaml"}, '
+            f'{CONFIG / "can_motor_driver_sim.yaml"}], stop_last: true, '
             'lifecycle: true}\n')
 
 

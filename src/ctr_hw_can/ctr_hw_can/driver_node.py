@@ -142,6 +142,7 @@ class CanMotorDriverNode(LifecycleNode):
         self._realtime = (p.thread_priority, p.cpu_affinity, p.lock_memory)
         self.realtime_problems: list[str] = []
         self.loop_scheduling = 'not started'
+        self._raise_executor_thread(p.executor_priority)
         self.get_logger().info(f'{self.bus_load.format()}; interface {self.config.interface} '
                                f'channel {self.config.channel}'
                                + (' with simulated amplifiers' if p.simulate_amplifiers else '')
@@ -521,7 +522,8 @@ class CanMotorDriverNode(LifecycleNode):
 
     def _loop_status(self, loop, latencies):
         values = dict(loop.diagnostics(), scheduling=self.loop_scheduling,
-                      realtime_refused='; '.join(self.realtime_problems))
+                      realtime_refused='; '.join(self.realtime_problems + self.executor_problems),
+                      executor_scheduling=self.executor_scheduling)
         if latencies:
             values['command_to_frame_median_s'] = statistics.median(latencies)
             values['command_to_frame_max_s'] = max(latencies)
@@ -561,6 +563,23 @@ class CanMotorDriverNode(LifecycleNode):
         self.get_logger().info(f'shutdown: last set point received has stamp '
                                f'{msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}, '
                                f'largest velocity {speed:.3g}{self._last_command_note}')
+
+    def _raise_executor_thread(self, priority: int) -> None:
+        """Give this (the executor's) thread ``executor_priority``, below the motor loop's.
+
+        The executor takes the set points (the command watchdog's input) and publishes the
+        joint states, and it shares the interpreter lock with the motor loop. At the normal
+        scheduler on a loaded machine it is preempted while holding the lock and the motor
+        loop waits behind it: in a 120 s stack bench at 500 Hz, 315 motor-loop overruns and
+        4 command-watchdog trips (50 ms without a set point taken), against 5 and none with
+        this thread at SCHED_FIFO 70 (docs/architecture.md, "Real-time settings"). Threads
+        started from here later inherit it unless they set their own (the motor loop and
+        the simulated drives do).
+        """
+        self.executor_problems = apply_realtime(priority)
+        self.executor_scheduling = describe_current_thread()
+        for problem in self.executor_problems:
+            self.get_logger().warning(f'executor thread: {problem}')
 
     def _setup_sim_thread(self) -> None:
         """On the simulated amplifiers' thread: their priority (hardware's stand-in)."""

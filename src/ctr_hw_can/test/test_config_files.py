@@ -27,24 +27,32 @@ from ctr_hw_can.ros_parameters import (  # noqa: E402
 CONFIG = Path(__file__).resolve().parents[3] / 'config'
 
 
-def test_driver_file_matches_library_defaults():
-    """The shipped file is the seed-002 robot with the simulation settings it documents."""
-    values = params.check_parameter_files([CONFIG / 'can_motor_driver.yaml'],
-                                          'can_motor_driver', DRIVER_PARAMETERS)
+ROBOT_FILE = CONFIG / 'can_motor_driver.yaml'
+SIM_OVERLAY = CONFIG / 'can_motor_driver_sim.yaml'
+# What a simulation must change (issue: the simulation runs with the robot's safety
+# settings): the bus, and the simulated devices' own settings
+SIMULATION_KEYS = {'interface', 'channel', 'simulate_amplifiers', 'sim_thread_priority',
+                   'true_state_rate_hz'}
+
+
+def test_robot_file_has_the_robot_safety_settings():
+    """The shipped file is the seed-002 robot on can0 with the library's (robot) timings."""
+    values = params.check_parameter_files([ROBOT_FILE], 'can_motor_driver', DRIVER_PARAMETERS)
     assert values['robot_description'] == 'robot/seed002.yaml'
     joints, drives, master = described_joints(values, DRIVER_DEFAULTS)
     config = replace(driver_config_from_parameters(values), joints=joints, drives=drives,
                      master_node_id=master).validate()
     # Rotations: +-1000 rad (no cable wrap; a path around the axis winds the rotation);
     # insertion over the operating range z in [-0.05, 0.1] m (ctr_models.joints), tube 3's
-    # carriage z + l_3 with l_3 in [0.015, 0.08639] m
+    # carriage z + l_3 with l_3 in [0.015, 0.08639] m; following errors: the library's
+    # (2 % of velocity_max x 1 s)
     ranges = {'rotation': (-1000.0, 1000.0), 'outer_translation': (-0.05, 0.1),
               'tube3_translation': (-0.035, 0.18639)}
     expected = tuple(replace(j, position_min=ranges.get(j.name, ranges['rotation'])[0],
-                             position_max=ranges.get(j.name, ranges['rotation'])[1],
-                             following_error_window=0.2 if j.kind == 'rotation' else 0.002)
+                             position_max=ranges.get(j.name, ranges['rotation'])[1])
                      for j in seed002_joints())
     assert joints == expected
+    assert [j.following_error_limit for j in joints] == [0.06, 0.06, 0.06, 0.0004, 0.0004]
     assert drives == tuple(DriveDescription(eds=str(CONFIG / 'devices' /
                                                     'cia402_velocity_drive.eds'))
                            for _ in joints)
@@ -54,19 +62,40 @@ def test_driver_file_matches_library_defaults():
     assert SEED002_OPERATING_LIMITS['z'] == (joints[3].position_min, joints[3].position_max)
     robot = load_robot_joints(CONFIG / values['robot_description'])
     assert seed002_operating_limits(robot) == SEED002_OPERATING_LIMITS
-    # Simulation on a shared 2-core machine: 250 Hz loop and relaxed timeouts. A lifecycle
-    # node that ctr-bringup configures and activates: auto_enable off.
+    # Every timing and safety field is the library's default, which is the robot's (500 Hz,
+    # 0.35 s heartbeat, 0.05 s feedback, 20 ms runaway window...), on can0. A lifecycle node
+    # that ctr-bringup configures and activates: auto_enable off.
     assert config == DriverConfig(joints=joints, drives=drives, auto_enable=False,
-                                  motor_loop_rate_hz=250.0,
-                                  command_timeout_s=0.1, heartbeat_timeout_s=1.0,
-                                  feedback_timeout_s=0.2, master_heartbeat_timeout_s=2.0,
-                                  startup_timeout_s=3.0, runaway_window_s=0.2,
-                                  runaway_relative_tolerance=1.0,
-                                  sdo_timeout_s=2.0)
+                                  interface='socketcan', channel='can0')
+    assert values['simulate_amplifiers'] is False
+    assert (values['thread_priority'], values['executor_priority']) == (90, 70)
+
+
+def test_simulation_overlay_changes_only_what_a_simulation_must():
+    """Robot file + overlay: the same robot and safety settings on the simulated bus."""
+    overlay = params.check_parameter_files([SIM_OVERLAY], 'can_motor_driver',
+                                           DRIVER_PARAMETERS)
+    assert all(k in SIMULATION_KEYS or k.startswith('sim_') for k in overlay), overlay
+    robot = params.check_parameter_files([ROBOT_FILE], 'can_motor_driver', DRIVER_PARAMETERS)
+    values = params.check_parameter_files([ROBOT_FILE, SIM_OVERLAY], 'can_motor_driver',
+                                          DRIVER_PARAMETERS)
+    changed = {k for k in values if values[k] != robot.get(k)}
+    assert changed and changed <= set(overlay), changed
+    assert (values['interface'], values['simulate_amplifiers']) == ('virtual', True)
+    joints, drives, master = described_joints(values, DRIVER_DEFAULTS)
+    config = replace(driver_config_from_parameters(values), joints=joints, drives=drives,
+                     master_node_id=master).validate()
+    robot_joints, robot_drives, _ = described_joints(robot, DRIVER_DEFAULTS)
+    robot_config = replace(driver_config_from_parameters(robot), joints=robot_joints,
+                           drives=robot_drives, master_node_id=master).validate()
+    assert config == replace(robot_config, interface='virtual', channel='ctr_can')
     assert dynamics_from_parameters(values, config.joints) == seed002_dynamics(
         config.joints, SEED002_SIM_START)
-    assert values['simulate_amplifiers'] is True
     assert values['sim_factory_defaults'] is True      # the stack exercises the configuration
+    # the bring-up files run the driver with exactly these two files, in this order
+    for bringup in ('bringup.yaml', 'bringup_shape_estimator.yaml'):
+        text = (CONFIG / bringup).read_text()
+        assert 'params_files: [can_motor_driver.yaml, can_motor_driver_sim.yaml]' in text
 
 
 def test_sim_file_matches_driver_scaling():

@@ -187,6 +187,39 @@ def test_bad_parameters_are_refused_with_the_field(ros):
     assert info.value.field == 'interface'
 
 
+def test_executor_thread_gets_its_own_priority_below_the_motor_loop(ros):
+    """executor_priority applies to the thread that builds (and spins) the node, only."""
+    import threading
+
+    from ctr_common.realtime import describe_current_thread
+
+    result = {}
+
+    def build():               # on a thread of its own: the test's thread keeps its scheduling
+        node = CanMotorDriverNode(overrides(auto_enable=False, executor_priority=3))
+        try:
+            result.update(thread=describe_current_thread(), node=node.executor_scheduling,
+                          problems=list(node.executor_problems))
+        finally:
+            node.destroy_node()
+
+    worker = threading.Thread(target=build)
+    worker.start()
+    worker.join(WAIT_S)
+    assert not worker.is_alive()
+    if result['problems']:                    # no CAP_SYS_NICE / rtprio limit here
+        assert 'SCHED_FIFO priority 3 refused' in result['problems'][0]
+        assert result['node'].startswith('SCHED_OTHER')
+    else:
+        assert result['thread'].startswith('SCHED_FIFO 3') and result['node'] == result['thread']
+    assert not describe_current_thread().startswith('SCHED_FIFO')
+    node = CanMotorDriverNode(overrides(auto_enable=False))      # default: normal scheduler
+    try:
+        assert node.executor_scheduling.startswith('SCHED_OTHER 0') and not node.executor_problems
+    finally:
+        node.destroy_node()
+
+
 def test_sim_amplifier_node_publishes_true_states(ros):
     node = SimAmplifierNode([Parameter('interface', value='virtual'),
                              Parameter('channel', value=f'sim-{uuid.uuid4().hex[:8]}'),

@@ -1,0 +1,26 @@
+# The simulation overlay of config/can_motor_driver.yaml (the robot's configuration): what a
+# simulation must change and nothing else. The bus is python-can's virtual bus (these machines
+# have no SocketCAN) and the five drives are simulated CiA 402 amplifiers in the driver's
+# process (ctr_hw_can.sim_amplifier): every timing, timeout and safety setting is the robot's.
+# With SocketCAN, run the simulated drives as their own node on vcan0 instead
+# (config/sim_amplifier.yaml) and give the driver only interface: socketcan, channel: vcan0.
+can_motor_driver:
+  ros__parameters:
+    interface: virtual
+    channel: ctr_can
+    simulate_amplifiers: true
+    # The simulated amplifiers (and the truth stream, /sim/true_joint_states, on a thread of
+    # its own) stand in for hardware, which no controller preempts: above teleop's loop (80,
+    # haptic_sim's servo thread), below the motor loop (90); at the normal scheduler they
+    # starved on a loaded machine and ran old velocity commands for tenths of a second
+    # (joints 0.5 rad off their set points, docs/architecture.md)
+    sim_thread_priority: 85
+    sim_time_constants_s: [0.004, 0.004, 0.004, 0.004, 0.004]
+    sim_acceleration_limits: [30.0, 30.0, 30.0, 0.4, 0.4]
+    sim_quick_stop_decelerations: [75.0, 75.0, 75.0, 1.0, 1.0]
+    # Start inside the stable operating workspace (alpha_2 = tube2 - tube1 in [1.6, 2 pi - 1.6],
+    # l_3 = tube3_translation - outer_translation >= 15 mm; docs/ctr_models_mechanics.md).
+    sim_initial_positions: [0.0, 3.141592653589793, 0.0, 0.0, 0.015]
+    sim_sync_timeout_s: 0.1        # simulated drives fault when enabled without SYNC this long
+    sim_factory_defaults: true     # simulated drives start in factory settings: configured by SDO
+    true_state_rate_hz: 250.0
