@@ -14,7 +14,7 @@ adaptive_estimator:
     publish_rate_hz: 300.0       # average cap (token bucket): every update of the 240 Hz tracker passes
     adapt: true
     # A tip sample may be newer than the newest joint state by up to this much: joint states
-    # come at the motor-loop rate (250 Hz) through DDS, tip samples at 240 Hz.
+    # come at the motor-loop rate (500 Hz) through DDS, tip samples at 240 Hz.
     max_joint_age_s: 0.05
     # A tip sample between two joint states farther apart than this (states lost) is not
     # paired: the joints in between are unknown (unpaired_tip_samples counts it).

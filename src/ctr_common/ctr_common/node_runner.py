@@ -34,6 +34,7 @@ import threading
 import time
 import traceback
 
+from ctr_common.gc_control import GcPauseMonitor, freeze_startup_objects
 from ctr_common.params import ParameterError, check_parameter_files
 
 EXIT_OK = 0
@@ -213,6 +214,7 @@ def run_nodes(specs: Sequence[NodeSpec], init_args: Sequence[str],
 
     nodes: list = []
     status = EXIT_OK
+    gc_monitor = None
     try:
         if stop.is_set():               # stopped while importing or initialising
             return EXIT_OK
@@ -222,6 +224,7 @@ def run_nodes(specs: Sequence[NodeSpec], init_args: Sequence[str],
         executor = make_executor(kind)
         for _, node in nodes:
             executor.add_node(node)
+        gc_monitor = _keep_collector_out_of_loops(label)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
         _drain(executor, max(getattr(spec.node_class, 'DRAIN_ON_STOP_S', 0.0)
@@ -236,6 +239,10 @@ def run_nodes(specs: Sequence[NodeSpec], init_args: Sequence[str],
     finally:
         for name, node in reversed(nodes):
             _shutdown_node(node, name)
+        if gc_monitor is not None:
+            gc_monitor.remove()
+            print(f'{label}: garbage collector while running: '
+                  f'{gc_monitor.pauses().describe()}', file=sys.stderr, flush=True)
         if status == EXIT_RUNTIME_ERROR:
             _error(label, f'stopped after an exception in a callback:\n{failure}')
         rclpy.try_shutdown()
@@ -266,6 +273,21 @@ def _drain(executor, duration_s: float) -> None:
     end = time.monotonic() + duration_s
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=min(0.005, max(0.0, end - time.monotonic())))
+
+
+def _keep_collector_out_of_loops(label: str) -> GcPauseMonitor:
+    """Freeze the start-up objects (unless ``CTR_GC_FREEZE=0``) and time the collections.
+
+    A full collection of an unfrozen node's objects holds the GIL for tens of ms
+    (:mod:`ctr_common.gc_control`), longer than the command watchdog's 50 ms once the
+    machine is loaded. ``CTR_GC_FREEZE=0`` keeps CPython's default, for comparisons.
+    """
+    if os.environ.get('CTR_GC_FREEZE', '1') != '0':
+        freeze_startup_objects()
+    else:
+        print(f'{label}: CTR_GC_FREEZE=0: start-up objects not frozen', file=sys.stderr,
+              flush=True)
+    return GcPauseMonitor().install()
 
 
 def _shutdown_node(node, node_name: str) -> None:

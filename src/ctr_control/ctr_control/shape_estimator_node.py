@@ -85,8 +85,12 @@ class ShapeEstimatorNode(Node):
                       min=1e-4, max=0.1),
         ParameterSpec('rate_hz', 250.0, 'Rate the torque source delivers, which the '
                       'diagnostics judge the estimates against (Hz).', min=1.0, max=10000.0),
-        ParameterSpec('max_rate_hz', 1000.0, 'Most estimates a second (faster torque '
-                      'samples are skipped).', min=1.0, max=10000.0),
+        ParameterSpec('max_rate_hz', 1000.0, 'Most estimates a second of sample time: a '
+                      'torque sample stamped less than 1/max_rate_hz - 0.5/rate_hz after the '
+                      'last estimate is skipped (so 500 Hz samples give 250 estimates a '
+                      'second at max_rate_hz 250 while their stamps jitter by less than a quarter '
+                      'period).',
+                      min=1.0, max=10000.0),
         ParameterSpec('drive_friction', [0.0],
                       'joint_effort: identified Coulomb friction of each rotation drive (N·m, '
                       'one per tube, or one value for all), taken off its effort while it '
@@ -143,7 +147,11 @@ class ShapeEstimatorNode(Node):
         self._joints: np.ndarray | None = None
         self._joints_rx = None
         self._torque_rx = None
-        self._last_solve = -np.inf
+        self._last_solve_stamp = -np.inf
+        # Half a source period of tolerance: the skip keeps every n-th sample of a jittered
+        # stream instead of dropping the one that came a little early.
+        self._min_solve_interval = max(
+            0.0, 1.0 / self.params.max_rate_hz - 0.5 / self.params.rate_hz)
         self._last_shape = -np.inf
         self.estimates = 0
         self.skipped = 0
@@ -280,12 +288,13 @@ class ShapeEstimatorNode(Node):
     # -- the estimate --------------------------------------------------------------------
     def _solve(self, joints, torques, stamp) -> None:
         start = time.monotonic()
-        if start - self._last_solve < 1.0 / self.params.max_rate_hz:
+        sample_time = stamp_seconds(stamp)
+        if 0.0 <= sample_time - self._last_solve_stamp < self._min_solve_interval:
             self.skipped += 1
             return
-        self._last_solve = start
+        self._last_solve_stamp = sample_time
         try:
-            estimate = self.estimator.estimate(joints, torques, stamp_seconds(stamp))
+            estimate = self.estimator.estimate(joints, torques, sample_time)
         except ShapeEstimateError as failed:
             self._drop(f'model: {failed}')
             return

@@ -185,6 +185,31 @@ def test_joint_effort_source_estimates_the_true_tip_and_refuses_bad_states(rclpy
         h.close()
 
 
+def test_max_rate_keeps_every_second_sample_of_a_jittered_500_hz_stream(rclpy_context,
+                                                                        spin_until):
+    tubeset = load_tubeset(TRUTH)
+    joint_map = default_joint_map(tubeset)
+    robot = SimulatedRobot(MechanicsModel(tubeset, step=2e-3), joint_map, RigidTransform())
+    joints = np.array([0.1, 0.1 + np.pi, -0.4, 0.03, 0.06])
+    assert robot.update(joints) is None
+    efforts = np.concatenate([robot.drive_torques, [np.nan, np.nan]])
+    h = _Harness(rclpy_context, {'tubeset_file': str(TRUTH), 'rate_hz': 500.0,
+                                 'max_rate_hz': 250.0, 'torque_timeout_s': 10.0})
+    try:
+        assert spin_until(h.executor, lambda: h.joints.get_subscription_count() > 0)
+        # 2 ms apart with up to 0.45 ms of stamp jitter either way (the gate is exact below
+        # a quarter of the source period): a gate of a full 4 ms would skip the early ones
+        # and fall below 250 a second
+        jitter_ns = np.random.default_rng(3).uniform(-0.45e6, 0.45e6, 40).astype(np.int64)
+        for k in range(40):
+            stamp_ns = 10**9 + k * 2 * 10**6 + int(jitter_ns[k])
+            h.send(h.joints, _joint_state(joint_map.joint_names, joints, efforts, stamp_ns),
+                   spin_until)
+        assert (h.node.estimates, h.node.skipped, h.node.dropped) == (20, 20, 0)
+    finally:
+        h.close()
+
+
 def test_ft_source_on_a_tube_pair_and_a_nan_wrench_dropped(rclpy_context, spin_until):
     from geometry_msgs.msg import WrenchStamped
 
