@@ -770,15 +770,33 @@ class SimulatedAmplifierBank:
                 msg = None
                 time.sleep(0.001)
             with self._lock:
-                now = self.clock()
-                # every frame already waiting is handled before the drives tick once: the
-                # driver sends a cycle's frames as one burst, and a tick of every drive
-                # after each of them was most of this thread's CPU
-                while msg is not None:
-                    now = self._arrival_time(msg)
-                    self._handle(msg, now)
-                    msg = self._recv_waiting()
+                self._handle_waiting(msg)
+
+    def _handle_waiting(self, msg: can.Message | None) -> None:
+        """Handle ``msg`` and every frame waiting behind it, then tick the drives.
+
+        The drives tick once after the burst, not after each frame (the driver sends a
+        cycle's frames as one burst, and a tick of every drive after each of them was most
+        of this thread's CPU), and also inside the burst whenever a heartbeat or an event
+        TPDO fell due before a frame's arrival: a drive's timers do not wait for the bus to
+        fall quiet. (Ticking only after the burst, a backlog that this thread worked off
+        for longer than the driver's heartbeat timeout produced one heartbeat for all of it,
+        and the driver faulted every drive on heartbeat_lost while their feedback kept
+        coming.)
+        """
+        now = self.clock()
+        due = self._next_due()
+        while msg is not None:
+            now = self._arrival_time(msg)
+            if now >= due:
                 self._tick(now)
+                due = self._next_due()
+            self._handle(msg, now)
+            msg = self._recv_waiting()
+        self._tick(now)
+
+    def _next_due(self) -> float:
+        return min(a.next_event_time for a in self.amplifiers)
 
     def _arrival_time(self, msg: can.Message) -> float:
         """Return when ``msg`` reached the drives, on the bank's clock.

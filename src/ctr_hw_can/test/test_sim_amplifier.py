@@ -162,3 +162,36 @@ def test_sync_loss_faults_an_enabled_drive():
     out = amp.tick(0.2)
     assert amp.state is co.DriveState.FAULT
     assert decoder().decode(out[0]).error_code == EMCY_SYNC_LOSS
+
+
+def test_bank_sends_the_heartbeats_that_fall_due_inside_a_backlog_of_frames():
+    import time
+
+    import can
+
+    from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
+
+    channel = 'backlog_heartbeats'
+    master = can.Bus(interface='virtual', channel=channel, preserve_timestamps=True)
+    drives_bus = can.Bus(interface='virtual', channel=channel)
+    try:
+        amp = make_amp()
+        bank = SimulatedAmplifierBank(drives_bus, [amp])
+        start = time.monotonic()
+        write(amp, co.OD_HEARTBEAT_PRODUCER_TIME, 0, 10, 2, t=start - 0.045)   # 10 ms
+        # 40 SYNCs sent over the last 40 ms that the drives' thread only gets to now
+        wall = time.time()
+        for k in range(40):
+            sync = codec.encode_sync()
+            sync.timestamp = wall - 0.040 + k * 0.001
+            master.send(sync)
+        bank._handle_waiting(drives_bus.recv(timeout=1.0))
+        beats = []
+        while (msg := master.recv(timeout=0.0)) is not None:
+            if msg.arbitration_id == 0x700 + 7:
+                beats.append(msg)
+        # due at -35, -25, -15 and -5 ms: one each, not one for the whole backlog
+        assert len(beats) == 4
+    finally:
+        master.shutdown()
+        drives_bus.shutdown()
