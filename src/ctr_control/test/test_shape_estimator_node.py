@@ -87,6 +87,16 @@ def _joint_state(names, positions, efforts, stamp_ns):
     return msg
 
 
+def _true_robot_at_a_pose():
+    """The simulated true robot solved at one pose: (tubes, joint map, robot, joints)."""
+    tubeset = load_tubeset(TRUTH)
+    joint_map = default_joint_map(tubeset)
+    robot = SimulatedRobot(MechanicsModel(tubeset, step=2e-3), joint_map, RigidTransform())
+    joints = np.array([0.1, 0.1 + np.pi, -0.4, 0.03, 0.06])
+    assert robot.update(joints) is None
+    return tubeset, joint_map, robot, joints
+
+
 def test_joint_effort_source_estimates_the_true_tip_and_refuses_bad_states(rclpy_context,
                                                                           spin_until):
     from geometry_msgs.msg import PoseStamped
@@ -94,11 +104,7 @@ def test_joint_effort_source_estimates_the_true_tip_and_refuses_bad_states(rclpy
 
     from ctr_common.diagnostics import ERROR, OK, WARN
 
-    tubeset = load_tubeset(TRUTH)
-    joint_map = default_joint_map(tubeset)
-    robot = SimulatedRobot(MechanicsModel(tubeset, step=2e-3), joint_map, RigidTransform())
-    joints = np.array([0.1, 0.1 + np.pi, -0.4, 0.03, 0.06])
-    assert robot.update(joints) is None
+    tubeset, joint_map, robot, joints = _true_robot_at_a_pose()
     names = list(joint_map.joint_names)
     # efforts as the driver will publish them: rotation drives' torques, NaN for the
     # translation drives (no torque to report); names in another order than the node's
@@ -187,11 +193,7 @@ def test_joint_effort_source_estimates_the_true_tip_and_refuses_bad_states(rclpy
 
 def test_max_rate_keeps_every_second_sample_of_a_jittered_500_hz_stream(rclpy_context,
                                                                         spin_until):
-    tubeset = load_tubeset(TRUTH)
-    joint_map = default_joint_map(tubeset)
-    robot = SimulatedRobot(MechanicsModel(tubeset, step=2e-3), joint_map, RigidTransform())
-    joints = np.array([0.1, 0.1 + np.pi, -0.4, 0.03, 0.06])
-    assert robot.update(joints) is None
+    tubeset, joint_map, robot, joints = _true_robot_at_a_pose()
     efforts = np.concatenate([robot.drive_torques, [np.nan, np.nan]])
     h = _Harness(rclpy_context, {'tubeset_file': str(TRUTH), 'rate_hz': 500.0,
                                  'max_rate_hz': 250.0, 'torque_timeout_s': 10.0})
