@@ -14,6 +14,7 @@ afterwards walks only what was created since (0.006 ms right after the freeze, s
 process). Objects that the frozen ones drop later are still freed by reference counting;
 only reference cycles among frozen objects are never collected, and start-up objects
 (modules, classes, parsed configuration, the nodes themselves) live for the whole process.
+The freeze does not collect first (see :func:`freeze_startup_objects`).
 
 :class:`GcPauseMonitor` times every collection through ``gc.callbacks`` so that a node can
 say what the collector cost it (the node runner prints it when the node stops).
@@ -26,8 +27,13 @@ import time
 
 
 def freeze_startup_objects() -> int:
-    """Collect once, then freeze every surviving object; return how many are frozen."""
-    gc.collect()
+    """Freeze every object alive now; return how many are frozen.
+
+    No collection first: it would be the very pause this avoids (a container's first
+    node runs its loop thread while the second is built; a ``gc.collect()`` here held the
+    GIL 45-60 ms in py-spy's samples and the master's servo thread overslept by as
+    much). Start-up garbage in reference cycles is frozen with the rest, once.
+    """
     gc.freeze()
     return gc.get_freeze_count()
 

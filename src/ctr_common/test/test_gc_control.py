@@ -15,9 +15,12 @@ class _Cycle:
 
 
 def test_frozen_objects_are_not_traversed_and_new_cycles_are_still_collected():
+    gc.disable()                                 # only what the freeze itself does
+    monitor = GcPauseMonitor().install()
     try:
         survivor = _Cycle()
         frozen = freeze_startup_objects()
+        assert monitor.pauses().collections == (0, 0, 0)   # no pause of its own
         assert frozen == gc.get_freeze_count() > 0
         assert not any(obj is survivor for obj in gc.get_objects())   # out of every generation
         garbage = _Cycle()
@@ -28,6 +31,8 @@ def test_frozen_objects_are_not_traversed_and_new_cycles_are_still_collected():
         assert alive() is None                   # created after the freeze: still collected
         del survivor
     finally:
+        monitor.remove()
+        gc.enable()
         gc.unfreeze()
 
 

@@ -116,8 +116,27 @@ class SimRobotNode(Node):
                                  qos_profile_sensor_data)
         self.create_timer(1.0 / p.ft_rate_hz, self._ft_tick)
         DiagnosticsTimer(self, self._diagnostics)
+        self._warm_up(joint_map)
         for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
             self.get_logger().warning(f'loop: {problem}')
+
+    def _warm_up(self, joint_map) -> None:
+        """Load the mechanics kernels now, before this thread runs at real-time priority.
+
+        The first solve imports numba's machinery and loads the compiled kernels (about 200
+        modules, most of a second of CPU); done in the first joint callback at SCHED_FIFO it
+        took that CPU from every real-time thread of the stack, and with the kernel's
+        real-time throttling (95 % of each second) it stalled other processes' loops.
+        """
+        lower, upper = joint_map.coordinate_bounds()
+        middle = np.where(np.isfinite(lower) & np.isfinite(upper), 0.5 * (lower + upper), 0.0)
+        beta, alpha, _ = joint_map.to_mechanics(joint_map.coordinates_to_joints(middle))
+        try:
+            first = self.robot.mechanics.solve(beta, alpha)
+            self.robot.mechanics.solve(beta, alpha, warm_start=first)     # the warm path
+        except ValueError as exc:
+            self.get_logger().warning(f'mechanics warm-up at the middle of the joint limits '
+                                      f'failed ({exc}): the first solve loads the kernels')
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

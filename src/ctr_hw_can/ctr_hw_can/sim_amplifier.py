@@ -263,7 +263,30 @@ class SimulatedAmplifier:
         if self.faults.silent:
             self._outbox = []
             return []
-        operational = self.nmt is co.NmtState.OPERATIONAL
+        self._supervise(now)
+        return self.produce_due(now)
+
+    def produce_due(self, now: float) -> list[can.Message]:
+        """Return what the drive's own timers produce by ``now``: heartbeat, event TPDOs.
+
+        Without the supervision of :meth:`tick` (SYNC loss, the master's heartbeat), which
+        a bank of drives runs once a burst of frames is handled: see
+        :meth:`SimulatedAmplifierBank._handle_waiting`.
+        """
+        if self.faults.silent:
+            return []
+        out, self._outbox = self._outbox, []
+        if now >= self._next_heartbeat:
+            period = self.heartbeat_period_s
+            self._next_heartbeat = (max(self._next_heartbeat + period, now) if period > 0
+                                    else math.inf)
+            if not self.faults.drop_heartbeat:
+                out.append(codec.encode_heartbeat(self.node_id, self.nmt))
+        if self.nmt is co.NmtState.OPERATIONAL:
+            out += self._event_tpdos(now)
+        return out
+
+    def _supervise(self, now: float) -> None:
         if (self.sync_timeout_s > 0 and self.state is co.DriveState.OPERATION_ENABLED
                 and self._last_sync is not None and now - self._last_sync > self.sync_timeout_s):
             self._enter_fault(EMCY_SYNC_LOSS)
@@ -273,16 +296,6 @@ class SimulatedAmplifier:
             self._master_heard = None            # one reaction per loss (CiA 301)
             self._lose_connection(EMCY_HEARTBEAT)
         self._check_position_limits()
-        out, self._outbox = self._outbox, []
-        if now >= self._next_heartbeat:
-            period = self.heartbeat_period_s
-            self._next_heartbeat = (max(self._next_heartbeat + period, now) if period > 0
-                                    else math.inf)
-            if not self.faults.drop_heartbeat:
-                out.append(codec.encode_heartbeat(self.node_id, self.nmt))
-        if operational:
-            out += self._event_tpdos(now)
-        return out
 
     @property
     def next_event_time(self) -> float:
@@ -773,23 +786,26 @@ class SimulatedAmplifierBank:
                 self._handle_waiting(msg)
 
     def _handle_waiting(self, msg: can.Message | None) -> None:
-        """Handle ``msg`` and every frame waiting behind it, then tick the drives.
+        """Handle ``msg`` and every frame waiting behind it, then tick the drives once.
 
-        The drives tick once after the burst, not after each frame (the driver sends a
-        cycle's frames as one burst, and a tick of every drive after each of them was most
-        of this thread's CPU), and also inside the burst whenever a heartbeat or an event
-        TPDO fell due before a frame's arrival: a drive's timers do not wait for the bus to
-        fall quiet. (Ticking only after the burst, a backlog that this thread worked off
-        for longer than the driver's heartbeat timeout produced one heartbeat for all of it,
-        and the driver faulted every drive on heartbeat_lost while their feedback kept
-        coming.)
+        One tick after the burst, not one after each frame: the driver sends a cycle's
+        frames as one burst, and a tick of every drive after each of them was most of this
+        thread's CPU. Inside the burst the drives still send what their timers produce
+        (heartbeats, event TPDOs) when it falls due before a frame's arrival: ticking only
+        after the burst, a backlog worked off for longer than the driver's heartbeat
+        timeout gave one heartbeat for all of it, and the driver faulted every drive on
+        heartbeat_lost while their feedback kept coming. The drives' supervision of the
+        master (SYNC loss, its heartbeat) runs at the end of the burst only, so a master
+        stall that ends in a burst of frames is forgiven, which a real drive would not do
+        (measured stalls: docs/architecture.md, "Open problems").
         """
         now = self.clock()
         due = self._next_due()
         while msg is not None:
             now = self._arrival_time(msg)
             if now >= due:
-                self._tick(now)
+                for amp in self.amplifiers:
+                    self._send_all(amp.produce_due(now))
                 due = self._next_due()
             self._handle(msg, now)
             msg = self._recv_waiting()
