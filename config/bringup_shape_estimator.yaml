@@ -22,6 +22,14 @@
 # and the 240 Hz chain (ingest and RLS in one container saved 7 % of a core but, one thread
 # at normal priority on a loaded machine, got fewer model updates through: 120-186 against
 # 177-210 Hz). Figures: docs/architecture.md, "Open problems".
+# Set for every node (and the bring-up's own probe) unless the caller's environment sets it.
+# Fast DDS over UDP only, without its shared-memory transport: with the default transports a
+# new subscriber to a driver topic (`ros2 topic echo /ctr/joint_states`, the smoke's probe)
+# stalled the driver's whole process for 0.3-0.4 s now and then, and the robot faulted (30
+# subscribers joining 3 s apart, session 9: a 0.336 s set-point gap and a heartbeat_lost fault
+# of all drives within the first 13; over UDP only, none in 30; docs/architecture.md).
+environment:
+  FASTDDS_BUILTIN_TRANSPORTS: UDPv4
 nodes:
   - name: haptic_sim
     executable: haptic_sim

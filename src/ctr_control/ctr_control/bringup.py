@@ -211,6 +211,50 @@ def load_bringup(path: Path) -> tuple[list[NodeEntry], list[Expectation], dict |
     return nodes, checks, tracking, diagnostics_ok, _rate_check(path, smoke.get('rates'))
 
 
+ENV_NAME = re.compile(r'[A-Z_][A-Z0-9_]*')
+
+
+def load_environment(path: Path) -> dict[str, str]:
+    """Return the bring-up file's ``environment`` mapping (variables for every node).
+
+    Raise BringupError naming the entry when a name is not an environment variable's or a
+    value is not a scalar.
+    """
+    try:
+        data = yaml12_load(path.read_text(encoding='utf-8'))
+    except (FileNotFoundError, yaml.YAMLError) as exc:
+        raise BringupError(f'{path}: cannot read: {exc}') from None
+    environment = (data or {}).get('environment') or {}
+    if not isinstance(environment, dict):
+        raise BringupError(f'{path}: environment: expected a mapping of NAME: value')
+    result = {}
+    for name, value in environment.items():
+        if not isinstance(name, str) or not ENV_NAME.fullmatch(name):
+            raise BringupError(f'{path}: environment: {name!r} is not a variable name '
+                               '(upper-case letters, digits and _)')
+        if isinstance(value, (dict, list)) or value is None:
+            raise BringupError(f'{path}: environment.{name}: expected a single value, got '
+                               f'{value!r}')
+        result[name] = str(value).lower() if isinstance(value, bool) else str(value)
+    return result
+
+
+def apply_environment(environment: dict[str, str]) -> list[str]:
+    """Set each variable for this process and its nodes unless the caller already set it.
+
+    Return one line per variable saying which value holds and where it came from.
+    """
+    lines = []
+    for name, value in environment.items():
+        if name in os.environ:
+            lines.append(f'{name}={os.environ[name]} (from the caller\'s environment; the '
+                         f'bring-up file says {value})')
+        else:
+            os.environ[name] = value
+            lines.append(f'{name}={value} (from the bring-up file)')
+    return lines
+
+
 def _params_files(entry: dict, where: str, base: Path) -> tuple[Path, ...]:
     """``params_file: F`` or ``params_files: [F, overlay, ...]`` (relative to ``base``)."""
     if 'params_file' in entry and 'params_files' in entry:
@@ -912,11 +956,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(sig, lambda *_: stop_requested.set())
     try:
         nodes, checks, tracking, diagnostics_ok, rates = load_bringup(args.config)
+        environment = load_environment(args.config)
         if args.namespace is not None:
             nodes = with_namespace(nodes, args.namespace)
     except BringupError as exc:
         print(f'ctr-bringup: error: {exc}', file=sys.stderr)
         return 2
+    for line in apply_environment(environment):   # before rclpy: the probe's DDS too
+        print(f'[bringup] environment: {line}', flush=True)
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 

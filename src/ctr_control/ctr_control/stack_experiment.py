@@ -360,13 +360,21 @@ def run_stack(directory: Path, options: StackOptions) -> dict:
 
     from ctr_common.qos import MODEL_QOS
     from ctr_control.bag_io import BagRecorder
-    from ctr_control.bringup import STOP_SIGNALS, DiagnosticsWatch, describe_exit
+    from ctr_control.bringup import (
+        STOP_SIGNALS,
+        DiagnosticsWatch,
+        apply_environment,
+        describe_exit,
+        load_environment,
+    )
 
     qos = {'sensor': qos_profile_sensor_data, 'reliable': QoSProfile(depth=100),
            'latched': MODEL_QOS}
     stop_requested = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop_requested.set()) for sig in STOP_SIGNALS}
     nodes = experiment_nodes(directory, options)
+    for line in apply_environment(load_environment(CONFIG_DIR / 'bringup.yaml')):
+        print(f'[experiment] environment: {line}', flush=True)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     probe = DiagnosticsWatch('experiment_probe')
     supervisor = Supervisor(nodes, stop_requested)

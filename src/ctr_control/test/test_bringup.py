@@ -1,4 +1,5 @@
 """Bring-up files: the shipped one is complete and ordered; bad ones name the field."""
+import os
 from pathlib import Path
 import re
 
@@ -318,3 +319,26 @@ def test_report_only_rates_are_printed_but_do_not_fail(tmp_path):
                     "  rates: {statuses: ['a: loop'], report_only: ['b: other']}\n")
     with pytest.raises(BringupError, match=re.escape('smoke.rates.report_only')):
         load_bringup(path)
+
+
+def test_bringup_environment_sets_udp_only_dds_unless_the_caller_chose(monkeypatch, tmp_path):
+    from ctr_control.bringup import apply_environment, load_environment
+
+    for name in ('bringup.yaml', 'bringup_shape_estimator.yaml'):
+        assert load_environment(CONFIG / name) == {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
+    monkeypatch.delenv('FASTDDS_BUILTIN_TRANSPORTS', raising=False)
+    monkeypatch.delenv('CTR_TEST_FLAG', raising=False)
+    lines = apply_environment({'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4', 'CTR_TEST_FLAG': '1'})
+    assert os.environ['FASTDDS_BUILTIN_TRANSPORTS'] == 'UDPv4'
+    assert 'from the bring-up file' in lines[0]
+    monkeypatch.setenv('CTR_TEST_FLAG', 'mine')
+    lines = apply_environment({'CTR_TEST_FLAG': '1'})
+    assert os.environ['CTR_TEST_FLAG'] == 'mine'            # the caller's value wins
+    assert "caller's environment" in lines[0]
+    for text, needle in (('environment: [a]\n', 'expected a mapping'),
+                         ('environment: {lower_case: 1}\n', "'lower_case' is not a variable"),
+                         ('environment: {X: [1, 2]}\n', 'environment.X: expected a single')):
+        path = tmp_path / 'env.yaml'
+        path.write_text(text + 'nodes: []\n')
+        with pytest.raises(BringupError, match=re.escape(needle)):
+            load_environment(path)
