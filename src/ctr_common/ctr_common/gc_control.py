@@ -38,6 +38,12 @@ def freeze_startup_objects() -> int:
     return gc.get_freeze_count()
 
 
+def unfreeze_objects() -> None:
+    """Give the frozen objects back to the collector and collect (the loops have stopped)."""
+    gc.unfreeze()
+    gc.collect()
+
+
 @dataclass(frozen=True)
 class GcPauses:
     """Collections per generation (0, 1, 2) and the longest and total pause of each (s)."""

@@ -34,7 +34,7 @@ import threading
 import time
 import traceback
 
-from ctr_common.gc_control import GcPauseMonitor, freeze_startup_objects
+from ctr_common.gc_control import GcPauseMonitor, freeze_startup_objects, unfreeze_objects
 from ctr_common.params import ParameterError, check_parameter_files
 
 EXIT_OK = 0
@@ -243,6 +243,12 @@ def run_nodes(specs: Sequence[NodeSpec], init_args: Sequence[str],
             gc_monitor.remove()
             print(f'{label}: garbage collector while running: '
                   f'{gc_monitor.pauses().describe()}', file=sys.stderr, flush=True)
+        # The nodes have stopped (motion first): the start-up objects go back to the
+        # collector, and the garbage frozen with them (rclpy objects in reference cycles) is
+        # freed now, before rclpy's shutdown, not by the interpreter's teardown after it. Kept
+        # frozen to the end, 2 of 32 smoke runs had a node hang on exit until it was killed;
+        # 0 of 64 when the freeze still collected first.
+        unfreeze_objects()
         if status == EXIT_RUNTIME_ERROR:
             _error(label, f'stopped after an exception in a callback:\n{failure}')
         rclpy.try_shutdown()

@@ -30,9 +30,14 @@ NODE = textwrap.dedent('''
                 raise RuntimeError('boom in tick 5')
 
         def on_shutdown(self):
+            import gc
             print(f'on_shutdown after {self.ticks} ticks', flush=True)
+            print(f'frozen while running: {gc.get_freeze_count() > 0}', flush=True)
 
-    sys.exit(run_node(Failing, ['failing']))
+    status = run_node(Failing, ['failing'])
+    import gc
+    print(f'frozen after: {gc.get_freeze_count()}', flush=True)
+    sys.exit(status)
 ''')
 
 
@@ -42,7 +47,10 @@ def test_an_exception_in_a_callback_stops_the_node_via_on_shutdown_with_status_1
     done = subprocess.run([sys.executable, '-c', NODE], capture_output=True, text=True,
                           timeout=60, env=env)
     assert done.returncode == 1, done.stderr
-    assert done.stdout.strip() == 'on_shutdown after 5 ticks'      # at once, not later
+    assert done.stdout.splitlines() == [
+        'on_shutdown after 5 ticks',                 # at once, not later
+        'frozen while running: True',                # start-up objects out of the collector
+        'frozen after: 0']                           # and back in it for the teardown
     assert 'failing: error: stopped after an exception in a callback' in done.stderr
     assert 'RuntimeError: boom in tick 5' in done.stderr
 
