@@ -567,8 +567,9 @@ class CanMotorDriverNode(LifecycleNode):
     def _raise_executor_thread(self, priority: int) -> None:
         """Give this (the executor's) thread ``executor_priority``, below the motor loop's.
 
-        The executor takes the set points (the command watchdog's input) and publishes the
-        joint states, and it shares the interpreter lock with the motor loop. At the normal
+        The executor takes the set points (the command watchdog's input) and runs the
+        lifecycle and the diagnostics (the joint states go out from the motor loop's own
+        thread), and it shares the interpreter lock with the motor loop. At the normal
         scheduler on a loaded machine it is preempted while holding the lock and the motor
         loop waits behind it: in a 120 s stack bench at 500 Hz, 315 motor-loop overruns and
         4 command-watchdog trips (50 ms without a set point taken), against 5 and none with

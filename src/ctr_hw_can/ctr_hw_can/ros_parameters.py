@@ -167,7 +167,7 @@ def _timing_specs() -> tuple[ParameterSpec, ...]:
         ParameterSpec('diagnostics_period_s', 1.0, 'period of /diagnostics, s', min=0.1,
                       max=60.0),
         ParameterSpec('executor_priority', 0, 'SCHED_FIFO priority of the thread that spins '
-                      'the executor (set points in, joint states out; 0: normal scheduler). '
+                      'the executor (set points, lifecycle, diagnostics; 0: normal scheduler). '
                       'It shares the interpreter lock with the motor loop: preempted while it '
                       'holds the lock, it stalls the motor loop (priority inversion)',
                       min=0, max=99),

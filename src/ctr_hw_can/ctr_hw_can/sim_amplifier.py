@@ -776,7 +776,7 @@ class SimulatedAmplifierBank:
             thread_setup()
         while self._running:
             now = self.clock()
-            wait = min([a.next_event_time for a in self.amplifiers] + [now + 0.005]) - now
+            wait = min(self._next_due(), now + 0.005) - now
             try:
                 msg = self.bus.recv(timeout=max(wait, 0.0))
             except can.CanError:
