@@ -107,7 +107,7 @@ def build_intervals(beta, sec_ends, sec_counts, sec_curv, bending, torsional, st
 # ----------------------------------------------------------------------------------------------
 # Unloaded torsion subsystem: seed 000 eqs (5)-(7) in a twist-free reference frame
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _torsion_rhs(y, ux, uy, kb, ratio, n, dy):
     """d/ds of the torsion state; returns the bending curvature (U_x, U_y) in the reference.
 
@@ -224,7 +224,7 @@ def full_size(n):
     return 17 + 4 * n + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _full_rhs(y, ux, uy, kb, ratio, frame_twists, force, n, dy):
     """d/ds of the full state (seed 000 eqs 1b, 2, 3, 5-7 with a tip wrench).
 
@@ -732,6 +732,82 @@ def solve_one(beta, alpha, x0, sec_ends, sec_counts, sec_curv, bending, torsiona
     if not loaded:
         res = max(res, end_residual(y, n_tubes=beta.shape[0]))
     return x, res, its, status, evals, y, jac
+
+
+@njit(cache=True)
+def recorded_outputs(out_s, out_y, tube_end):
+    """Split a recorded full-state solution into what a result holds.
+
+    Returns positions (N, 3), rotations (N, 3, 3), torsion u_iz and twist psi_i (n, N) with
+    NaN beyond each tube's distal end, and the material frame of the tube that carries the
+    tip (the backbone frame turned about its z axis by that tube's twist relative to the
+    frame's own twist angle).
+    """
+    n = tube_end.shape[0]
+    nodes = out_s.shape[0]
+    positions = np.empty((nodes, 3))
+    rotations = np.empty((nodes, 3, 3))
+    torsion = np.empty((n, nodes))
+    twist = np.empty((n, nodes))
+    for k in range(nodes):
+        for j in range(3):
+            positions[k, j] = out_y[k, j]
+            for col in range(3):
+                rotations[k, j, col] = out_y[k, 3 + 3 * j + col]
+        for i in range(n):
+            if out_s[k] > tube_end[i] + 1e-12:
+                torsion[i, k] = np.nan
+                twist[i, k] = np.nan
+            else:
+                torsion[i, k] = out_y[k, 15 + i]
+                twist[i, k] = out_y[k, 17 + 3 * n + i]
+    tip = tube_end.max()
+    tip_tube = 0
+    for i in range(n):
+        if tube_end[i] >= tip - 1e-12:
+            tip_tube = i
+    relative = out_y[nodes - 1, 17 + 3 * n + tip_tube] - out_y[nodes - 1, 17 + 4 * n]
+    c, s = math.cos(relative), math.sin(relative)
+    material = np.empty((3, 3))
+    for j in range(3):
+        r0 = rotations[nodes - 1, j, 0]
+        r1 = rotations[nodes - 1, j, 1]
+        material[j, 0] = r0 * c + r1 * s
+        material[j, 1] = -r0 * s + r1 * c
+        material[j, 2] = rotations[nodes - 1, j, 2]
+    return positions, rotations, torsion, twist, material
+
+
+@njit(cache=True)
+def solve_recorded(beta, alpha, x0, sec_ends, sec_counts, sec_curv, bending, torsional, step,
+                   tol, max_iterations, force, moment, loaded, jac0, jac0_tube):
+    """One configuration from grid to recorded solution, in one compiled call.
+
+    What ``MechanicsModel.solve`` needs, without a Python round trip per stage (each numba
+    dispatch unboxes its arrays and tuples again: about a fifth of a warm solve). ``jac0``
+    is reused only when it was built for the same torque-carrying tube ``jac0_tube`` (the
+    reduced unknowns differ otherwise). Returns (x, residual, iterations, status,
+    evaluations, jacobian, torque_tube, tube_end, s, positions (N, 3), rotations (N, 3, 3),
+    torsion (n, N), twist (n, N), tip_material_rotation (3, 3)); torsion and twist are NaN
+    beyond each tube's distal end.
+    """
+    n = beta.shape[0]
+    s_break, nsteps, ux, uy, kb, ratio, tube_end, tip = build_intervals(
+        beta, sec_ends, sec_counts, sec_curv, bending, torsional, step)
+    grid = (s_break, nsteps, ux, uy, kb, ratio, tube_end)
+    present = tube1_presence(kb)
+    torque_tube = torque_carrying_tube(tube_end, tip)
+    jac_start = jac0 if jac0_tube == torque_tube else np.empty((0, 0))
+    x, res, its, status, evals, jac = newton_solve(
+        x0, loaded, beta, alpha, torsional, grid, present, force, moment, torque_tube, tol,
+        max_iterations, jac_start)
+    y, out_s, out_y = integrate_solution(x, loaded, beta, alpha, torsional, grid, present,
+                                         force, True)
+    if not loaded:      # the eliminated tube's end condition, checked on the full pass
+        res = max(res, end_residual(y, n))
+    positions, rotations, torsion, twist, material = recorded_outputs(out_s, out_y, tube_end)
+    return (x, res, its, status, evals, jac, torque_tube, tube_end, out_s, positions,
+            rotations, torsion, twist, material)
 
 
 @njit(cache=True)

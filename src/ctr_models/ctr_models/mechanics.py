@@ -49,6 +49,7 @@ integrator never steps across a discontinuity.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 
 import numpy as np
 
@@ -137,6 +138,7 @@ class MechanicsModel:
         self.n_tubes = tubeset.n_tubes
         self._tables = _section_tables(tubeset)
         self._torsional = tubeset.torsional_stiffnesses()
+        self._lengths = tubeset.lengths().tolist()
 
     # ------------------------------------------------------------------------------------------
     def solve(self, beta, alpha, tip_force=None, tip_moment=None,
@@ -151,29 +153,22 @@ class MechanicsModel:
         beta, alpha = self._check_configuration(beta, alpha)
         force = _vector3('tip_force', tip_force)
         moment = _vector3('tip_moment', tip_moment)
-        loaded = bool(np.any(force != 0.0) or np.any(moment != 0.0))
+        loaded = (tip_force is not None and any(force.tolist())) \
+            or (tip_moment is not None and any(moment.tolist()))
         x0 = self._initial_guess(warm_start, loaded)
+        jac0, jac0_tube = _NO_JACOBIAN, -1
+        if isinstance(warm_start, MechanicsResult) and warm_start.jacobian is not None \
+                and warm_start.jacobian_tag[:1] == (loaded,):
+            jac0, jac0_tube = warm_start.jacobian, warm_start.jacobian_tag[1]
         sec_ends, sec_counts, sec_curv, bending = self._tables
-        s_break, nsteps, ux, uy, kb, ratio, tube_end, tip = _kernels.build_intervals(
-            beta, sec_ends, sec_counts, sec_curv, bending, self._torsional, self.step)
-        grid = (s_break, nsteps, ux, uy, kb, ratio, tube_end)
-        present = _kernels.tube1_presence(kb)
-        torque_tube = int(_kernels.torque_carrying_tube(tube_end, tip))
-        jacobian_tag = (loaded, torque_tube)
-        jac0 = _NO_JACOBIAN
-        if isinstance(warm_start, MechanicsResult) and warm_start.jacobian_tag == jacobian_tag:
-            jac0 = warm_start.jacobian
-        x, residual, iterations, status, evaluations, jacobian = _kernels.newton_solve(
-            x0, loaded, beta, alpha, self._torsional, grid, present, force, moment,
-            torque_tube, self.tol, self.max_iterations, jac0)
-        y_end, out_s, out_y = _kernels.integrate_solution(
-            x, loaded, beta, alpha, self._torsional, grid, present, force, True)
-        if not loaded:      # the eliminated tube's end condition, checked on the full pass
-            residual = max(residual, _kernels.end_residual(y_end, self.n_tubes))
-        result = self._result(x, residual, iterations, status, evaluations, out_s, out_y,
-                              tube_end, loaded)
+        (x, residual, iterations, status, evaluations, jacobian, torque_tube, tube_end, s,
+         positions, rotations, torsion, twist, material) = _kernels.solve_recorded(
+            beta, alpha, x0, sec_ends, sec_counts, sec_curv, bending, self._torsional,
+            self.step, self.tol, self.max_iterations, force, moment, loaded, jac0, jac0_tube)
+        result = self._result(x, residual, iterations, status, evaluations, loaded,
+                              (tube_end, s, positions, rotations, torsion, twist, material))
         result.jacobian = jacobian
-        result.jacobian_tag = jacobian_tag
+        result.jacobian_tag = (loaded, int(torque_tube))
         return result
 
     def integrate(self, beta, alpha, base_torques) -> MechanicsResult:
@@ -199,7 +194,8 @@ class MechanicsModel:
         finite = bool(np.all(np.isfinite(out_y)))
         status = _kernels.STATUS_CONVERGED if finite else _kernels.STATUS_NOT_FINITE
         residual = _kernels.end_residual(y_end, self.n_tubes) if finite else float('inf')
-        result = self._result(x, residual, 0, status, 1, out_s, out_y, tube_end, False)
+        recorded = (tube_end, out_s) + _kernels.recorded_outputs(out_s, out_y, tube_end)
+        result = self._result(x, residual, 0, status, 1, False, recorded)
         if finite:
             result.message = (f'integrated from the given base torques (initial value problem; '
                               f'|u_z| at the tube ends up to {residual:.2e} 1/m)')
@@ -239,17 +235,20 @@ class MechanicsModel:
 
     # ------------------------------------------------------------------------------------------
     def _check_configuration(self, beta, alpha, where: str = ''):
+        # Checked on Python floats: for a handful of tubes that is several times faster than
+        # numpy's reductions, and a warm solve is only about 0.1 ms (issue 12's stretch).
         beta = _vector(f'beta{where}', beta, self.n_tubes)
         alpha = _vector(f'alpha{where}', alpha, self.n_tubes)
-        for i, value in enumerate(beta):
-            if value > 0.0:
-                raise MechanicsError(f'beta{where}[{i}]: must be <= 0 (tube '
-                                     f'{self.tubeset.tubes[i].name!r} proximal end behind the '
-                                     f'entry point), got {float(value)!r}')
-        ends = beta + self.tubeset.lengths()
-        if not np.any(ends > 0.0):
+        betas = beta.tolist()
+        if max(betas) > 0.0:
+            i = next(k for k, value in enumerate(betas) if value > 0.0)
+            raise MechanicsError(f'beta{where}[{i}]: must be <= 0 (tube '
+                                 f'{self.tubeset.tubes[i].name!r} proximal end behind the '
+                                 f'entry point), got {betas[i]!r}')
+        ends = [value + length for value, length in zip(betas, self._lengths, strict=True)]
+        if max(ends) <= 0.0:
             raise MechanicsError(f'beta{where}: no tube reaches past the entry point s = 0 '
-                                 f'(distal ends {ends.tolist()})')
+                                 f'(distal ends {ends})')
         return beta, alpha
 
     def _check_batch(self, betas: np.ndarray, alphas: np.ndarray) -> None:
@@ -271,48 +270,46 @@ class MechanicsModel:
             raise MechanicsError(f'betas[{row}]: no tube reaches past the entry point s = 0')
 
     def _initial_guess(self, warm_start, loaded: bool) -> np.ndarray:
+        """Shooting variables to start from; the kernels only read them (no copy needed)."""
         size = self.n_tubes + (2 if loaded else 0)
-        x0 = np.zeros(size)
         if warm_start is None:
-            return x0
+            return np.zeros(size)
         values = warm_start.shooting_variables if isinstance(warm_start, MechanicsResult) \
             else warm_start
         values = np.asarray(values, dtype=float).ravel()
         if values.size not in (self.n_tubes, self.n_tubes + 2):
             raise MechanicsError(f'warm_start: expected {self.n_tubes} or {self.n_tubes + 2} '
                                  f'shooting variables, got {values.size}')
-        if not np.all(np.isfinite(values)):
+        if not all(map(math.isfinite, values.tolist())):
             raise MechanicsError('warm_start: shooting variables must be finite')
+        if values.size == size and values.flags.c_contiguous:
+            return values
+        x0 = np.zeros(size)
         count = min(size, values.size)      # unloaded <-> loaded: keep u_z(0), pad moments
         x0[:count] = values[:count]
         return x0
 
-    def _result(self, x, residual, iterations, status, evaluations, out_s, out_y, tube_end,
-                loaded) -> MechanicsResult:
-        n = self.n_tubes
-        positions = out_y[:, 0:3].copy()
-        rotations = out_y[:, 3:12].reshape(-1, 3, 3).copy()
-        torsion = out_y[:, 15:15 + n].T.copy()
-        twist = out_y[:, 17 + 3 * n:17 + 4 * n].T.copy()
-        ended = out_s[None, :] > tube_end[:, None] + 1e-12
-        torsion[ended] = np.nan
-        twist[ended] = np.nan
-        tip_tube = max(i for i in range(n) if tube_end[i] >= tube_end.max() - 1e-12)
-        frame_angle = out_y[-1, 17 + 4 * n]
-        relative = out_y[-1, 17 + 3 * n + tip_tube] - frame_angle
+    def _result(self, x, residual, iterations, status, evaluations, loaded,
+                recorded) -> MechanicsResult:
+        """Wrap a solution in a MechanicsResult.
+
+        ``recorded`` is (tube_end, s, positions, rotations, torsion, twist, tip material
+        rotation), as ``_kernels.recorded_outputs`` splits the recorded states.
+        """
+        tube_end, out_s, positions, rotations, torsion, twist, material = recorded
         status = SolverStatus(status)
         success = status == SolverStatus.CONVERGED
-        message = _STATUS_MESSAGES[status]
         if success:
             message = f'converged in {iterations} Newton iterations (residual {residual:.2e} 1/m)'
+        else:
+            message = _STATUS_MESSAGES[status]
         return MechanicsResult(
-            success=bool(success), status=status, message=message, nit=int(iterations),
-            residual=float(residual), s=out_s.copy(), positions=positions, rotations=rotations,
+            success=success, status=status, message=message, nit=int(iterations),
+            residual=float(residual), s=out_s, positions=positions, rotations=rotations,
             tip_position=positions[-1].copy(), tip_rotation=rotations[-1].copy(),
-            torsion=torsion, twist=twist, base_torques=self._torsional * x[:n],
-            shooting_variables=x.copy(),
-            tip_material_rotation=rotations[-1] @ _rot_z(relative),
-            tube_ends=tube_end.copy(), nfev=int(evaluations), loaded=loaded)
+            torsion=torsion, twist=twist, base_torques=self._torsional * x[:self.n_tubes],
+            shooting_variables=x, tip_material_rotation=material, tube_ends=tube_end,
+            nfev=int(evaluations), loaded=loaded)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -332,11 +329,6 @@ def _section_tables(tubeset: TubeSet):
     return sec_ends, sec_counts, sec_curv, tubeset.bending_stiffnesses()
 
 
-def _rot_z(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def _check_positive_scalar(name: str, value) -> None:
     if isinstance(value, bool) or not np.isscalar(value) or not np.isfinite(value) \
             or value <= 0:
@@ -350,10 +342,11 @@ def _vector(name: str, value, size: int) -> np.ndarray:
         raise MechanicsError(f'{name}: must be a list of {size} numbers, got {value!r}') from None
     if array.shape != (size,):
         raise MechanicsError(f'{name}: expected {size} values, got shape {array.shape}')
-    bad = np.flatnonzero(~np.isfinite(array))
-    if bad.size:
-        raise MechanicsError(f'{name}[{bad[0]}]: must be finite, got {float(array[bad[0]])!r}')
-    return np.ascontiguousarray(array)
+    values = array.tolist()
+    if not all(map(math.isfinite, values)):
+        bad = next(k for k, v in enumerate(values) if not math.isfinite(v))
+        raise MechanicsError(f'{name}[{bad}]: must be finite, got {values[bad]!r}')
+    return array if array.flags.c_contiguous else np.ascontiguousarray(array)
 
 
 def _vector3(name: str, value) -> np.ndarray:

@@ -312,6 +312,30 @@ def test_warm_start_gives_the_cold_start_answer(seed002):
     assert np.allclose(warm.shooting_variables, cold.shooting_variables, atol=1e-9)
 
 
+def test_warm_start_leaves_the_previous_result_unchanged(seed002):
+    # The solve hands the previous result's arrays to the kernels without copying them
+    # (speed); the kernels must only read them.
+    start = seed002.solve(SEED002_BETA, np.array([0.0, 1.0, 0.5]))
+    shooting = start.shooting_variables.copy()
+    jacobian = start.jacobian.copy()
+    tip = start.tip_position.copy()
+    warm = seed002.solve(SEED002_BETA, np.array([0.0, 1.1, 0.4]), warm_start=start)
+    assert warm.success
+    assert np.array_equal(start.shooting_variables, shooting)
+    assert np.array_equal(start.jacobian, jacobian)
+    assert np.array_equal(start.tip_position, tip)
+    assert warm.shooting_variables is not start.shooting_variables
+
+
+@pytest.mark.parametrize('warm_start, text', [
+    ([0.1, float('nan'), 0.2], 'warm_start: shooting variables must be finite'),
+    ([0.1, 0.2], 'warm_start: expected 3 or 5 shooting variables, got 2'),
+])
+def test_invalid_warm_start_is_refused(seed002, warm_start, text):
+    with pytest.raises(MechanicsError, match='^' + re.escape(text)):
+        seed002.solve(SEED002_BETA, np.zeros(3), warm_start=warm_start)
+
+
 def test_batch_matches_single_solves(seed002):
     rng = np.random.default_rng(3)
     alphas = np.column_stack([np.zeros(5), rng.uniform(-np.pi, np.pi, (5, 2))])
