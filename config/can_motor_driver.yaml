@@ -21,6 +21,11 @@ can_motor_driver:
     # allows 538 Hz.
     motor_loop_rate_hz: 500.0
     bus_load_limit: 0.7
+    # /ctr/joint_states carries every second sample: its readers need no more (the estimator
+    # pairs them with the 240 Hz tracker, the shape estimator solves at most 250 a second,
+    # teleop uses them for its status and holds), and each message costs the driver's
+    # motor-loop thread and every reader a publish or a take (docs/architecture.md).
+    joint_state_rate_hz: 250.0
     command_timeout_s: 0.05        # watchdog: teleop publishes at 1 kHz (50 missed set points)
     heartbeat_period_s: 0.1
     heartbeat_timeout_s: 0.35      # a drive silent for 3.5 heartbeat periods faults

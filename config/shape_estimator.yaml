@@ -27,10 +27,10 @@ shape_estimator:
     # (median, max 0.34) against the true tip; 5 mm: 0.05 / 0.11 mm at the same solve time
     # (`python -m ctr_control.shape_estimator_bench --offline`)
     segment_length: 0.005          # m
-    rate_hz: 500.0                 # the torque rate: joint states once per SYNC (500 Hz loop)
-    # Every second sample: an estimate costs the node about 0.6 ms of CPU (mostly rclpy), and
-    # at 500 a second this 2-core machine does not have it beside the stack (issue 9). On a
-    # robot PC with the CPU, 1000 follows every torque sample.
+    rate_hz: 250.0                 # the torque rate: the driver's joint_state_rate_hz
+    # An estimate costs the node about 0.6 ms of CPU (mostly rclpy): at 500 a second this
+    # 2-core machine does not have it beside the stack (issue 9). On a robot PC with the CPU,
+    # the driver's joint states at the motor-loop rate and 1000 here follow every torque sample.
     max_rate_hz: 250.0
     shape_rate_hz: 20.0            # /ctr/shape and the markers, for RViz
     max_joint_age_s: 0.05

@@ -451,6 +451,27 @@ def driver_config_from_parameters(values: Mapping[str, Any]) -> DriverConfig:
     return replace(config, **scalars).validate()
 
 
+def joint_state_decimation(rate_hz: float, loop_rate_hz: float) -> int:
+    """How many motor-loop samples make one ``ctr/joint_states`` message.
+
+    ``rate_hz`` 0 publishes every sample (the motor-loop rate). Otherwise it must divide the
+    motor-loop rate (at 500 Hz: 250, 125, 100 ... Hz), so that the messages are evenly spaced
+    samples and the published rate is the configured one. Fewer joint states cost every
+    reader less (teleop, the estimators); the loop itself runs at its own rate regardless.
+    """
+    if rate_hz == 0.0:
+        return 1
+    _require(0.0 < rate_hz <= loop_rate_hz, 'joint_state_rate_hz',
+             f'must be 0 (every motor-loop sample) or in (0, motor_loop_rate_hz = '
+             f'{loop_rate_hz:g}] Hz, got {rate_hz:g}')
+    every = loop_rate_hz / rate_hz
+    count = round(every)
+    _require(abs(every - count) <= 1e-6 * every, 'joint_state_rate_hz',
+             f'{rate_hz:g} Hz does not divide the motor-loop rate {loop_rate_hz:g} Hz (every '
+             f'{every:.3f} samples); use {loop_rate_hz / max(count, 1):g} Hz')
+    return count
+
+
 def dynamics_from_parameters(values: Mapping[str, Any],
                              joints: Sequence[JointConfig]) -> tuple[AmplifierDynamics, ...]:
     """Build the simulated drives' dynamics from flat arrays (DYNAMICS_ARRAY_PARAMETERS)."""

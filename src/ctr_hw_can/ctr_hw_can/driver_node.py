@@ -54,7 +54,12 @@ from ctr_common.periodic import SWITCH_INTERVAL_S, PeriodicThread
 from ctr_common.qos import COMMAND_QOS
 from ctr_common.realtime import apply_realtime, describe_current_thread
 from ctr_hw_can.busload import BusLoadError
-from ctr_hw_can.config import ConfigError, driver_config_from_parameters, dynamics_from_parameters
+from ctr_hw_can.config import (
+    ConfigError,
+    driver_config_from_parameters,
+    dynamics_from_parameters,
+    joint_state_decimation,
+)
 from ctr_hw_can.description import DescriptionError, described_joints
 from ctr_hw_can.driver import CommandError, JointSample, MotorDriver, Phase
 from ctr_hw_can.node_common import BaseTorqueInput, joint_state, open_bus, torque_models
@@ -104,6 +109,8 @@ class CanMotorDriverNode(LifecycleNode):
             # the lifecycle enables the drives (activate), never the driver by itself
             self.config = replace(config, auto_enable=False)
             self.bus_load = MotorDriver.check_bus_load(self.config)
+            self._joint_state_every = joint_state_decimation(
+                p.joint_state_rate_hz, self.config.motor_loop_rate_hz)
         except ConfigError as error:
             raise ParameterError(error.field, error.reason) from None
         except DescriptionError as error:
@@ -121,6 +128,7 @@ class CanMotorDriverNode(LifecycleNode):
         self._last_command: JointState | None = None    # the newest set point received
         self._last_command_note = ''                     # why it was not followed, if not
         self._loop_rate = RateWindow()
+        self._samples_unpublished = 0        # motor-loop samples since the last joint state
         # relative names: under a namespace (ctr-bringup --namespace) a second robot's stack
         # has its own; /diagnostics stays global (ROS convention)
         self.states_pub = self.create_publisher(JointState, 'ctr/joint_states',
@@ -377,7 +385,11 @@ class CanMotorDriverNode(LifecycleNode):
         return (self.get_clock().now() - Duration(nanoseconds=int(age * 1e9))).to_msg()
 
     def _publish_sample(self, sample: JointSample) -> None:
-        """Publish /ctr/joint_states (called on the motor-loop thread)."""
+        """Publish every n-th sample as /ctr/joint_states (on the motor-loop thread)."""
+        self._samples_unpublished += 1
+        if self._samples_unpublished < self._joint_state_every:
+            return
+        self._samples_unpublished = 0
         self.states_pub.publish(joint_state(sample.names, sample.positions, sample.velocities,
                                             self._ros_stamp(sample.stamp), sample.efforts))
 
@@ -523,7 +535,8 @@ class CanMotorDriverNode(LifecycleNode):
     def _loop_status(self, loop, latencies):
         values = dict(loop.diagnostics(), scheduling=self.loop_scheduling,
                       realtime_refused='; '.join(self.realtime_problems + self.executor_problems),
-                      executor_scheduling=self.executor_scheduling)
+                      executor_scheduling=self.executor_scheduling,
+                      joint_state_rate_hz=loop.configured_rate_hz / self._joint_state_every)
         if latencies:
             values['command_to_frame_median_s'] = statistics.median(latencies)
             values['command_to_frame_max_s'] = max(latencies)

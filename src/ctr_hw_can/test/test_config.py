@@ -9,6 +9,7 @@ from ctr_hw_can.config import (
     ParameterTable,
     driver_config_from_parameters,
     dynamics_from_parameters,
+    joint_state_decimation,
     seed002_joints,
 )
 
@@ -74,3 +75,22 @@ def test_dynamics_from_parameters():
     with pytest.raises(ConfigError) as info:
         dynamics_from_parameters({'sim_time_constants_s': [0.01]}, joints)
     assert info.value.field == 'sim_time_constants_s'
+
+
+@pytest.mark.parametrize('rate, loop, every', [
+    (0.0, 500.0, 1), (500.0, 500.0, 1), (250.0, 500.0, 2), (100.0, 500.0, 5),
+    (125.0, 250.0, 2)])
+def test_joint_state_decimation_divides_the_motor_loop_rate(rate, loop, every):
+    assert joint_state_decimation(rate, loop) == every
+
+
+@pytest.mark.parametrize('rate, text', [
+    (300.0, '300 Hz does not divide the motor-loop rate 500 Hz (every 1.667 samples); use 250 Hz'),
+    (600.0, 'must be 0 (every motor-loop sample) or in (0, motor_loop_rate_hz = 500] Hz, got 600'),
+    (-1.0, 'got -1'),
+])
+def test_joint_state_rate_that_does_not_divide_is_refused_naming_it(rate, text):
+    with pytest.raises(ConfigError) as info:
+        joint_state_decimation(rate, 500.0)
+    assert info.value.field == 'joint_state_rate_hz'
+    assert text in str(info.value)

@@ -1,6 +1,7 @@
 """Node-level test: can_motor_driver with in-process simulated amplifiers (rclpy in-process)."""
 import os
 import time
+from types import SimpleNamespace
 import uuid
 
 import pytest
@@ -21,6 +22,7 @@ except ImportError as error:                      # no ROS environment (source e
 
 from ctr_common.params import ParameterError  # noqa: E402
 from ctr_hw_can import cia402 as co  # noqa: E402
+from ctr_hw_can.driver import JointSample  # noqa: E402
 from ctr_hw_can.driver_node import CanMotorDriverNode  # noqa: E402
 from ctr_hw_can.sim_amplifier_node import SimAmplifierNode  # noqa: E402
 
@@ -185,6 +187,24 @@ def test_bad_parameters_are_refused_with_the_field(ros):
     with pytest.raises(ParameterError) as info:
         CanMotorDriverNode(overrides(interface='socketcan', channel='vcan_does_not_exist'))
     assert info.value.field == 'interface'
+
+
+def test_joint_states_carry_every_nth_motor_loop_sample(ros):
+    # joint_state_rate_hz 100 of a 500 Hz loop: samples 5, 10, 15 ... go out, evenly spaced
+    driver = CanMotorDriverNode(overrides(auto_enable=False, joint_state_rate_hz=100.0))
+    sent = []
+    driver.states_pub = SimpleNamespace(publish=sent.append)
+    try:
+        for k in range(1, 16):
+            driver._publish_sample(JointSample(stamp=time.monotonic(), names=tuple(NAMES),
+                                               positions=(0.001 * k,) * 5,
+                                               velocities=(0.0,) * 5))
+        assert [round(m.position[0] / 0.001) for m in sent] == [5, 10, 15]
+    finally:
+        driver.destroy_node()
+    with pytest.raises(ParameterError) as info:
+        CanMotorDriverNode(overrides(joint_state_rate_hz=300.0))
+    assert info.value.field == 'joint_state_rate_hz' and 'use 250 Hz' in str(info.value)
 
 
 def test_executor_thread_gets_its_own_priority_below_the_motor_loop(ros):
