@@ -22,7 +22,11 @@ teleop:
     # auto: when haptic_sim shares teleop's process (container: teleoperation, the master
     # listed first) its samples come in-process and each cycle runs on its servo thread
     haptic_input: auto
-    command_rate_hz: 500.0      # set points at the motor loop's rate (IK at rate_hz)
+    # Set points at half the motor loop's rate (IK at rate_hz): the driver moves each one on
+    # by its feed-forward until the next (docs/ctr_hw_can.md), and each message costs
+    # both processes a publish or a take (issue 9's CPU budget). The watchdog (50 ms) allows
+    # 12 lost in a row.
+    command_rate_hz: 250.0
     final_setpoint_ack_timeout_s: 0.5   # shutdown: wait for the driver to have the last one
     hold_rate_hz: 100.0         # hold set points while the stylus stream is silent
     tracking_tolerance: 0.002   # m: measured tip this far from the goal is off the goal

@@ -1040,11 +1040,19 @@ class MotorDriver:
             return [self._hold(d, dt) for d in self.drives]
         self._targets_follow = True
         positions, feedforward = self._setpoints
+        # A set point is meant for the instant it arrived and holds until the next one (a
+        # client may send fewer than one per cycle: teleop sends 250 a second into the 500 Hz
+        # loop), so it moves on by its feed-forward for its age, inside the position limits.
+        age = max(0.0, now - self._command_time)
         # the sample is one cycle old; using the measured cycle time keeps the prediction
         # right when the loop runs slower than configured (a loaded machine)
         delay = loop_delay(dt, self.config.drive_lag_s)
-        return [velocity_command(d.joint, q, v, d.position, d.command, dt, delay, dt)
-                for d, q, v in zip(self.drives, positions, feedforward)]
+        commands = []
+        for drive, q, v in zip(self.drives, positions, feedforward):
+            q, v, _ = clip_setpoint(drive.joint, q + v * age, v)
+            commands.append(velocity_command(drive.joint, q, v, drive.position, drive.command,
+                                             dt, delay, dt))
+        return commands
 
     def _hold(self, drive: DriveChannel, dt: float) -> float:
         if drive.command != 0.0:

@@ -133,6 +133,25 @@ def test_step_reaches_target_in_expected_time_without_overshoot(rig):
         assert all(abs(q[j]) < 2 / JOINTS[j].counts_per_unit for _, q in log)
 
 
+def test_sparse_set_points_move_on_by_their_feed_forward(rig):
+    # A ramp at 0.5 rad/s whose set points come every 4th cycle (125 Hz into the 500 Hz
+    # loop): each set point moves on by its feed-forward for its age, so the joint follows the
+    # ramp itself. Followed as a constant between set points it lagged 3.0 mrad (measured).
+    start = rig.clock()
+    speed = 0.5
+    cycles = []
+    log = []
+
+    def feed(t):
+        if len(cycles) % 4 == 0:
+            rig.driver.set_command([speed * (t - start), 0, 0, 0, 0], [speed, 0, 0, 0, 0])
+        cycles.append(t)
+        log.append((t - start, rig.bank.true_positions()[0]))
+    rig.run(2.0, feed)
+    errors = [abs(q - speed * t) for t, q in log if t > 1.0]
+    assert max(errors) < 1e-4
+
+
 def test_joint_states_come_from_counts_at_the_sync_time(rig):
     rig.run(0.1, hold(rig, [0.1, 0, 0, 0, 0]))
     sync_time = rig.clock()
