@@ -129,7 +129,9 @@ class SimRobotNode(Node):
         real-time throttling (95 % of each second) it stalled other processes' loops.
         """
         lower, upper = joint_map.coordinate_bounds()
-        middle = np.where(np.isfinite(lower) & np.isfinite(upper), 0.5 * (lower + upper), 0.0)
+        finite = np.isfinite(lower) & np.isfinite(upper)
+        middle = np.zeros(len(lower))
+        middle[finite] = 0.5 * (lower[finite] + upper[finite])   # unbounded rotations: 0
         beta, alpha, _ = joint_map.to_mechanics(joint_map.coordinates_to_joints(middle))
         try:
             first = self.robot.mechanics.solve(beta, alpha)

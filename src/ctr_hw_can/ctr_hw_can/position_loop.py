@@ -9,7 +9,8 @@ The drives run in profile velocity mode, so position is closed in the driver:
 through the drive's velocity lag, so the error is taken at the predicted position
 ``q + v_prev * D`` with the loop delay D = 1.5 periods + drive lag (see
 :func:`loop_delay`); without it a 0.5 rad step overshoots by about 3.7 % on the
-simulated drives (docs/ctr_hw_can.md). The set point, meant for now, is extrapolated by
+simulated drives (docs/ctr_hw_can.md). The set point, meant for now (the driver has
+already moved the received one on by its feed-forward for its age), is extrapolated by
 its feed-forward to the same instant (D - T later than now: the sample is T old), so a
 joint tracking perfectly (v_prev = v_ff, q + v_ff T = q_set) has e = 0.
 
