@@ -81,17 +81,15 @@ smoke:
   # The loops' rates against their configured rates (at least min_fraction), averaged over
   # `windows` one-second diagnostics windows that begin after the smoke's own subscriptions to
   # the stack's topics have ended (a probe taking the 1 kHz stylus stream loads the machine).
-  # Enforced for the 1 kHz loops, the motor loop and the simulated tracker: one below 95 %
-  # fails the smoke. RLS updates are printed only (report_only): at the normal scheduler the
-  # estimator's process stalls now and then (session 8: 3 of 7 runs below 95 %, slowest
-  # seconds 24-95 Hz); at SCHED_FIFO 50 (ingest 55) RLS kept up with the tracker, but 3 of 19
-  # runs failed on the stylus, teleop and tracker rates instead (docs/architecture.md, "Open
-  # problems").
+  # Enforced for every loop: the 1 kHz loops, the motor loop, the simulated tracker and the
+  # RLS updates; one below 95 % fails the smoke. RLS was printed only (report_only) until
+  # session 10: the saturated machine starved the estimator's process now and then (session
+  # 8: 3 of 7 runs below 95 %); with the stack at 1.5 cores, twenty consecutive smokes kept
+  # 239.8-240.4 Hz (slowest second 238.6; docs/architecture.md, "Open problems").
   rates:
     enforce: true
     min_fraction: 0.95
     windows: 5
-    report_only: ['adaptive_estimator: updates']
     statuses: ['haptic_sim: stylus', 'teleop: loop', 'can_motor_driver: motor loop',
                'sim_robot: tracker', 'adaptive_estimator: updates']
   # No status of these nodes may be in error at the end (a faulted driver fails the smoke).
