@@ -152,6 +152,22 @@ def test_sparse_set_points_move_on_by_their_feed_forward(rig):
     assert max(errors) < 1e-4
 
 
+def test_a_set_point_moved_on_by_its_feed_forward_stays_inside_the_limits(rig):
+    # One set point 0.2 mm below outer_translation's upper limit (0.1 m), moving towards it
+    # at 15 mm/s, then silence: within the watchdog's 50 ms it would move on 0.75 mm. The
+    # moved set point is clipped to the limit (its feed-forward dropped), and the limit guard
+    # stops a joint at the limit besides: either keeps the joint inside.
+    limit = JOINTS[3].position_max
+    rig.run(3.0, lambda t: rig.driver.set_command([0, 0, 0, limit - 0.001, 0]))
+    rig.driver.set_command([0, 0, 0, limit - 0.0002, 0], [0, 0, 0, 0.015, 0])
+    peak = 0.0
+    for _ in range(100):
+        rig.run(rig.period_s)
+        peak = max(peak, rig.bank.true_positions()[3])
+    assert peak <= limit + 2 / JOINTS[3].counts_per_unit
+    assert rig.driver.watchdog_active
+
+
 def test_joint_states_come_from_counts_at_the_sync_time(rig):
     rig.run(0.1, hold(rig, [0.1, 0, 0, 0, 0]))
     sync_time = rig.clock()
