@@ -23,6 +23,9 @@ shape_estimator:
     drive_viscous_friction: [0.0]
     friction_file: ~/.ros/ctr_drive_friction.yaml
     moving_speed: 0.01             # rad/s
+    # While a joint passes through zero speed its friction is unknown (docs/seed000_shape_
+    # estimator.md): no estimate from those samples, for at most this long after it turned.
+    reversal_hold_s: 0.02
     # 5 mm, not the seed's 10: tube 3 is curved at 18/m, and 10 mm segments alone cost 0.19 mm
     # (median, max 0.34) against the true tip; 5 mm: 0.05 / 0.11 mm at the same solve time
     # (`python -m ctr_control.shape_estimator_bench --offline`)

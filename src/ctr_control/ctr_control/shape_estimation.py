@@ -48,7 +48,8 @@ from ctr_models.fast_model import FastModel, FastResult
 from ctr_models.joints import JointMap, seed002_joint_map
 from ctr_models.tubeset import TubeSet
 
-__all__ = ['TORQUE_SOURCES', 'EstimateHistory', 'ShapeEstimate', 'ShapeEstimator',
+__all__ = ['TORQUE_SOURCES', 'EstimateHistory', 'ReversalHold', 'ShapeEstimate',
+           'ShapeEstimator',
            'ShapeEstimateError', 'TorqueSourceError', 'base_torques_from_efforts',
            'base_torques_from_ft', 'check_torque_source', 'default_joint_map', 'joint_efforts',
            'joint_velocities', 'required_torques', 'tube_sections']
@@ -255,6 +256,41 @@ class ShapeEstimator:
         self.failures += 1
         self.last_failure = reason
         return ShapeEstimateError(reason)
+
+
+class ReversalHold:
+    """Which torque samples to leave out while a joint passes through zero speed.
+
+    Identified Coulomb friction, c sign(v), comes off a drive's effort only while its joint
+    turns faster than ``moving_speed`` (:func:`base_torques_from_efforts`). As a joint
+    reverses, the drive's friction follows the true velocity, while the measured one (a
+    difference of counts, half a motor period late) is still slower than ``moving_speed``:
+    the effort then carries c that nothing takes off, four times the simulated drives' noise
+    at c = 2 mN·m. A sample is held when a joint that turned faster than ``moving_speed``
+    less than ``hold_s`` ago is now slower (the shape barely changes while a joint is that
+    slow); a joint at rest for longer than ``hold_s`` is estimated again, its friction
+    unknown as before. ``hold_s`` 0 holds nothing.
+    """
+
+    def __init__(self, n_joints: int, moving_speed: float, hold_s: float):
+        self.moving_speed = float(moving_speed)
+        self.hold_s = float(hold_s)
+        self._last_moving = np.full(n_joints, -np.inf)
+        self.held = 0
+
+    def hold(self, velocities: np.ndarray | None, stamp: float) -> bool:
+        """Return whether the sample at ``stamp`` (s) with ``velocities`` is to be held."""
+        if velocities is None or self.hold_s <= 0.0:
+            return False
+        speed = np.abs(velocities)
+        moving = speed > self.moving_speed
+        self._last_moving[moving] = stamp
+        slowing = (~moving & np.isfinite(speed)
+                   & (stamp - self._last_moving < self.hold_s))
+        if slowing.any():
+            self.held += 1
+            return True
+        return False
 
 
 class EstimateHistory:

@@ -48,6 +48,7 @@ from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_control.shape_estimation import (
     TORQUE_SOURCES,
     EstimateHistory,
+    ReversalHold,
     ShapeEstimate,
     ShapeEstimateError,
     ShapeEstimator,
@@ -105,6 +106,10 @@ class ShapeEstimatorNode(Node):
                       "drive_viscous_friction ('': the parameters).", ),
         ParameterSpec('moving_speed', 0.01, 'joint_effort: a rotation joint turns (its friction '
                       'is known) above this speed (rad/s).', min=0.0),
+        ParameterSpec('reversal_hold_s', 0.0, 'joint_effort with friction: no estimate from a '
+                      'sample in which a joint slower than moving_speed turned faster less '
+                      'than this long ago (it reverses: its friction is unknown; s, 0: off).',
+                      min=0.0, max=1.0),
         ParameterSpec('shape_rate_hz', 20.0, 'Rate of /ctr/shape and the markers (Hz).',
                       min=0.1, max=1000.0),
         ParameterSpec('max_joint_age_s', 0.05, 'ft: joints older than this (by arrival) are '
@@ -153,6 +158,8 @@ class ShapeEstimatorNode(Node):
         self._min_solve_interval = max(
             0.0, 1.0 / self.params.max_rate_hz - 0.5 / self.params.rate_hz)
         self._last_shape = -np.inf
+        self._reversal = ReversalHold(len(self.rotation_names), p.moving_speed,
+                                      p.reversal_hold_s)
         self.estimates = 0
         self.skipped = 0
         self.dropped = 0
@@ -257,6 +264,8 @@ class ShapeEstimatorNode(Node):
         self.balance_residual = residual
         self._balance_window.append(abs(residual))
         self._torque_rx = self._joints_rx
+        if self._reversal.hold(velocities, stamp_seconds(msg.header.stamp)):
+            return
         self._solve(joints, torques, msg.header.stamp)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
@@ -363,6 +372,7 @@ class ShapeEstimatorNode(Node):
             values.update(balance_residual_nm=self.balance_residual,
                           balance_residual_max_in_window_nm=max(window) if window else 0.0,
                           friction_source=self.friction_source,
+                          held_at_reversals=self._reversal.held,
                           coulomb_friction_nm=self.friction.tolist(),
                           viscous_friction_nms_per_rad=self.viscous.tolist())
         statuses = [self._estimates_status(rate, values), self._tracker_status()]

@@ -11,6 +11,7 @@ from ctr_control.geometry import RigidTransform
 from ctr_control.messages import JointStateError
 from ctr_control.shape_estimation import (
     EstimateHistory,
+    ReversalHold,
     ShapeEstimateError,
     ShapeEstimator,
     TorqueSourceError,
@@ -175,3 +176,21 @@ def test_identified_friction_is_taken_off_while_the_joint_turns(truth_robot):
         assert err_fixed < 3e-4
         gains.append(err_raw - err_fixed)
     assert max(gains) > 3e-4          # friction cost that much somewhere before
+
+
+def test_reversal_hold_leaves_out_the_slow_samples_of_a_reversing_joint():
+    gate = ReversalHold(3, moving_speed=0.01, hold_s=0.02)
+    fast = np.array([0.5, 0.0, -0.3])       # tube 2 at rest from the start: never held for it
+    assert not gate.hold(fast, 0.000)
+    assert not gate.hold(np.array([0.2, 0.0, -0.3]), 0.004)
+    # tube 1 reverses: slower than moving_speed 4 ms after it was fast -> held
+    assert gate.hold(np.array([0.005, 0.0, -0.3]), 0.008)
+    assert gate.hold(np.array([-0.008, 0.0, -0.3]), 0.012)
+    # fast again in the other direction: its friction is known again
+    assert not gate.hold(np.array([-0.2, 0.0, -0.3]), 0.016)
+    # tube 3 comes to rest and stays: held for hold_s after it was last fast, then estimated
+    assert gate.hold(np.array([-0.2, 0.0, 0.0]), 0.020)
+    assert not gate.hold(np.array([-0.2, 0.0, 0.0]), 0.040)
+    assert gate.held == 3
+    assert not gate.hold(None, 0.05)                     # no velocities: nothing to judge
+    assert not ReversalHold(3, 0.01, 0.0).hold(np.array([0.0, 0.0, 0.0]), 0.0)
