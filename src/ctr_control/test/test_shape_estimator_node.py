@@ -67,7 +67,8 @@ class _Harness:
         self.probe.destroy_node()
 
     def handled(self):
-        return self.node.estimates + self.node.dropped + self.node.skipped
+        return (self.node.estimates + self.node.dropped + self.node.skipped
+                + self.node._reversal.held)
 
     def send(self, publisher, msg, spin):
         # Sensor-data QoS keeps only the newest sample: wait until each one is handled.
@@ -309,6 +310,29 @@ def test_friction_file_replaces_the_parameters_and_a_bad_reload_changes_nothing(
         h.executor.spin_until_future_complete(future, timeout_sec=10.0)
         assert not future.result().success and 'joint_names' in future.result().message
         np.testing.assert_array_equal(h.node.viscous, viscous)
+    finally:
+        h.close()
+
+
+def test_a_sample_of_a_reversing_joint_gives_no_estimate(rclpy_context, spin_until):
+    _, joint_map, msg = _turning_robot(0.002)
+    h = _Harness(rclpy_context, {'tubeset_file': str(TRUTH), 'drive_friction': [0.002],
+                                 'max_rate_hz': 10000.0, 'reversal_hold_s': 0.02})
+
+    def later(stamp_ns, tube2_velocity):
+        sample = _joint_state(joint_map.joint_names, msg.position, msg.effort, stamp_ns)
+        sample.velocity = [msg.velocity[0], tube2_velocity, *msg.velocity[2:]]
+        return sample
+    try:
+        assert spin_until(h.executor, lambda: h.joints.get_subscription_count() > 0)
+        h.send(h.joints, msg, spin_until)                     # every joint turning
+        assert h.node.estimates == 1
+        h.send(h.joints, later(10**9 + 4_000_000, 0.005), spin_until)   # tube 2 reversing
+        assert h.node.estimates == 1 and h.node._reversal.held == 1
+        h.send(h.joints, later(10**9 + 30_000_000, 0.0), spin_until)    # at rest for 30 ms
+        assert h.node.estimates == 2
+        estimates, _ = h.node._diagnostics()
+        assert _values(estimates)['held_at_reversals'] == '1'
     finally:
         h.close()
 
