@@ -49,10 +49,10 @@ from ctr_models.joints import JointMap, seed002_joint_map
 from ctr_models.tubeset import TubeSet
 
 __all__ = ['TORQUE_SOURCES', 'EstimateHistory', 'ReversalHold', 'ShapeEstimate',
-           'ShapeEstimator',
-           'ShapeEstimateError', 'TorqueSourceError', 'base_torques_from_efforts',
-           'base_torques_from_ft', 'check_torque_source', 'default_joint_map', 'joint_efforts',
-           'joint_velocities', 'required_torques', 'tube_sections']
+           'ShapeEstimateError', 'ShapeEstimator', 'TorqueSourceError',
+           'base_torques_from_efforts', 'base_torques_from_ft', 'check_torque_source',
+           'default_joint_map', 'joint_efforts', 'joint_velocities', 'required_torques',
+           'tube_sections']
 
 TORQUE_SOURCES = ('ft', 'joint_effort')
 

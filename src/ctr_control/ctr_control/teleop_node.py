@@ -5,7 +5,8 @@ stylus pose is kept), ``/ctr/joint_states`` (sensor_msgs/JointState from the dri
 engage from where the robot is) and ``/ctr/kinematic_model`` (ctr_interfaces/FourierModel,
 transient-local: the estimator's newest model). Publishes ``/ctr/joint_command``
 (sensor_msgs/JointState: position set points and velocity feed-forward, reliable, depth 1)
-at ``command_rate_hz`` (the motor loop's rate) while the IK runs every cycle. Services:
+at ``command_rate_hz`` (config: 250 Hz, half the motor loop's rate; the driver moves each
+set point on by its feed-forward until the next) while the IK runs every cycle. Services:
 ``~/engage`` (std_srvs/SetBool). ``~/joint_goal`` (sensor_msgs/JointState, positions by joint
 name): while such goals keep arriving (newer than ``joint_goal_timeout_s``) the loop moves the
 joints towards the newest one under the same velocity limits instead of following the master
@@ -128,7 +129,8 @@ class TeleopNode(Node):
                       "the driver to acknowledge the final zero-velocity set point.", min=0.0,
                       max=5.0),
         ParameterSpec('command_rate_hz', 500.0, 'Set points published per second at most '
-                      "(the motor loop's rate; the IK still runs every cycle).", min=10.0,
+                      "(at most the motor loop's rate: the driver moves each on by its "
+                      'feed-forward until the next; the IK still runs every cycle).', min=10.0,
                       max=5000.0),
         ParameterSpec('haptic_input', 'auto', "'auto' (in-process when the master's node "
                       "shares this process, else the topic) or 'topic'.",

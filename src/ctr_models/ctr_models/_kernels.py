@@ -715,23 +715,28 @@ def tube1_presence(kb):
 
 @njit(cache=True)
 def solve_one(beta, alpha, x0, sec_ends, sec_counts, sec_curv, bending, torsional, step, tol,
-              max_iterations, force, moment, loaded, jac0):
-    """Build the grid and solve one configuration (no recording).
+              max_iterations, force, moment, loaded, jac0, jac0_tube, record):
+    """Build the grid, shoot and integrate the solution of one configuration.
 
-    Returns (x, residual, iterations, status, evaluations, final full state, jacobian).
+    ``jac0`` (a warm start's shooting Jacobian) is reused only when it was built for the
+    same torque-carrying tube ``jac0_tube``: the reduced unknowns differ otherwise. Returns
+    (x, residual, iterations, status, evaluations, jacobian, torque_tube, tube_end, final
+    full state, s, recorded states); the last two hold every node with ``record``.
     """
     s_break, nsteps, ux, uy, kb, ratio, tube_end, tip = build_intervals(
         beta, sec_ends, sec_counts, sec_curv, bending, torsional, step)
     grid = (s_break, nsteps, ux, uy, kb, ratio, tube_end)
     present = tube1_presence(kb)
     torque_tube = torque_carrying_tube(tube_end, tip)
+    jac_start = jac0 if jac0_tube == torque_tube else np.empty((0, 0))
     x, res, its, status, evals, jac = newton_solve(
         x0, loaded, beta, alpha, torsional, grid, present, force, moment, torque_tube, tol,
-        max_iterations, jac0)
-    y, _, _ = integrate_solution(x, loaded, beta, alpha, torsional, grid, present, force, False)
-    if not loaded:
-        res = max(res, end_residual(y, n_tubes=beta.shape[0]))
-    return x, res, its, status, evals, y, jac
+        max_iterations, jac_start)
+    y, out_s, out_y = integrate_solution(x, loaded, beta, alpha, torsional, grid, present,
+                                         force, record)
+    if not loaded:      # the eliminated tube's end condition, checked on the full pass
+        res = max(res, end_residual(y, beta.shape[0]))
+    return x, res, its, status, evals, jac, torque_tube, tube_end, y, out_s, out_y
 
 
 @njit(cache=True)
@@ -784,27 +789,14 @@ def solve_recorded(beta, alpha, x0, sec_ends, sec_counts, sec_curv, bending, tor
     """One configuration from grid to recorded solution, in one compiled call.
 
     What ``MechanicsModel.solve`` needs, without a Python round trip per stage (each numba
-    dispatch unboxes its arrays and tuples again: about a fifth of a warm solve). ``jac0``
-    is reused only when it was built for the same torque-carrying tube ``jac0_tube`` (the
-    reduced unknowns differ otherwise). Returns (x, residual, iterations, status,
-    evaluations, jacobian, torque_tube, tube_end, s, positions (N, 3), rotations (N, 3, 3),
-    torsion (n, N), twist (n, N), tip_material_rotation (3, 3)); torsion and twist are NaN
-    beyond each tube's distal end.
+    dispatch unboxes its arrays and tuples again: about a fifth of a warm solve). Returns
+    (x, residual, iterations, status, evaluations, jacobian, torque_tube, tube_end, s,
+    positions (N, 3), rotations (N, 3, 3), torsion (n, N), twist (n, N),
+    tip_material_rotation (3, 3)); torsion and twist are NaN beyond each tube's distal end.
     """
-    n = beta.shape[0]
-    s_break, nsteps, ux, uy, kb, ratio, tube_end, tip = build_intervals(
-        beta, sec_ends, sec_counts, sec_curv, bending, torsional, step)
-    grid = (s_break, nsteps, ux, uy, kb, ratio, tube_end)
-    present = tube1_presence(kb)
-    torque_tube = torque_carrying_tube(tube_end, tip)
-    jac_start = jac0 if jac0_tube == torque_tube else np.empty((0, 0))
-    x, res, its, status, evals, jac = newton_solve(
-        x0, loaded, beta, alpha, torsional, grid, present, force, moment, torque_tube, tol,
-        max_iterations, jac_start)
-    y, out_s, out_y = integrate_solution(x, loaded, beta, alpha, torsional, grid, present,
-                                         force, True)
-    if not loaded:      # the eliminated tube's end condition, checked on the full pass
-        res = max(res, end_residual(y, n))
+    x, res, its, status, evals, jac, torque_tube, tube_end, _, out_s, out_y = solve_one(
+        beta, alpha, x0, sec_ends, sec_counts, sec_curv, bending, torsional, step, tol,
+        max_iterations, force, moment, loaded, jac0, jac0_tube, True)
     positions, rotations, torsion, twist, material = recorded_outputs(out_s, out_y, tube_end)
     return (x, res, its, status, evals, jac, torque_tube, tube_end, out_s, positions,
             rotations, torsion, twist, material)
@@ -849,22 +841,24 @@ def solve_batch_unloaded(betas, alphas, sec_ends, sec_counts, sec_curv, bending,
     for c in prange(chunks):
         x_prev = np.zeros(n)
         jac_prev = np.empty((0, 0))
+        tube_prev = -1
         have_prev = False
         for k in range(c * size, min(count, (c + 1) * size)):
-            x, res, its, status, _, y, jac = solve_one(
+            x, res, its, status, _, jac, tube, _, y, _, _ = solve_one(
                 betas[k], alphas[k], x_prev if have_prev else np.zeros(n), sec_ends,
                 sec_counts, sec_curv, bending, torsional, step, tol, max_iterations, zero,
-                zero, False, jac_prev if have_prev else np.empty((0, 0)))
+                zero, False, jac_prev, tube_prev if have_prev else -1, False)
             if status != STATUS_CONVERGED and have_prev:
-                x, res, its2, status, _, y, jac = solve_one(
+                x, res, its2, status, _, jac, tube, _, y, _, _ = solve_one(
                     betas[k], alphas[k], np.zeros(n), sec_ends, sec_counts, sec_curv,
                     bending, torsional, step, tol, max_iterations, zero, zero, False,
-                    np.empty((0, 0)))
+                    jac_prev, -1, False)
                 its += its2
             have_prev = status == STATUS_CONVERGED and size > 1
             if have_prev:
                 x_prev = x
                 jac_prev = jac
+                tube_prev = tube
             for j in range(3):
                 tip_positions[k, j] = y[j]
                 for col in range(3):
