@@ -53,6 +53,7 @@ from ctr_hw_can.position_loop import (
     ramp_to_zero,
     velocity_command,
 )
+from ctr_hw_can.wall_clock import WallClockMap
 
 # SocketCAN error-frame classes (linux/can/error.h), found in the error frame's identifier.
 CAN_ERROR_CLASSES = {
@@ -234,6 +235,7 @@ class MotorDriver:
         self.bus_load = self.check_bus_load(config)
         self.bus = bus
         self.clock = clock
+        self._wall_map = WallClockMap(clock)      # echo stamps onto this clock
         self._window = max(3, math.ceil(5 * config.drive_lag_s / config.period_s) + 3)
         self.drives = [DriveChannel(j, j.counts_per_unit, d,
                                     commands=collections.deque(maxlen=1024))
@@ -709,8 +711,11 @@ class MotorDriver:
         A bus opened with ``receive_own_messages`` echoes each frame with its send time
         (SocketCAN: the kernel's, at transmission; python-can's virtual bus: the send
         call's, which is also what its simulated drives sample at). The echo's wall time is
-        moved onto this driver's clock and kept only if it lies between the pre-send stamp
-        and now (so a lost echo, or a clock that is not the wall's, changes nothing).
+        moved onto this driver's clock by an offset measured from adjacent reads of both
+        clocks (:class:`~ctr_hw_can.wall_clock.WallClockMap`: reading them here, a wait
+        between the two reads shifted the stamp by the wait) and kept only if it lies
+        between the pre-send stamp and now (so a lost echo, or a clock that is not the
+        wall's, changes nothing).
         """
         self._syncs_echoed += 1
         behind = self._syncs_sent - self._syncs_echoed
@@ -718,7 +723,7 @@ class MotorDriver:
             self._syncs_echoed = self._syncs_sent          # lost echoes: realign
             return
         now = self.clock()
-        stamp = now - (time.time() - wall_time)
+        stamp = self._wall_map.to_clock(wall_time, now)
         index = len(self._sync_times) - 1 - behind
         presend = self._sync_times[index]
         if presend - 1e-4 <= stamp <= now:

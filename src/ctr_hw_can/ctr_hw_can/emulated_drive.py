@@ -21,6 +21,7 @@ import time
 import canopen
 
 from ctr_hw_can import cia402 as co
+from ctr_hw_can.wall_clock import WallClockMap
 
 _CODES = {(8, False): 'B', (8, True): 'b', (16, False): 'H', (16, True): 'h',
           (32, False): 'I', (32, True): 'i'}
@@ -51,6 +52,7 @@ class EmulatedDrive:
         self._sampled: float | None = None      # position at the last SYNC, counts
         self._lock = threading.RLock()
         self._last = time.monotonic()
+        self._wall_map = WallClockMap()           # SYNC send times onto time.monotonic
         self._next_event = [math.inf, math.inf]
         self._tick_s = tick_s
         self.network.subscribe(0x000, self._on_nmt)
@@ -180,7 +182,8 @@ class EmulatedDrive:
             self._advance(now)
             # the position is sampled at the SYNC's arrival on the wire (the frame's send
             # time), not when the notifier thread got to it: move it back along the velocity
-            late = min(max(time.time() - timestamp, 0.0), 0.05) if timestamp else 0.0
+            late = (min(max(now - self._wall_map.to_clock(timestamp, now), 0.0), 0.05)
+                    if timestamp else 0.0)
             self._sampled = self.position - self.velocity * late
             if self._pending is not None:
                 data, self._pending = self._pending, None

@@ -48,6 +48,7 @@ from ctr_hw_can import cia402 as co
 from ctr_hw_can import codec
 from ctr_hw_can.config import AmplifierDynamics, JointConfig, default_eds_path
 from ctr_hw_can.object_dictionary import Entry, ObjectStore, SdoAbort, SdoServer
+from ctr_hw_can.wall_clock import WallClockMap
 
 DEVICE_TYPE_CIA402_SERVO = 0x00020192
 SUBSTEP_S = 0.00025
@@ -683,6 +684,7 @@ class SimulatedAmplifierBank:
         self._by_node = {a.node_id: a for a in self.amplifiers}
         self.decoder = codec.FrameDecoder(self._by_node, role='device')
         self.clock = clock
+        self._wall_map = WallClockMap(clock)      # frames' send times onto this clock
         self.ignored_frames = 0           # frames for other nodes, or malformed
         self.frames_sent = 0
         self._thread: threading.Thread | None = None
@@ -819,11 +821,15 @@ class SimulatedAmplifierBank:
 
         A drive acts at a frame's arrival on the wire (it samples at the SYNC): the frame's
         send time (python-can stamps it with time.time()), not the moment this thread got to
-        it, counts for the frame and for what is due; at most 1 s back.
+        it, counts for the frame and for what is due; at most 1 s back. The send time is
+        moved onto the bank's clock by a measured offset (:class:`WallClockMap`), not by
+        reading both clocks here: a wait between those reads (this thread waiting for the
+        GIL on a loaded machine) sampled every drive early by the wait, and the driver
+        measured all joints too fast together.
         """
         now = self.clock()
         if msg.timestamp:
-            now = min(now, max(now - (time.time() - msg.timestamp), now - 1.0))
+            now = min(now, max(self._wall_map.to_clock(msg.timestamp, now), now - 1.0))
         return now
 
     def _recv_waiting(self) -> can.Message | None:

@@ -209,3 +209,118 @@ def test_syncs_stamped_by_their_echo_survive_a_preempted_send():
     faults, delayed, corrections = _moving_with_delayed_syncs(receive_own_messages=True)
     assert delayed >= 10 and not any('runaway' in f for f in faults), faults
     assert max(corrections) >= 0.005          # the delayed SYNCs were re-stamped
+
+
+class LateWallClock:
+    """The ``time`` module, but every ``every``-th ``time()`` waits ``wait_s`` before it reads.
+
+    A thread that reads ``time.monotonic()`` and then ``time.time()`` can wait between the
+    two (for the GIL, or preempted) on a loaded machine; this models that wait.
+    """
+
+    def __init__(self, wait_s: float, every: int):
+        self.wait_s, self.every = wait_s, every
+        self.calls = 0
+        self.waits = 0
+
+    def __getattr__(self, name):
+        return getattr(time, name)
+
+    def time(self) -> float:
+        self.calls += 1
+        if self.calls % self.every == 0:
+            time.sleep(self.wait_s)
+            self.waits += 1
+        return time.time()
+
+
+def test_a_late_wall_clock_read_does_not_fault_the_moving_drives(monkeypatch):
+    # Frames carry wall-clock stamps; the driver (SYNC echo) and the simulated drives (SYNC
+    # arrival) move them onto the monotonic clock. Read as clock() - (time.time() - stamp),
+    # a 2.5 ms wait between the two reads samples the drives (or stamps the SYNC) 2.5 ms
+    # off in a 4 ms interval: the measured velocity of all joints is then 1.6 times the
+    # commanded one, and the runaway check faults every drive at once (measured: this test
+    # fails so with the code before WallClockMap). With the offset measured from adjacent
+    # reads, the same waits change no stamp.
+    from ctr_hw_can import driver as driver_module
+    from ctr_hw_can import sim_amplifier, wall_clock
+    late = LateWallClock(wait_s=0.003, every=5)
+    for module in (driver_module, sim_amplifier, wall_clock):
+        monkeypatch.setattr(module, 'time', late)
+    config = DriverConfig(joints=JOINTS, channel=unique_channel(), motor_loop_rate_hz=250.0,
+                          **{**RELAXED, 'runaway_window_s': 0.02})   # the robot's window
+    driver_bus = can.Bus(interface='virtual', channel=config.channel,
+                         receive_own_messages=True)                   # as the node opens it
+    sim_bus = can.Bus(interface='virtual', channel=config.channel)
+    bank = SimulatedAmplifierBank.for_joints(sim_bus, config.joints,
+                                             seed002_dynamics(config.joints),
+                                             sync_timeout_s=0.0)
+    driver = MotorDriver(config, driver_bus)
+    runner = MotorLoopRunner(driver)
+    bank.power_on()
+    bank.start()
+    runner.start()
+    try:
+        assert driver.configure()[0], driver.startup_error
+        driver.start()
+        assert wait_for(lambda: driver.phase is Phase.RUNNING, 5.0), driver.startup_error
+        assert driver.enable()[0]
+        assert wait_for(lambda: driver.all_enabled, 2.0)
+        speeds = [j.velocity_max * 0.3 for j in config.joints]
+        syncs_before = driver.counters.cycles
+        start = time.monotonic()
+        while time.monotonic() - start < 2.0 and not driver.faults:
+            t = time.monotonic() - start
+            driver.set_command([v * t for v in speeds], speeds)
+            time.sleep(0.002)
+        moved = driver.counters.cycles - syncs_before
+        assert not driver.faults, [f.text() for f in driver.faults]
+        assert moved >= 100                       # it did run (>= 0.4 s of 250 Hz cycles)
+        assert list(driver.sync_echo_corrections)  # the echo stamps were in use
+    finally:
+        runner.stop()
+        bank.stop()
+        driver_bus.shutdown()
+        sim_bus.shutdown()
+
+
+class FakeClocks:
+    """A monotonic and a wall clock 990 s apart; a wall read can wait ``waits.pop(0)``."""
+
+    def __init__(self):
+        self.t = 10.0
+        self.waits: list[float] = []
+
+    def clock(self) -> float:
+        self.t += 1e-6                            # each read takes a microsecond
+        return self.t
+
+    def wall(self) -> float:
+        self.t += 1e-6 + (self.waits.pop(0) if self.waits else 0.0)
+        return self.t + 990.0
+
+
+def test_wall_clock_map_discards_a_late_read():
+    from ctr_hw_can.wall_clock import WallClockMap
+    clocks = FakeClocks()
+    m = WallClockMap(clock=clocks.clock, wall=clocks.wall, refresh_s=1.0,
+                     max_read_gap_s=50e-6)
+    assert m.offset == pytest.approx(990.0, abs=2e-6)
+    # a stamp sent 1 ms ago, mapped by reading both clocks now (the old way) with a 3 ms
+    # wait between the reads, is 3 ms off; the map, refreshed now, discards that pair
+    clocks.t = 12.0
+    stamp = clocks.t - 0.001 + 990.0
+    clocks.waits = [0.003]
+    now = clocks.clock()
+    mapped = m.to_clock(stamp, now)
+    assert m.rejected_reads == 1                   # the late pair, then a close one
+    assert mapped == pytest.approx(12.0 - 0.001, abs=5e-6)
+    # every pair late: the previous offset stays, and no retry until refresh_s later
+    clocks.t = 14.0
+    clocks.waits = [0.003] * 20
+    assert m.to_clock(stamp + 2.0, clocks.clock()) == pytest.approx(13.999, abs=5e-6)
+    assert m.rejected_reads == 21 and len(clocks.waits) == 0
+    assert m.to_clock(stamp + 2.0, clocks.clock()) == pytest.approx(13.999, abs=5e-6)
+    assert m.rejected_reads == 21
+    with pytest.raises(ValueError, match='refresh_s'):
+        WallClockMap(refresh_s=0.0)

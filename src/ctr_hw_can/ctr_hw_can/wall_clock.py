@@ -1,0 +1,73 @@
+"""Frame timestamps (wall clock) moved onto a monotonic clock, immune to a late read.
+
+CAN frames carry wall-clock times: SocketCAN stamps a frame with the kernel's
+CLOCK_REALTIME, python-can's virtual bus with ``time.time()`` at the send. The driver and
+the simulated drives run on a monotonic clock, so each stamp must be moved onto it. Reading
+both clocks at the moment of use, ``clock() - (time.time() - stamp)``, is wrong by however
+long the thread waited between the two reads: on a loaded machine a Python thread can wait
+for the GIL (or be preempted) there for a millisecond or more, and a sample instant off by
+a millisecond in a 2 ms SYNC interval makes a measured velocity 1.5 times the real one,
+enough for the driver's runaway check to fault every drive at once
+(docs/architecture.md, "Open problems", session 11).
+
+:class:`WallClockMap` therefore keeps the offset between the two clocks, measured only from
+reads that bracket each other closely (monotonic, wall, monotonic within
+``max_read_gap_s``), and refreshes it every ``refresh_s`` to follow a slewing wall clock; a
+late read is discarded, not used. A stepped wall clock (a time jump) maps wrongly until the
+next refresh; the callers' own plausibility guards still apply.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+import time
+
+__all__ = ['WallClockMap']
+
+
+class WallClockMap:
+    """Map wall-clock stamps onto ``clock`` with an offset measured from adjacent reads."""
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic,
+                 wall: Callable[[], float] | None = None, refresh_s: float = 1.0,
+                 max_read_gap_s: float = 50e-6, attempts: int = 20):
+        if not refresh_s > 0 or not max_read_gap_s > 0 or attempts < 1:
+            raise ValueError('WallClockMap: refresh_s and max_read_gap_s must be > 0, '
+                             f'attempts >= 1 (got {refresh_s}, {max_read_gap_s}, {attempts})')
+        self._clock = clock
+        self._wall = wall if wall is not None else time.time   # looked up now (tests patch it)
+        self.refresh_s, self.max_read_gap_s, self.attempts = refresh_s, max_read_gap_s, attempts
+        self.offset = 0.0                     # wall - clock
+        self.measured_at = -float('inf')      # clock time of the offset in use
+        self.rejected_reads = 0               # read pairs discarded as too far apart
+        self.refresh(force=True)
+
+    def refresh(self, force: bool = False) -> bool:
+        """Measure the offset again; return True if a read pair was close enough.
+
+        ``force`` (construction) keeps the closest of ``attempts`` pairs even when none is
+        within ``max_read_gap_s``, so that a map always exists; later refreshes that find
+        no close pair keep the previous offset.
+        """
+        best = None
+        for _ in range(self.attempts):
+            before = self._clock()
+            wall = self._wall()
+            after = self._clock()
+            gap = after - before
+            if gap <= self.max_read_gap_s:
+                best = (gap, wall - 0.5 * (before + after), after)
+                break
+            self.rejected_reads += 1
+            if force and (best is None or gap < best[0]):
+                best = (gap, wall - 0.5 * (before + after), after)
+        if best is None:
+            self.measured_at = self._clock()  # try again after refresh_s, not every call
+            return False
+        _, self.offset, self.measured_at = best
+        return best[0] <= self.max_read_gap_s
+
+    def to_clock(self, wall_time: float, now: float) -> float:
+        """Return ``wall_time`` on the monotonic clock; ``now`` is that clock's time now."""
+        if now - self.measured_at >= self.refresh_s:
+            self.refresh()
+        return wall_time - self.offset
