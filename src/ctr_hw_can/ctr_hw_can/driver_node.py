@@ -381,8 +381,25 @@ class CanMotorDriverNode(LifecycleNode):
                                       throttle_duration_sec=1.0)
 
     def _ros_stamp(self, monotonic_time: float):
-        age = max(0.0, time.monotonic() - monotonic_time)
-        return (self.get_clock().now() - Duration(nanoseconds=int(age * 1e9))).to_msg()
+        """Return the ROS time of a driver-clock instant (a SYNC) as a stamp.
+
+        The ROS clock's read is bracketed by two monotonic reads, and a pair more than
+        50 us apart is read again (up to three times, the closest kept): read one after
+        the other, a wait between the reads (the GIL, a preemption) moved the stamp by the
+        wait (ctr_hw_can.wall_clock has the same for the CAN frames' stamps).
+        """
+        best = None
+        for _ in range(3):
+            before = time.monotonic()
+            ros_now = self.get_clock().now()
+            after = time.monotonic()
+            if best is None or after - before < best[0]:
+                best = (after - before, ros_now, 0.5 * (before + after))
+            if after - before <= 50e-6:
+                break
+        _, ros_now, read_at = best
+        age = max(0.0, read_at - monotonic_time)
+        return (ros_now - Duration(nanoseconds=int(age * 1e9))).to_msg()
 
     def _publish_sample(self, sample: JointSample) -> None:
         """Publish every n-th sample as /ctr/joint_states (on the motor-loop thread)."""
