@@ -66,6 +66,10 @@ CAN_ERR_BUSOFF = 0x040
 LATENCY_SAMPLES = 20_000
 MAX_DT_PERIODS = 10.0     # cycle time used by ramps and prediction is capped at 10 periods
 STILL_FRACTION = 0.01      # a joint below 1 % of its velocity limit counts as stopped
+# A pause of the driver's own loop longer than this fraction of the heartbeat timeout defers
+# the heartbeat judgement for STALL_GRACE_PERIODS cycles (see MotorDriver._note_stall).
+STALL_FRACTION_OF_HEARTBEAT_TIMEOUT = 0.25
+STALL_GRACE_PERIODS = 10
 BUS_DRIVE = 'bus'
 
 
@@ -188,6 +192,7 @@ class DriverCounters:
     commands_rejected: int = 0
     watchdog_trips: int = 0
     cycles: int = 0
+    loop_stalls: int = 0          # pauses of the driver's own loop that deferred supervision
 
 
 @dataclass(frozen=True)
@@ -272,6 +277,8 @@ class MotorDriver:
         self._command_seq = 0
         self._sent_seq = 0
         self._last_step = None
+        self._stall_grace_until = -math.inf   # heartbeats are not judged before this
+        self.longest_stall_s = 0.0
         self._last_sync = None
         self._syncs_sent = 0
         self._sync_times: collections.deque[float] = collections.deque(maxlen=1024)
@@ -606,9 +613,11 @@ class MotorDriver:
         """Run one motor cycle; return the joint sample read in it (None before feedback)."""
         with self._lock:
             now = self.clock()
-            dt = self.config.period_s if self._last_step is None else min(
-                max(now - self._last_step, 0.0), MAX_DT_PERIODS * self.config.period_s)
+            gap = self.config.period_s if self._last_step is None else max(
+                now - self._last_step, 0.0)
+            dt = min(gap, MAX_DT_PERIODS * self.config.period_s)
             self._last_step = now
+            self._note_stall(gap, now)
             self.counters.cycles += 1
             if self.phase in (Phase.IDLE, Phase.STOPPED):
                 self._receive_all(now)
@@ -626,6 +635,31 @@ class MotorDriver:
                 self.latest_sample = self._sample()
                 return self.latest_sample
             return None
+
+    def _note_stall(self, gap: float, now: float) -> None:
+        """Defer the heartbeat judgement briefly after a long pause of this loop.
+
+        A drive's heartbeat is judged by how long the driver has not heard it. When the
+        driver's own loop paused for a good part of the heartbeat timeout (its process
+        stalled: measured 0.35 s while the stack's other processes exited, and while a
+        subscriber joined over Fast DDS's shared memory), the first cycle after it would
+        fault every drive before any of them had a chance to be heard: with simulated drives
+        in the driver's process, which stalled with it, heartbeat_lost on all of them at
+        once. A pause longer than a quarter of ``heartbeat_timeout_s`` therefore defers the
+        heartbeat judgement by ``STALL_GRACE_PERIODS`` cycles (20 ms at 500 Hz); a drive
+        still silent then faults as before. Only such long pauses defer it, so stalls
+        shorter than the grace cannot keep the check off, and feedback (unanswered SYNCs)
+        is judged as always: no SYNC went out during the pause.
+        """
+        if gap <= STALL_FRACTION_OF_HEARTBEAT_TIMEOUT * self.config.heartbeat_timeout_s:
+            return
+        self._stall_grace_until = now + STALL_GRACE_PERIODS * self.config.period_s
+        self.counters.loop_stalls += 1
+        self.longest_stall_s = max(self.longest_stall_s, gap)
+        if self.phase is Phase.RUNNING:
+            self._event('warn', f'motor loop paused {gap:.3f} s (its process stalled): '
+                        'heartbeat supervision deferred for '
+                        f'{STALL_GRACE_PERIODS * self.config.period_s:.3f} s')
 
     def _master_heartbeat(self, now: float) -> None:
         period = self.config.master_heartbeat_period_s
@@ -857,7 +891,8 @@ class MotorDriver:
             if not drive.started:
                 continue
             heard = drive.last_heartbeat if drive.last_heartbeat is not None else -math.inf
-            if now - max(heard, drive.started_at) > cfg.heartbeat_timeout_s:
+            if (now - max(heard, drive.started_at) > cfg.heartbeat_timeout_s
+                    and now >= self._stall_grace_until):
                 age = 'never' if drive.last_heartbeat is None else f'{now - heard:.3f} s ago'
                 self._fault(drive, 'heartbeat_lost', f'no heartbeat within '
                             f'{cfg.heartbeat_timeout_s:g} s (last {age})', now)

@@ -523,6 +523,7 @@ class CanMotorDriverNode(LifecycleNode):
                   'estop_latched': status.estop_latched,
                   'watchdog_active': status.watchdog_active,
                   'watchdog_trips': status.counters.watchdog_trips,
+                  'loop_stalls': status.counters.loop_stalls,
                   'setpoints_clipped': status.counters.setpoints_clipped,
                   'commands_rejected': status.counters.commands_rejected,
                   'commands_ignored_not_active': self.commands_ignored,

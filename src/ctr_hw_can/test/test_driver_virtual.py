@@ -9,7 +9,7 @@ from ctr_hw_can import cia402 as co
 from ctr_hw_can import codec
 from ctr_hw_can.busload import BusLoadError
 from ctr_hw_can.config import DriverConfig, seed002_joints
-from ctr_hw_can.driver import CommandError, MotorDriver, Phase
+from ctr_hw_can.driver import STALL_GRACE_PERIODS, CommandError, MotorDriver, Phase
 from ctr_hw_can.virtual_rig import VirtualRig
 
 JOINTS = seed002_joints()
@@ -457,3 +457,26 @@ def test_stop_now_quick_stops_without_the_loop(rig):
     assert states(rig) == [co.DriveState.QUICK_STOP_ACTIVE] * 5
     assert all(a.nmt is co.NmtState.PRE_OPERATIONAL for a in rig.bank.amplifiers)
     assert rig.driver.stopped
+
+
+def test_a_pause_of_the_drivers_own_loop_is_not_taken_for_silent_drives(rig):
+    # the driver's whole process stalls for longer than the heartbeat timeout, simulated
+    # drives included: the first cycle after it must not fault every drive on heartbeat_lost
+    # before they were heard (before the grace it did: the same steps faulted all five)
+    target = [0.5, 0, 0, 0.01, 0]
+    rig.run(0.2, hold(rig, target))
+    rig.clock.advance(CONFIG.heartbeat_timeout_s + 0.05)
+    rig.run(0.1, hold(rig, target))
+    assert not rig.driver.faults, [f.text() for f in rig.driver.faults]
+    assert rig.driver.counters.loop_stalls == 1
+    assert rig.driver.longest_stall_s >= CONFIG.heartbeat_timeout_s
+    assert any('motor loop paused' in text for _, level, text in rig.driver.events
+               if level == 'warn')
+    # a drive that really went silent still faults, at most the grace after the pause
+    rig.bank.amplifier(2).drop_heartbeat()
+    rig.clock.advance(CONFIG.heartbeat_timeout_s + 0.05)
+    resumed = rig.clock()
+    assert rig.run_until(lambda: rig.driver.faults, 1.0)
+    assert fault_kinds(rig) == [('tube2_rotation', 'heartbeat_lost')]
+    assert rig.clock() - resumed <= STALL_GRACE_PERIODS * CONFIG.period_s + 2 * CONFIG.period_s
+    assert rig.driver.counters.loop_stalls == 2        # the regular cycles counted none
