@@ -190,7 +190,8 @@ class DriverCounters:
     error_frames: int = 0
     setpoints_clipped: int = 0
     commands_rejected: int = 0
-    watchdog_trips: int = 0
+    watchdog_trips: int = 0       # set points stopped while the last one asked for motion
+    streams_ended_with_stop: int = 0  # set points stopped after a zero-velocity one
     cycles: int = 0
     loop_stalls: int = 0          # pauses of the driver's own loop that deferred supervision
 
@@ -1065,7 +1066,16 @@ class MotorDriver:
         stale = now - self._command_time > self.config.command_timeout_s
         if stale and not self.watchdog_active:
             self.watchdog_active = True
-            if self._setpoints is not None:
+            if self._setpoints is not None and self._stop_setpoint():
+                # the stream ended with a stop (zero feed-forward: teleop's final set point,
+                # or its hold): the watchdog holds the joints where the ramp ends, near
+                # that set point; motion was asked to end, not cut off
+                self.counters.streams_ended_with_stop += 1
+                fastest = max(abs(d.velocity) / d.joint.velocity_max for d in self.drives)
+                self._event('info', f'set points ended with a stop set point (none for '
+                            f'{now - self._command_time:.3f} s, the last with zero velocity; '
+                            f'fastest joint at {100 * fastest:.0f} % of its limit): holding')
+            elif self._setpoints is not None:
                 self.counters.watchdog_trips += 1
                 self._event('warn', f'command watchdog: no set point for '
                             f'{now - self._command_time:.3f} s '
@@ -1093,6 +1103,10 @@ class MotorDriver:
             commands.append(velocity_command(drive.joint, q, v, drive.position, drive.command,
                                              dt, delay, dt))
         return commands
+
+    def _stop_setpoint(self) -> bool:
+        """Tell whether the last set point asked for no motion (zero feed-forward)."""
+        return all(v == 0.0 for v in self._setpoints[1])
 
     def _hold(self, drive: DriveChannel, dt: float) -> float:
         if drive.command != 0.0:

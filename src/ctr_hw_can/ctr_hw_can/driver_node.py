@@ -524,6 +524,7 @@ class CanMotorDriverNode(LifecycleNode):
                   'watchdog_active': status.watchdog_active,
                   'watchdog_trips': status.counters.watchdog_trips,
                   'loop_stalls': status.counters.loop_stalls,
+                  'streams_ended_with_stop': status.counters.streams_ended_with_stop,
                   'setpoints_clipped': status.counters.setpoints_clipped,
                   'commands_rejected': status.counters.commands_rejected,
                   'commands_ignored_not_active': self.commands_ignored,

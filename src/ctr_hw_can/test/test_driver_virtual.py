@@ -480,3 +480,35 @@ def test_a_pause_of_the_drivers_own_loop_is_not_taken_for_silent_drives(rig):
     assert fault_kinds(rig) == [('tube2_rotation', 'heartbeat_lost')]
     assert rig.clock() - resumed <= STALL_GRACE_PERIODS * CONFIG.period_s + 2 * CONFIG.period_s
     assert rig.driver.counters.loop_stalls == 2        # the regular cycles counted none
+
+
+def test_set_points_that_end_with_a_stop_are_held_without_a_watchdog_trip(rig):
+    # teleop's last set point at every stop: zero velocity. The watchdog then holds the
+    # joints, but the motion was asked to end, not cut off: an INFO event, not a trip (a
+    # WARN at every normal stop teaches an operator to ignore the trips that matter)
+    target = [0.3, 0, 0, 0.005, 0]
+    rig.run(1.0, hold(rig, target, [0.0] * 5))              # reach it and stand there
+    rig.driver.drain_events()
+    rig.run(0.2, None)                                       # the stream ends
+    assert rig.driver.watchdog_active
+    assert rig.driver.counters.watchdog_trips == 0
+    assert rig.driver.counters.streams_ended_with_stop == 1
+    events = rig.driver.drain_events()
+    assert any(level == 'info' and 'ended with a stop set point' in text
+               for _, level, text in events)
+    assert not any('command watchdog' in text for _, _, text in events)
+    assert rig.bank.true_positions()[0] == pytest.approx(0.3, abs=1e-3)   # held there
+    # moving, then one stop set point where the joint is: held near it, no trip
+    move_at_constant_speed(rig, 0, 0.5, 0.3)
+    q_stop = rig.bank.true_positions()[0]
+    rig.driver.set_command([q_stop, 0, 0, 0, 0], [0.0] * 5)
+    rig.run(0.5, None)
+    assert rig.driver.counters.watchdog_trips == 0
+    assert rig.driver.counters.streams_ended_with_stop == 2
+    assert rig.bank.true_positions()[0] == pytest.approx(q_stop, abs=0.02)
+    # a stream that ends while its set points ask for motion is a trip, as before
+    move_at_constant_speed(rig, 0, 0.5, 0.3)
+    rig.run(0.2, None)
+    assert rig.driver.counters.watchdog_trips == 1
+    assert any(level == 'warn' and 'command watchdog' in text
+               for _, level, text in rig.driver.drain_events())
