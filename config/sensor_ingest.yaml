@@ -19,9 +19,13 @@ sensor_ingest:
     # set; '' keeps the parameters (the shipped simulated tracker is the identity).
     registration_file: ''
     # Real-time settings of the executor thread, which registers and filters each tracker
-    # sample (the 240 Hz chain of seed 002; docs/architecture.md, "Real-time settings"): below the simulated
-    # tracker (60), above the normally scheduled rest. SCHED_FIFO priority (0: normal
-    # scheduler), CPUs ([-1]: all), mlockall; refused settings are one WARN each at start.
+    # sample (the 240 Hz chain of seed 002; docs/architecture.md, "Real-time settings"):
+    # the normal scheduler. SCHED_FIFO here (tried at 55 / 50 for ingest / estimator, below the simulated
+    # tracker's 60, in sessions 9 and 11) let the chain keep up in most runs, but with every
+    # busy thread of the stack then real-time, a slow second of the machine took the 1 kHz
+    # loops and the set-point stream down with it (docs/architecture.md, "Open problems").
+    # SCHED_FIFO priority (0: normal scheduler), CPUs ([-1]: all), mlockall; refused
+    # settings are one WARN each at start.
     thread_priority: 0
     cpu_affinity: [-1]
     lock_memory: false
