@@ -23,6 +23,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
+from ctr_common.cdr import subscribe_decoded
 from ctr_common.diagnostics import OK, WARN, DiagnosticsTimer, make_status, rate_diagnostic
 from ctr_common.loop_stats import RateLimiter, RateWindow
 from ctr_common.node_runner import run_node
@@ -110,11 +111,12 @@ class AdaptiveEstimatorNode(Node):
                                                MODEL_QOS)
         # every joint state kept too (EVERY_SAMPLE_QOS): a tip is paired with the joints
         # around its stamp, and a gap in them leaves it unpaired (max_joint_gap_s)
-        self.create_subscription(JointState, 'ctr/joint_states', self._on_joints,
-                                 EVERY_SAMPLE_QOS)
+        # (taken as bytes and read by ctr_common.cdr: no message object per sample)
+        subscribe_decoded(self, JointState, 'ctr/joint_states', self._on_joints,
+                          EVERY_SAMPLE_QOS)
         # reliable, and 0.2 s of tips kept: a stalled estimator works through them later
         # rather than losing updates (each is paired with the joints of its own stamp)
-        self.create_subscription(PoseStamped, 'ctr/tip_measured', self._on_tip, 50)
+        subscribe_decoded(self, PoseStamped, 'ctr/tip_measured', self._on_tip, 50)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/enable', self._on_enable)
         DiagnosticsTimer(self, self._diagnostics)

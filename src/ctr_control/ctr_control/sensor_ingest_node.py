@@ -29,6 +29,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from std_srvs.srv import Trigger
 
+from ctr_common.cdr import encode_pose_stamped, subscribe_decoded
 from ctr_common.demand import SubscriberDemand
 from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status
 from ctr_common.node_runner import run_node
@@ -107,10 +108,10 @@ class SensorIngestNode(Node):
         # is one): corrected and supervised always, built and published only while read
         self._wrench_demand = SubscriberDemand(self.wrench_pub)
         self.wrenches_published = 0
-        self.create_subscription(PoseStamped, 'em_tracker/raw', self._on_em,
-                                 EVERY_SAMPLE_QOS)
-        self.create_subscription(WrenchStamped, 'ft_sensor/raw', self._on_ft,
-                                 qos_profile_sensor_data)
+        # both streams taken as bytes and read by ctr_common.cdr (no message object per sample)
+        subscribe_decoded(self, PoseStamped, 'em_tracker/raw', self._on_em, EVERY_SAMPLE_QOS)
+        subscribe_decoded(self, WrenchStamped, 'ft_sensor/raw', self._on_ft,
+                          qos_profile_sensor_data)
         self.create_service(Trigger, '~/tare', self._on_tare)
         self.create_service(Trigger, '~/reload_registration', self._on_reload_registration)
         DiagnosticsTimer(self, self._diagnostics)
@@ -135,17 +136,15 @@ class SensorIngestNode(Node):
         if not np.all(np.isfinite(quat)) or np.linalg.norm(quat) < 1e-9:
             self.last_rejection = 'EM orientation invalid: published position only'
             quat = None
-        out = PoseStamped()
-        out.header.stamp = msg.header.stamp
-        out.header.frame_id = self.params.frame_id
-        x, y, z = self.tip_filter.position
-        out.pose.position.x, out.pose.position.y, out.pose.position.z = x, y, z
+        orientation = (0.0, 0.0, 0.0, 1.0)      # the message's default: position only
         if quat is not None:
-            r = self.registration.rotate(quaternion_to_matrix(quat))
-            qo = matrix_to_quaternion(r)
-            o = out.pose.orientation
-            o.x, o.y, o.z, o.w = (float(v) for v in qo)
-        self.tip_pub.publish(out)
+            orientation = matrix_to_quaternion(
+                self.registration.rotate(quaternion_to_matrix(quat))).tolist()
+        # published as serialized bytes (ctr_common.cdr): no message object per sample
+        stamp = msg.header.stamp
+        self.tip_pub.publish(encode_pose_stamped(
+            stamp.sec, stamp.nanosec, self.params.frame_id,
+            [float(v) for v in self.tip_filter.position], orientation))
 
     def _on_ft(self, msg: WrenchStamped) -> None:
         self._last_ft_rx = self._now()

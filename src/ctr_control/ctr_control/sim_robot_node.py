@@ -28,6 +28,12 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
+from ctr_common.cdr import (
+    JointStateEncoder,
+    encode_pose_stamped,
+    encode_wrench_stamped,
+    subscribe_decoded,
+)
 from ctr_common.demand import SubscriberDemand
 from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status, rate_diagnostic
 from ctr_common.loop_stats import RateWindow
@@ -112,8 +118,10 @@ class SimRobotNode(Node):
                                             qos_profile_sensor_data)
         self.torque_pub = self.create_publisher(JointState, 'sim/base_torques',
                                                 qos_profile_sensor_data)
-        self.create_subscription(JointState, 'sim/true_joint_states', self._on_joints,
-                                 qos_profile_sensor_data)
+        self._drive_torques = JointStateEncoder(self.joint_names[:self.robot.mechanics.n_tubes])
+        # taken as bytes and read by ctr_common.cdr (no message object built per sample)
+        subscribe_decoded(self, JointState, 'sim/true_joint_states', self._on_joints,
+                          qos_profile_sensor_data)
         self.create_timer(1.0 / p.ft_rate_hz, self._ft_tick)
         DiagnosticsTimer(self, self._diagnostics)
         self._warm_up(joint_map)
@@ -182,39 +190,27 @@ class SimRobotNode(Node):
             self.last_problem = f'mechanics: {problem}'
         if not np.all(np.isfinite(self.robot.tip_position)):
             return
+        # every stream of this node is published as serialized bytes (ctr_common.cdr): no
+        # message object is built per sample; readers get ordinary messages
+        sec, nanosec = stamp.sec, stamp.nanosec
         if self._tip_demand():
-            truth = PoseStamped()
-            truth.header.stamp = stamp
-            truth.header.frame_id = 'ctr_base'
-            _fill_pose(truth, self.robot.tip_position,
-                       matrix_to_quaternion(self.robot.tip_rotation))
-            self.tip_pub.publish(truth)
+            self.tip_pub.publish(encode_pose_stamped(
+                sec, nanosec, 'ctr_base', self.robot.tip_position.tolist(),
+                matrix_to_quaternion(self.robot.tip_rotation).tolist()))
         position, quaternion = self.robot.em_sample()
-        em = PoseStamped()
-        em.header.stamp = stamp
-        em.header.frame_id = 'em_tracker'
-        _fill_pose(em, position, quaternion)
-        self.em_pub.publish(em)
+        self.em_pub.publish(encode_pose_stamped(sec, nanosec, 'em_tracker', position.tolist(),
+                                                quaternion.tolist()))
         if problem is None:
-            self.torque_pub.publish(self._drive_torques_message(stamp))
-
-    def _drive_torques_message(self, stamp) -> JointState:
-        msg = JointState()
-        msg.header.stamp = stamp
-        msg.name = list(self.joint_names[:self.robot.mechanics.n_tubes])
-        msg.effort = [float(v) for v in self.robot.drive_torques]
-        return msg
+            self.torque_pub.publish(self._drive_torques.encode(
+                sec, nanosec, (), (), self.robot.drive_torques.tolist()))
 
     def _ft_tick(self) -> None:
         if self.robot.last is None:
             return
-        w = self.robot.ft_sample()
-        msg = WrenchStamped()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = 'ft_sensor'
-        f, t = msg.wrench.force, msg.wrench.torque
-        f.x, f.y, f.z, t.x, t.y, t.z = (float(v) for v in w)
-        self.ft_pub.publish(msg)
+        w = self.robot.ft_sample().tolist()
+        stamp = self.get_clock().now().to_msg()
+        self.ft_pub.publish(encode_wrench_stamped(stamp.sec, stamp.nanosec, 'ft_sensor',
+                                                  w[:3], w[3:]))
 
     def _diagnostics(self):
         values = {'failed_solves': self.robot.failed_solves, 'tool_inserted': self.tool_inserted,
@@ -237,12 +233,6 @@ class SimRobotNode(Node):
             return [make_status('sim_robot', ERROR, f'true joints stale for {age:.2f} s',
                                 values), tracker]
         return [make_status('sim_robot', OK, 'simulating', values), tracker]
-
-
-def _fill_pose(msg: PoseStamped, position, quaternion) -> None:
-    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in position)
-    o = msg.pose.orientation
-    o.x, o.y, o.z, o.w = (float(v) for v in quaternion)
 
 
 def main(args=None) -> int:

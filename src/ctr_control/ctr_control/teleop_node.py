@@ -56,6 +56,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
 from ctr_common import intra_process
+from ctr_common.cdr import subscribe_decoded
 from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status, rate_diagnostic
 from ctr_common.loop_stats import LoopStatistics, RateWindow
 from ctr_common.node_runner import run_node
@@ -178,8 +179,9 @@ class TeleopNode(Node):
         self.stats = LoopStatistics(1.0 / p.rate_hz)
         self._command = JointState(name=self.joint_names)
         self.command_pub = self.create_publisher(JointState, 'ctr/joint_command', COMMAND_QOS)
-        self.create_subscription(JointState, 'ctr/joint_states', self._on_joints,
-                                 qos_profile_sensor_data)
+        # joint states and measured tips taken as bytes, read by ctr_common.cdr
+        subscribe_decoded(self, JointState, 'ctr/joint_states', self._on_joints,
+                          qos_profile_sensor_data)
         self.create_subscription(FourierModelMsg, 'ctr/kinematic_model', self._on_model,
                                  MODEL_QOS)
         haptic_topic = self.resolve_topic_name('haptic/measured_cp')
@@ -192,8 +194,8 @@ class TeleopNode(Node):
         self._loop_scheduling = 'no cycle yet'
         # The measured (registered, filtered) tip against the goal of its instant: how well
         # the loop really tracks, which the IK residual (model space) cannot tell.
-        self.create_subscription(PoseStamped, 'ctr/tip_measured', self._on_tip,
-                                 qos_profile_sensor_data)
+        subscribe_decoded(self, PoseStamped, 'ctr/tip_measured', self._on_tip,
+                          qos_profile_sensor_data)
         self._goals: deque[tuple[float, np.ndarray]] = deque(maxlen=512)
         self.tip_error_m = float('nan')
         self._tip_time: float | None = None

@@ -62,7 +62,7 @@ from ctr_hw_can.config import (
 )
 from ctr_hw_can.description import DescriptionError, described_joints
 from ctr_hw_can.driver import CommandError, JointSample, MotorDriver, Phase
-from ctr_hw_can.node_common import BaseTorqueInput, joint_state, open_bus, torque_models
+from ctr_hw_can.node_common import BaseTorqueInput, JointStateBytes, open_bus, torque_models
 from ctr_hw_can.ros_parameters import DRIVER_DEFAULTS, DRIVER_PARAMETERS
 from ctr_hw_can.runner import MotorLoopRunner
 from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
@@ -131,6 +131,8 @@ class CanMotorDriverNode(LifecycleNode):
         self._samples_unpublished = 0        # motor-loop samples since the last joint state
         # relative names: under a namespace (ctr-bringup --namespace) a second robot's stack
         # has its own; /diagnostics stays global (ROS convention)
+        # joint states (and the simulated truth) published as bytes: no message object built
+        self._joint_state_bytes = JointStateBytes()
         self.states_pub = self.create_publisher(JointState, 'ctr/joint_states',
                                                 qos_profile_sensor_data)
         self.create_subscription(JointState, 'ctr/joint_command', self._on_command, COMMAND_QOS)
@@ -407,16 +409,17 @@ class CanMotorDriverNode(LifecycleNode):
         if self._samples_unpublished < self._joint_state_every:
             return
         self._samples_unpublished = 0
-        self.states_pub.publish(joint_state(sample.names, sample.positions, sample.velocities,
-                                            self._ros_stamp(sample.stamp), sample.efforts))
+        self.states_pub.publish(self._joint_state_bytes(
+            sample.names, sample.positions, sample.velocities, self._ros_stamp(sample.stamp),
+            sample.efforts))
 
     def _publish_true_states(self) -> None:
         bank = self.bank
         if bank is None:            # unconfigured: no simulated drives
             return
-        self.true_pub.publish(joint_state(self.config.joint_names, bank.true_positions(),
-                                          bank.true_velocities(),
-                                          self.get_clock().now().to_msg()))
+        self.true_pub.publish(self._joint_state_bytes(
+            self.config.joint_names, bank.true_positions(), bank.true_velocities(),
+            self.get_clock().now().to_msg()))
 
     def _log_events(self) -> None:
         if self.driver is None:

@@ -14,6 +14,7 @@ import can
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
+from ctr_common.cdr import JointStateEncoder, subscribe_decoded
 from ctr_common.params import ParameterError
 from ctr_hw_can.lean_virtual import LeanVirtualBus
 
@@ -52,6 +53,26 @@ def joint_state(names, positions, velocities, stamp, efforts=()) -> JointState:
     return msg
 
 
+class JointStateBytes:
+    """sensor_msgs/JointState as serialized bytes for ``Publisher.publish`` (no message object).
+
+    A stream of joint states keeps its names, so their part of the message is encoded once
+    (:class:`ctr_common.cdr.JointStateEncoder`); rclpy publishes bytes as they are. Readers
+    get an ordinary JointState.
+    """
+
+    def __init__(self):
+        self._encoders: dict[tuple, JointStateEncoder] = {}
+
+    def __call__(self, names, positions, velocities, stamp, efforts=()) -> bytes:
+        """Return the bytes of the JointState that :func:`joint_state` would build."""
+        key = tuple(names)
+        encoder = self._encoders.get(key)
+        if encoder is None:
+            encoder = self._encoders[key] = JointStateEncoder(key)
+        return encoder.encode(stamp.sec, stamp.nanosec, positions, velocities, efforts)
+
+
 class BaseTorqueInput:
     """Feed ``sim/base_torques`` to the simulated drives' load torque.
 
@@ -66,8 +87,9 @@ class BaseTorqueInput:
         self.stale_after_s = stale_after_s
         self.last = None
         self.rejected = ''
-        self.topic = node.create_subscription(JointState, 'sim/base_torques', self._on_torques,
-                                              qos_profile_sensor_data).topic_name
+        # taken as bytes and read by ctr_common.cdr (no message object per sample)
+        self.topic = subscribe_decoded(node, JointState, 'sim/base_torques', self._on_torques,
+                                       qos_profile_sensor_data).topic_name
 
     def _on_torques(self, msg: JointState) -> None:
         if len(msg.name) != len(msg.effort):

@@ -199,7 +199,12 @@ def test_joint_states_carry_every_nth_motor_loop_sample(ros):
             driver._publish_sample(JointSample(stamp=time.monotonic(), names=tuple(NAMES),
                                                positions=(0.001 * k,) * 5,
                                                velocities=(0.0,) * 5))
-        assert [round(m.position[0] / 0.001) for m in sent] == [5, 10, 15]
+        # published as serialized bytes (ctr_common.cdr): what a reader deserializes
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import JointState
+        states = [deserialize_message(m, JointState) for m in sent]
+        assert [round(m.position[0] / 0.001) for m in states] == [5, 10, 15]
+        assert list(states[0].name) == list(NAMES)
     finally:
         driver.destroy_node()
     with pytest.raises(ParameterError) as info:
