@@ -4,7 +4,9 @@ A publisher of geometry_msgs/PoseStamped on a timer and a subscriber, placed thr
 
 - ``processes``: each node in a process of its own (the stack's default);
 - ``threads``: both in one process, each node in its own EventsExecutor on its own thread;
-- ``executor``: both in one process and one EventsExecutor (a ``ctr_container``).
+- ``executor``: both in one process and one EventsExecutor (a ``ctr_container``);
+- ``bytes``: two processes as the first, the message published as serialized bytes and taken
+  raw, both through :mod:`ctr_common.cdr` (as the stack's sensor streams since session 11).
 
 Prints, per placement, the CPU of the processes involved (% of one core, from
 ``time.process_time`` of each process over the measured window, after a 3 s warm-up), the
@@ -30,6 +32,8 @@ def _measure(args) -> None:
     from rclpy.experimental import EventsExecutor
     from rclpy.qos import qos_profile_sensor_data
 
+    from ctr_common import cdr
+
     rclpy.init()
     received = [0]
     nodes = []
@@ -42,13 +46,23 @@ def _measure(args) -> None:
         def tick():
             msg.header.stamp = pub_node.get_clock().now().to_msg()
             publisher.publish(msg)
-        pub_node.create_timer(1.0 / args.rate, tick)
+
+        def tick_bytes():
+            stamp = pub_node.get_clock().now().to_msg()
+            publisher.publish(cdr.encode_pose_stamped(stamp.sec, stamp.nanosec, '',
+                                                      (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)))
+        pub_node.create_timer(1.0 / args.rate, tick_bytes if args.bytes else tick)
         nodes.append(pub_node)
     if args.part in ('sub', 'both'):
         sub_node = rclpy.create_node('hop_bench_sub')
-        sub_node.create_subscription(PoseStamped, 'hop_bench/pose',
-                                     lambda _msg: received.__setitem__(0, received[0] + 1),
-                                     qos_profile_sensor_data)
+        def count(_msg):
+            received[0] += 1
+        if args.bytes:
+            cdr.subscribe_decoded(sub_node, PoseStamped, 'hop_bench/pose', count,
+                                  qos_profile_sensor_data)
+        else:
+            sub_node.create_subscription(PoseStamped, 'hop_bench/pose', count,
+                                         qos_profile_sensor_data)
         nodes.append(sub_node)
     stop = threading.Event()
 
@@ -74,9 +88,11 @@ def _measure(args) -> None:
     rclpy.try_shutdown()
 
 
-def _part(part: str, seconds: float, rate: float, threads: bool = False) -> subprocess.Popen:
+def _part(part: str, seconds: float, rate: float, threads: bool = False,
+          as_bytes: bool = False) -> subprocess.Popen:
     cmd = [sys.executable, '-m', 'ctr_common.hop_bench', '--part', part, '--seconds',
-           str(seconds), '--rate', str(rate)] + (['--threads'] if threads else [])
+           str(seconds), '--rate', str(rate)] + (['--threads'] if threads else []) + (
+               ['--bytes'] if as_bytes else [])
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
 
 
@@ -94,6 +110,7 @@ def main(argv=None) -> int:
     parser.add_argument('--rate', type=float, default=1000.0, help='publishing rate (Hz)')
     parser.add_argument('--part', choices=('pub', 'sub', 'both'), help=argparse.SUPPRESS)
     parser.add_argument('--threads', action='store_true', help=argparse.SUPPRESS)
+    parser.add_argument('--bytes', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.part:
         _measure(args)
@@ -108,6 +125,10 @@ def main(argv=None) -> int:
     rows.append(('threads (one process)', *_result(_part('both', args.seconds, args.rate,
                                                            threads=True))))
     rows.append(('executor (one thread)', *_result(_part('both', args.seconds, args.rate))))
+    sub = _part('sub', args.seconds, args.rate, as_bytes=True)
+    pub = _part('pub', args.seconds, args.rate, as_bytes=True)
+    (sub_cpu, hz), (pub_cpu, _) = _result(sub), _result(pub)
+    rows.append(('processes, bytes', pub_cpu + sub_cpu, hz))
     print(f'machine: {machine_description()}; load average {os.getloadavg()[0]:.2f}')
     print(f'PoseStamped at {args.rate:g} Hz, {args.seconds:g} s measured each')
     print(f'{"placement":<24}{"CPU % of a core":>16}{"received Hz":>13}')

@@ -19,10 +19,10 @@ def test_each_placement_delivers_and_reports_its_cpu():
                           env=env)
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith('machine: ')
-    rows = re.findall(r'^(processes \(two\)|threads \(one process\)|executor \(one thread\))'
-                      r'\s+([\d.]+)\s+([\d.]+)$', done.stdout, re.MULTILINE)
+    rows = re.findall(r'^(processes \(two\)|threads \(one process\)|executor \(one thread\)'
+                      r'|processes, bytes)\s+([\d.]+)\s+([\d.]+)$', done.stdout, re.MULTILINE)
     assert [r[0] for r in rows] == ['processes (two)', 'threads (one process)',
-                                    'executor (one thread)'], done.stdout
+                                    'executor (one thread)', 'processes, bytes'], done.stdout
     for _, cpu, hz in rows:
         assert float(cpu) > 0.0
         assert 100.0 < float(hz) < 250.0, done.stdout   # about the 200 Hz published
