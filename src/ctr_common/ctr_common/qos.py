@@ -11,11 +11,18 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 # A reader of a stream in which every sample counts (the tracker's tips feed RLS: a lost one
 # is a lost update): best effort like sensor data, but a reader whose process stalls keeps
-# 0.2 s of samples at 240 Hz and works through them, where sensor-data QoS (depth 5) keeps
-# 20 ms. (It did not change what the bench measures under load, ingest accepting 220-223 of
-# 239.5 tracker samples a second in 120 s benches at load 2-6, so that loss has another cause;
-# without the bench's probe, at load 2, ingest accepts every sample.)
-EVERY_SAMPLE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+# 1 s of samples at 240-250 Hz and works through them, where sensor-data QoS (depth 5) keeps
+# 20 ms. When a reader's process gets no CPU for a while (the normally scheduled processes
+# on a loaded 2-core machine: the estimator's updates fell to 108-208 Hz in the slowest
+# second of smoke runs), the samples wait in its socket (about 2 s of them fit) and, once it
+# runs again, are moved into the reader's history faster than the executor takes them: a
+# history of 0.2 s (session 7's depth 50) then drops the older ones. Depth 250 keeps a
+# second's backlog; memory: 250 small samples.
+EVERY_SAMPLE_DEPTH = 250
+EVERY_SAMPLE_QOS = QoSProfile(depth=EVERY_SAMPLE_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT)
+# The same for a reliable stream (ingest's measured tip into the estimator).
+EVERY_SAMPLE_RELIABLE_QOS = QoSProfile(depth=EVERY_SAMPLE_DEPTH,
+                                       reliability=ReliabilityPolicy.RELIABLE)
 
 # The kinematic model: a late subscriber (teleop restarted) must get the newest estimate.
 MODEL_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,

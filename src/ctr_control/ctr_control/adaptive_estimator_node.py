@@ -29,7 +29,7 @@ from ctr_common.loop_stats import RateLimiter, RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
-from ctr_common.qos import EVERY_SAMPLE_QOS, MODEL_QOS
+from ctr_common.qos import EVERY_SAMPLE_QOS, EVERY_SAMPLE_RELIABLE_QOS, MODEL_QOS
 from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime, describe_current_thread
 from ctr_control.estimation import JointHistory, JointHistoryError
 from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
@@ -114,9 +114,10 @@ class AdaptiveEstimatorNode(Node):
         # (taken as bytes and read by ctr_common.cdr: no message object per sample)
         subscribe_decoded(self, JointState, 'ctr/joint_states', self._on_joints,
                           EVERY_SAMPLE_QOS)
-        # reliable, and 0.2 s of tips kept: a stalled estimator works through them later
+        # reliable, and 1 s of tips kept: a stalled estimator works through them later
         # rather than losing updates (each is paired with the joints of its own stamp)
-        subscribe_decoded(self, PoseStamped, 'ctr/tip_measured', self._on_tip, 50)
+        subscribe_decoded(self, PoseStamped, 'ctr/tip_measured', self._on_tip,
+                          EVERY_SAMPLE_RELIABLE_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/enable', self._on_enable)
         DiagnosticsTimer(self, self._diagnostics)

@@ -3,7 +3,7 @@
 Subscribes ``/em_tracker/raw`` (geometry_msgs/PoseStamped, tracker frame, 240 Hz) and
 ``/ft_sensor/raw`` (geometry_msgs/WrenchStamped, sensor frame, 1 kHz), both best effort:
 the F/T stream with sensor-data QoS (newest samples only), the tracker's with
-``EVERY_SAMPLE_QOS`` (0.2 s of samples kept: each is an RLS update). Publishes
+``EVERY_SAMPLE_QOS`` (1 s of samples kept: each is an RLS update). Publishes
 ``/ctr/tip_measured``
 (PoseStamped in ``ctr_base``: registered, Kalman-filtered position, registered
 orientation) and ``/ctr/base_wrench`` (WrenchStamped in ``ctr_base``, bias removed), with

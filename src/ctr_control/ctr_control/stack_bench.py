@@ -543,7 +543,7 @@ def _driver_counters(rec: BenchRecorder) -> dict:
     if name in rec.statuses:
         status, values = rec.statuses[name]
         first = rec.first_values.get(name, values)
-        for key in ('watchdog_trips', 'commands_rejected', 'setpoints_clipped'):
+        for key in ('watchdog_trips', 'loop_stalls', 'commands_rejected', 'setpoints_clipped'):
             try:
                 out[key] = int(float(values[key]) - float(first[key]))
             except (KeyError, ValueError):
@@ -606,7 +606,8 @@ def format_report(report: dict) -> str:
                       'true tip at its stamp']
     d = report['driver']
     lines += ['', f'driver: {d.get("message", "no status")}; watchdog trips '
-                  f'{d.get("watchdog_trips", "?")}; drive faults: '
+                  f'{d.get("watchdog_trips", "?")}; motor-loop pauses that deferred the '
+                  f'heartbeat check {d.get("loop_stalls", "?")}; drive faults: '
                   f'{"; ".join(d["drive_faults"]) or "none"}']
     if report['exited_nodes']:
         lines.append(f'NODES EXITED: {", ".join(report["exited_nodes"])}')

@@ -155,20 +155,12 @@ class SyncDelayingBus:
         self.bus.shutdown()
 
 
-def _moving_with_delayed_syncs(receive_own_messages: bool,
-                               min_delayed: int = 10) -> tuple[list[str], int, list]:
-    """Move all drives at the robot's runaway settings with every 25th SYNC delayed.
+def _move_all_drives(config, driver_bus, sim_bus, keep_going) -> tuple[list[str], int, list]:
+    """Bring the drives up on threads and ramp all of them at 30 % of their speed limits.
 
-    For 2 s and until ``min_delayed`` SYNCs were delayed (a loaded machine's motor loop
-    sends fewer SYNCs a second; at most 10 s: the carriages stay inside their limits), or
-    until a fault.
+    Moves while ``keep_going(seconds since the first set point)`` holds and nothing has
+    faulted; returns (fault texts, motor cycles while moving, SYNC echo corrections).
     """
-    config = DriverConfig(joints=JOINTS, channel=unique_channel(), motor_loop_rate_hz=250.0,
-                          **{**RELAXED, 'runaway_window_s': 0.02})   # the robot's window
-    raw = can.Bus(interface='virtual', channel=config.channel,
-                  receive_own_messages=receive_own_messages)
-    driver_bus = SyncDelayingBus(raw, delay_s=0.006, every=25)
-    sim_bus = can.Bus(interface='virtual', channel=config.channel)
     bank = SimulatedAmplifierBank.for_joints(sim_bus, config.joints,
                                              seed002_dynamics(config.joints),
                                              sync_timeout_s=0.0)
@@ -184,17 +176,39 @@ def _moving_with_delayed_syncs(receive_own_messages: bool,
         assert driver.enable()[0]
         assert wait_for(lambda: driver.all_enabled, 2.0)
         speeds = [j.velocity_max * 0.3 for j in config.joints]
+        cycles = driver.counters.cycles
         start = time.monotonic()
-        while (time.monotonic() - start < 2.0 or driver_bus.delayed < min_delayed) \
-                and time.monotonic() - start < 10.0 and not driver.faults:
+        while keep_going(time.monotonic() - start) and not driver.faults:
             t = time.monotonic() - start
             driver.set_command([v * t for v in speeds], speeds)
             time.sleep(0.002)
-        return [f.text() for f in driver.faults], driver_bus.delayed, \
-            list(driver.sync_echo_corrections)
+        return ([f.text() for f in driver.faults], driver.counters.cycles - cycles,
+                list(driver.sync_echo_corrections))
     finally:
         runner.stop()
         bank.stop()
+
+
+def _moving_with_delayed_syncs(receive_own_messages: bool,
+                               min_delayed: int = 10) -> tuple[list[str], int, list]:
+    """Move all drives at the robot's runaway settings with every 25th SYNC delayed.
+
+    For 2 s and until ``min_delayed`` SYNCs were delayed (a loaded machine's motor loop
+    sends fewer SYNCs a second; at most 10 s: the carriages stay inside their limits), or
+    until a fault.
+    """
+    config = DriverConfig(joints=JOINTS, channel=unique_channel(), motor_loop_rate_hz=250.0,
+                          **{**RELAXED, 'runaway_window_s': 0.02})   # the robot's window
+    raw = can.Bus(interface='virtual', channel=config.channel,
+                  receive_own_messages=receive_own_messages)
+    driver_bus = SyncDelayingBus(raw, delay_s=0.006, every=25)
+    sim_bus = can.Bus(interface='virtual', channel=config.channel)
+    try:
+        faults, _, corrections = _move_all_drives(
+            config, driver_bus, sim_bus,
+            lambda t: (t < 2.0 or driver_bus.delayed < min_delayed) and t < 10.0)
+        return faults, driver_bus.delayed, corrections
+    finally:
         raw.shutdown()
         sim_bus.shutdown()
 
@@ -237,11 +251,11 @@ class LateWallClock:
 def test_a_late_wall_clock_read_does_not_fault_the_moving_drives(monkeypatch):
     # Frames carry wall-clock stamps; the driver (SYNC echo) and the simulated drives (SYNC
     # arrival) move them onto the monotonic clock. Read as clock() - (time.time() - stamp),
-    # a 2.5 ms wait between the two reads samples the drives (or stamps the SYNC) 2.5 ms
-    # off in a 4 ms interval: the measured velocity of all joints is then 1.6 times the
+    # a 3 ms wait between the two reads samples the drives (or stamps the SYNC) 3 ms off
+    # in a 4 ms interval: the measured velocity of all joints is then 1.5-1.7 times the
     # commanded one, and the runaway check faults every drive at once (measured: this test
-    # fails so with the code before WallClockMap). With the offset measured from adjacent
-    # reads, the same waits change no stamp.
+    # failed so 6 of 6 times with the code before WallClockMap). With the offset measured
+    # from adjacent reads, the same waits change no stamp.
     from ctr_hw_can import driver as driver_module
     from ctr_hw_can import sim_amplifier, wall_clock
     late = LateWallClock(wait_s=0.003, every=5)
@@ -252,36 +266,15 @@ def test_a_late_wall_clock_read_does_not_fault_the_moving_drives(monkeypatch):
     driver_bus = can.Bus(interface='virtual', channel=config.channel,
                          receive_own_messages=True)                   # as the node opens it
     sim_bus = can.Bus(interface='virtual', channel=config.channel)
-    bank = SimulatedAmplifierBank.for_joints(sim_bus, config.joints,
-                                             seed002_dynamics(config.joints),
-                                             sync_timeout_s=0.0)
-    driver = MotorDriver(config, driver_bus)
-    runner = MotorLoopRunner(driver)
-    bank.power_on()
-    bank.start()
-    runner.start()
     try:
-        assert driver.configure()[0], driver.startup_error
-        driver.start()
-        assert wait_for(lambda: driver.phase is Phase.RUNNING, 5.0), driver.startup_error
-        assert driver.enable()[0]
-        assert wait_for(lambda: driver.all_enabled, 2.0)
-        speeds = [j.velocity_max * 0.3 for j in config.joints]
-        syncs_before = driver.counters.cycles
-        start = time.monotonic()
-        while time.monotonic() - start < 2.0 and not driver.faults:
-            t = time.monotonic() - start
-            driver.set_command([v * t for v in speeds], speeds)
-            time.sleep(0.002)
-        moved = driver.counters.cycles - syncs_before
-        assert not driver.faults, [f.text() for f in driver.faults]
-        assert moved >= 100                       # it did run (>= 0.4 s of 250 Hz cycles)
-        assert list(driver.sync_echo_corrections)  # the echo stamps were in use
+        faults, moved, corrections = _move_all_drives(config, driver_bus, sim_bus,
+                                                      lambda t: t < 2.0)
     finally:
-        runner.stop()
-        bank.stop()
         driver_bus.shutdown()
         sim_bus.shutdown()
+    assert not faults, faults
+    assert moved >= 100                       # it did run (>= 0.4 s of 250 Hz cycles)
+    assert corrections                        # the echo stamps were in use
 
 
 class FakeClocks:
