@@ -1,10 +1,10 @@
 """F/T + EM-tracker ingest node: raw sensor streams in, registered and filtered out.
 
 Subscribes ``/em_tracker/raw`` (geometry_msgs/PoseStamped, tracker frame, 240 Hz) and
-``/ft_sensor/raw`` (geometry_msgs/WrenchStamped, sensor frame, 1 kHz), both best effort:
-the F/T stream with sensor-data QoS (newest samples only), the tracker's with
-``EVERY_SAMPLE_QOS`` (1 s of samples kept: each is an RLS update). Publishes
-``/ctr/tip_measured``
+``/ft_sensor/raw`` (geometry_msgs/WrenchStamped, sensor frame, the sensor's rate: 250 Hz in
+simulation), both best effort and taken as bytes (read by :mod:`ctr_common.cdr`): the F/T
+stream with sensor-data QoS (newest samples only), the tracker's with ``EVERY_SAMPLE_QOS``
+(1 s of samples kept: each is an RLS update). Publishes ``/ctr/tip_measured`` (as bytes)
 (PoseStamped in ``ctr_base``: registered, Kalman-filtered position, registered
 orientation) and ``/ctr/base_wrench`` (WrenchStamped in ``ctr_base``, bias removed), with
 the sensor's own time stamps; the wrench only while it has a subscriber (looked up every
