@@ -30,6 +30,8 @@ import struct
 
 from builtin_interfaces.msg import Time
 
+from ctr_models.errors import CtrInputError
+
 __all__ = ['CdrError', 'Header', 'JointStateEncoder', 'JointStateView', 'PoseStampedView',
            'WrenchStampedView', 'decode', 'decode_joint_state', 'decode_pose_stamped',
            'decode_wrench_stamped', 'encode_pose_stamped', 'encode_wrench_stamped',
@@ -43,8 +45,8 @@ _D7 = struct.Struct('<7d')
 _ORIGIN = 4                      # alignment is counted from the end of the encapsulation
 
 
-class CdrError(ValueError):
-    """Bytes that are not a CDR message of the expected type."""
+class CdrError(CtrInputError):
+    """Bytes that are not a CDR message of the expected type (a ValueError)."""
 
 
 class Header:
