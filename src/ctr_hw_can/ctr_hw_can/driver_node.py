@@ -66,6 +66,7 @@ from ctr_hw_can.node_common import BaseTorqueInput, JointStateBytes, open_bus, t
 from ctr_hw_can.ros_parameters import DRIVER_DEFAULTS, DRIVER_PARAMETERS
 from ctr_hw_can.runner import MotorLoopRunner
 from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
+from ctr_hw_can.wall_clock import bracketed_read
 
 PERIOD_WINDOW = 4096
 
@@ -385,23 +386,13 @@ class CanMotorDriverNode(LifecycleNode):
     def _ros_stamp(self, monotonic_time: float):
         """Return the ROS time of a driver-clock instant (a SYNC) as a stamp.
 
-        The ROS clock's read is bracketed by two monotonic reads, and a pair more than
-        50 us apart is read again (up to three times, the closest kept): read one after
-        the other, a wait between the reads (the GIL, a preemption) moved the stamp by the
-        wait (ctr_hw_can.wall_clock has the same for the CAN frames' stamps).
+        The ROS clock's read is bracketed by two monotonic reads
+        (:func:`ctr_hw_can.wall_clock.bracketed_read`): read one after the other, a wait
+        between the reads (the GIL, a preemption) moved the stamp by the wait.
         """
-        best = None
-        for _ in range(3):
-            before = time.monotonic()
-            ros_now = self.get_clock().now()
-            after = time.monotonic()
-            if best is None or after - before < best[0]:
-                best = (after - before, ros_now, 0.5 * (before + after))
-            if after - before <= 50e-6:
-                break
-        _, ros_now, read_at = best
-        age = max(0.0, read_at - monotonic_time)
-        return (ros_now - Duration(nanoseconds=int(age * 1e9))).to_msg()
+        read = bracketed_read(time.monotonic, self.get_clock().now)
+        age = max(0.0, read.at - monotonic_time)
+        return (read.value - Duration(nanoseconds=int(age * 1e9))).to_msg()
 
     def _publish_sample(self, sample: JointSample) -> None:
         """Publish every n-th sample as /ctr/joint_states (on the motor-loop thread)."""
@@ -527,6 +518,7 @@ class CanMotorDriverNode(LifecycleNode):
                   'watchdog_active': status.watchdog_active,
                   'watchdog_trips': status.counters.watchdog_trips,
                   'loop_stalls': status.counters.loop_stalls,
+                  'longest_loop_stall_s': self.driver.longest_stall_s,
                   'streams_ended_with_stop': status.counters.streams_ended_with_stop,
                   'setpoints_clipped': status.counters.setpoints_clipped,
                   'commands_rejected': status.counters.commands_rejected,

@@ -20,8 +20,37 @@ from __future__ import annotations
 
 from collections.abc import Callable
 import time
+from typing import NamedTuple
 
-__all__ = ['WallClockMap']
+__all__ = ['BracketedRead', 'WallClockMap', 'bracketed_read']
+
+
+class BracketedRead(NamedTuple):
+    """One value read between two clock reads (see :func:`bracketed_read`)."""
+
+    value: object
+    at: float            # the clock's time of the read: the two clock reads' midpoint
+    gap: float           # the bracket's width
+    reads: int           # brackets taken (those before the last were too wide)
+
+
+def bracketed_read(clock: Callable[[], float], read: Callable[[], object],
+                   max_gap_s: float = 50e-6, attempts: int = 3) -> BracketedRead:
+    """Read ``read()`` between two ``clock`` reads; its time is their midpoint.
+
+    A bracket wider than ``max_gap_s`` (the thread waited in it) is read again, up to
+    ``attempts`` times, and the narrowest is returned, so a caller can still tell it is wide.
+    """
+    best = None
+    for k in range(1, attempts + 1):
+        before = clock()
+        value = read()
+        after = clock()
+        if best is None or after - before < best.gap:
+            best = BracketedRead(value, 0.5 * (before + after), after - before, k)
+        if after - before <= max_gap_s:
+            break
+    return best._replace(reads=k)
 
 
 class WallClockMap:
@@ -48,23 +77,14 @@ class WallClockMap:
         within ``max_read_gap_s``, so that a map always exists; later refreshes that find
         no close pair keep the previous offset.
         """
-        best = None
-        for _ in range(self.attempts):
-            before = self._clock()
-            wall = self._wall()
-            after = self._clock()
-            gap = after - before
-            if gap <= self.max_read_gap_s:
-                best = (gap, wall - 0.5 * (before + after), after)
-                break
-            self.rejected_reads += 1
-            if force and (best is None or gap < best[0]):
-                best = (gap, wall - 0.5 * (before + after), after)
-        if best is None:
-            self.measured_at = self._clock()  # try again after refresh_s, not every call
+        read = bracketed_read(self._clock, self._wall, self.max_read_gap_s, self.attempts)
+        close = read.gap <= self.max_read_gap_s
+        self.rejected_reads += read.reads - int(close)
+        if not close and not force:
+            self.measured_at = self._clock()      # try again after refresh_s, not every call
             return False
-        _, self.offset, self.measured_at = best
-        return best[0] <= self.max_read_gap_s
+        self.offset, self.measured_at = read.value - read.at, read.at
+        return close
 
     def to_clock(self, wall_time: float, now: float) -> float:
         """Return ``wall_time`` on the monotonic clock; ``now`` is that clock's time now."""
