@@ -627,7 +627,11 @@ class SimulatedAmplifier:
 
         Each substep is exact: for the unsaturated lag v -> V + (v - V) e^{-h/tau} with
         x advanced by the integral V h + (v - V) tau (1 - e^{-h/tau}); when the lag would
-        demand more than the acceleration limit, constant acceleration at the limit.
+        demand more than the acceleration limit, constant acceleration at the limit. Once a
+        substep is unsaturated every later one is (the gap to V only shrinks), so the rest
+        of the span is one exact step (:meth:`_lag_steps`): the same motion as substep by
+        substep, without eight Python calls per drive and SYNC (most of the simulated
+        drives' CPU in the stack).
         """
         if self._last_time is None:
             self._last_time = now
@@ -641,22 +645,29 @@ class SimulatedAmplifier:
         if self._following():
             reference = self._reference_velocity()
             decay = math.exp(-h / self.tau)
-            for _ in range(steps):
-                self._lag_step(reference, h, decay)
+            saturation = self.acceleration_limit * self.tau
+            for done in range(steps):
+                if abs(reference - self.velocity) <= saturation:
+                    self._lag_steps(reference, h, steps - done, decay)
+                    break
+                self._constant_acceleration(
+                    math.copysign(self.acceleration_limit, reference - self.velocity), h)
         else:                       # quick stop, fault reaction, disabled: ramp to zero
             for _ in range(steps):
                 self._ramp_step(h)
 
-    def _lag_step(self, reference: float, h: float, decay: float) -> None:
-        v = self.velocity
-        if abs(reference - v) <= self.acceleration_limit * self.tau:
-            gap = v - reference
-            self.velocity = reference + gap * decay
-            self.position += reference * h + gap * self.tau * (1.0 - decay)
-            self.acceleration = (self.velocity - v) / h
-            return
-        a = math.copysign(self.acceleration_limit, reference - v)
-        self._constant_acceleration(a, h)
+    def _lag_steps(self, reference: float, h: float, n: int, decay: float) -> None:
+        """``n`` unsaturated substeps of ``h`` (``decay`` = e^{-h/tau}) as one exact step.
+
+        The acceleration is the last substep's mean, (v_n - v_{n-1}) / h, as substep by
+        substep (the current actual value, 0x6078, reports it).
+        """
+        gap = self.velocity - reference
+        before_last = gap * decay ** (n - 1)
+        after = before_last * decay
+        self.velocity = reference + after
+        self.position += reference * n * h + (gap - after) * self.tau
+        self.acceleration = (after - before_last) / h
 
     def _ramp_step(self, h: float) -> None:
         v = self.velocity

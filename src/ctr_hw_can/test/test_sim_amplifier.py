@@ -5,7 +5,7 @@ import pytest
 from ctr_hw_can import cia402 as co
 from ctr_hw_can import codec
 from ctr_hw_can.config import AmplifierDynamics
-from ctr_hw_can.sim_amplifier import EMCY_SYNC_LOSS, SimulatedAmplifier
+from ctr_hw_can.sim_amplifier import EMCY_SYNC_LOSS, SUBSTEP_S, SimulatedAmplifier
 
 TAU, A_LIM, QSD = 0.004, 50.0, 200.0      # counts_per_unit = 1: joint units = counts
 
@@ -76,6 +76,45 @@ def test_acceleration_limit_then_lag():
     assert amp.position == pytest.approx(0.5 * A_LIM * 0.1 ** 2)
     amp.advance(1.0)                     # limit ends at v = 10 - A_LIM tau, then the lag
     assert amp.velocity == pytest.approx(10, rel=1e-6)
+
+
+def substep_by_substep(velocity, reference, span):
+    """The motor of :meth:`SimulatedAmplifier.advance` integrated one substep at a time.
+
+    Return (velocity, position change, the last substep's mean acceleration).
+    """
+    steps = max(1, math.ceil(span / SUBSTEP_S))
+    h = span / steps
+    decay, position, acceleration = math.exp(-h / TAU), 0.0, 0.0
+    for _ in range(steps):
+        v = velocity
+        if abs(reference - v) <= A_LIM * TAU:          # the lag, exact over the substep
+            velocity = reference + (v - reference) * decay
+            position += reference * h + (v - reference) * TAU * (1.0 - decay)
+        else:                                           # the acceleration limit
+            a = math.copysign(A_LIM, reference - v)
+            position += v * h + 0.5 * a * h * h
+            velocity = v + a * h
+        acceleration = (velocity - v) / h
+    return velocity, position, acceleration
+
+
+@pytest.mark.parametrize('target', [0.1, 10, -3])    # unsaturated; saturated, then the lag
+def test_one_long_advance_moves_as_substep_by_substep(target):
+    """A 40 ms span in one call: the motion of 160 substeps integrated one by one.
+
+    The substeps after the last saturated one are composed into one exact step; a wrong
+    composition (position integral, the acceleration reported) differs from the reference.
+    """
+    amp = enabled(make_amp())
+    command(amp, 0.0, co.Controlword.ENABLE_OPERATION, 0)
+    amp.target_velocity = target
+    amp.advance(0.04)
+    velocity, position, acceleration = substep_by_substep(0.0, target, 0.04)
+    assert amp.velocity == pytest.approx(velocity, rel=1e-9, abs=1e-12)
+    assert amp.position == pytest.approx(position, rel=1e-9, abs=1e-12)
+    assert amp.acceleration == pytest.approx(acceleration, rel=1e-6, abs=1e-9)
+    assert acceleration != 0.0
 
 
 def test_quick_stop_ramps_at_quick_stop_deceleration():
