@@ -24,3 +24,10 @@ can_motor_driver:
     sim_sync_timeout_s: 0.1        # simulated drives fault when enabled without SYNC this long
     sim_factory_defaults: true     # simulated drives start in factory settings: configured by SDO
     true_state_rate_hz: 250.0
+    # The simulated drives answer each cycle on the motor loop's own thread, right after it
+    # (as ros2_control's controller_manager reads and writes mock hardware in its loop):
+    # with a thread of their own every frame of a cycle handed the interpreter lock between
+    # two threads. Their CPU is reported apart (sim_drives_cpu_s) and counted to the
+    # simulation by the stack bench. false: a thread of their own (sim_thread_priority),
+    # whose timing is independent of the driver's (fault tests use it).
+    sim_drives_in_motor_loop: true

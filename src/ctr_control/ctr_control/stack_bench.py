@@ -6,7 +6,9 @@ restarts the haptic master's trajectory, then measures for SECONDS:
 - per node, from outside (``/proc``): CPU in % of one core (user + system time of all its
   threads over the window) and resident memory at the start and the end; the robot-PC part
   leaves out the threads that run simulated devices in a robot process (OS thread names
-  ``sim-*``: the driver's simulated drives and truth stream);
+  ``sim-*``: the driver's simulated drives and truth stream) and, when the motor loop
+  serves the simulated drives itself, the CPU its status reports for them
+  (``sim_drives_cpu_s``);
 - per loop, from the nodes' own ``/diagnostics`` (every loop counts its cycles and keeps
   its recent periods): configured and achieved rate (cycles counted over the window),
   overruns in the window, period p50/p99 (the median over the 1 s diagnostics snapshots of
@@ -453,6 +455,8 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
         except OSError:       # exited during the window
             nodes[name] = {'exited': True, 'nodes': members}
             continue
+        if 'can_motor_driver' in members:   # drives served by the motor loop's thread
+            sim += served_simulator_seconds(rec, 'can_motor_driver: driver', elapsed)
         nodes[name] = {'cpu_percent': 100.0 * cpu / elapsed,
                        'simulator_threads_cpu_percent': 100.0 * sim / elapsed,
                        'rss_start_mb': rss0[name] / 2**20,
@@ -461,6 +465,23 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
     report = _report(rec, nodes, elapsed, own, load0, square, supervisor, topics)
     report['foreign_publishers'] = foreign
     return report
+
+
+def served_simulator_seconds(rec: BenchRecorder, status_name: str, elapsed: float) -> float:
+    """CPU (s) a loop thread spent serving simulated devices in a window of ``elapsed``.
+
+    From the status counter ``sim_drives_cpu_s`` (the CAN driver's, with
+    ``sim_drives_in_motor_loop``: its simulated drives run on the motor-loop thread, which is
+    not a ``sim-*`` thread), scaled from the span of the window's first and last status to
+    ``elapsed``; 0 without the counter.
+    """
+    try:
+        served = (float(rec.statuses[status_name][1]['sim_drives_cpu_s'])
+                  - float(rec.first_values[status_name]['sim_drives_cpu_s']))
+        span = rec.last_stamps[status_name] - rec.first_stamps[status_name]
+    except (KeyError, ValueError):
+        return 0.0
+    return max(served, 0.0) * elapsed / span if span > 0 else 0.0
 
 
 def stack_processes(supervisor) -> dict[str, tuple[int, list[str]]]:

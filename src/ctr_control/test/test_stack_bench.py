@@ -205,3 +205,19 @@ def test_simulator_threads_are_read_by_their_os_name_and_left_out_of_the_robot_p
     assert budget['cpu_robot_pc_cores'] == pytest.approx(0.3)    # 50 - 30 + 10
     assert budget['cpu_robot_pc_simulator_threads_cores'] == pytest.approx(0.3)
     assert budget['cpu_mixed_cores'] == pytest.approx(0.2)
+
+
+def test_served_simulator_seconds_scales_the_drives_cpu_counter_to_the_window():
+    # The motor loop serving the simulated drives reports their CPU (sim_drives_cpu_s); the
+    # bench counts it to the simulation: the counter's growth over its statuses' span,
+    # scaled to the CPU window.
+    from ctr_control.stack_bench import BenchRecorder, served_simulator_seconds
+    rec = BenchRecorder()
+    name = 'can_motor_driver: driver'
+    rec.first_values[name] = {'sim_drives_cpu_s': '1.5'}
+    rec.statuses[name] = (None, {'sim_drives_cpu_s': '3.5'})
+    rec.first_stamps[name], rec.last_stamps[name] = 100.0, 110.0     # 2 s in 10 s
+    assert served_simulator_seconds(rec, name, 12.0) == pytest.approx(2.4)
+    rec.statuses[name] = (None, {'watchdog_trips': '0'})                 # drives on a thread
+    assert served_simulator_seconds(rec, name, 12.0) == 0.0
+    assert served_simulator_seconds(BenchRecorder(), name, 12.0) == 0.0

@@ -29,7 +29,9 @@ activates an inactive node and re-enables the drives of an active one after ``~/
 ``~/disable`` deactivates.
 
 The motor loop runs on its own thread (:class:`ctr_hw_can.runner.MotorLoopRunner`); with
-``simulate_amplifiers`` the simulated drives run on another thread on the same bus.
+``simulate_amplifiers`` the simulated drives run on another thread on the same bus, or, with
+``sim_drives_in_motor_loop``, are served by the motor-loop thread after each cycle (their
+CPU time in the driver status as ``sim_drives_cpu_s``).
 """
 from __future__ import annotations
 
@@ -221,12 +223,15 @@ class CanMotorDriverNode(LifecycleNode):
             self.torques.bank = self.bank
         # 4096 periods of statistics, as every loop of the stack (ctr_common.loop_stats): the
         # diagnostics describe the last 16 s at 250 Hz, not the start-up minutes ago
+        in_loop = self.bank is not None and p.sim_drives_in_motor_loop
         self.runner = MotorLoopRunner(self.driver, on_sample=self._publish_sample,
                                       thread_setup=self._setup_loop_thread,
-                                      timing_window=PERIOD_WINDOW)
+                                      timing_window=PERIOD_WINDOW,
+                                      devices=self.bank.serve if in_loop else None)
         if self.bank is not None:
             self.bank.power_on()
-            self.bank.start(thread_setup=self._setup_sim_thread)
+            if not in_loop:
+                self.bank.start(thread_setup=self._setup_sim_thread)
             self.truth_thread = PeriodicThread(self._publish_true_states,
                                                1.0 / p.true_state_rate_hz, 'sim-truth',
                                                thread_setup=self._setup_sim_thread)
@@ -526,6 +531,8 @@ class CanMotorDriverNode(LifecycleNode):
                   'last_rejected_command': self.commands_rejected_text}
         if self.torques is not None:
             values['sim_load_torque'] = self.torques.status_note()
+        if self.bank is not None:      # CPU of the simulated drives served by the motor loop
+            values['sim_drives_cpu_s'] = self.bank.served_cpu_s
         return make_status(f'{self.NODE_NAME}: driver', level, message, values)
 
     def _bus_status(self, status):

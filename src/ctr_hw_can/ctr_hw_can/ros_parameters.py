@@ -108,6 +108,10 @@ def _sim_specs() -> tuple[ParameterSpec, ...]:
         ParameterSpec('sim_factory_defaults', True, 'simulated drives power on in the factory '
                       'settings of the generic EDS (rpm, event-driven TPDO, RPDO1 = '
                       'controlword only): the driver must configure them'),
+        ParameterSpec('sim_drives_in_motor_loop', False, 'simulated drives served by the '
+                      'motor-loop thread right after each cycle (as ros2_control runs mock '
+                      'hardware in its loop) instead of a thread of their own: no thread '
+                      'handoff per frame; their CPU is reported apart (sim_drives_cpu_s)'),
         ParameterSpec('true_state_rate_hz', 250.0, 'rate of /sim/true_joint_states, Hz',
                       min=1.0, max=2000.0),
     )

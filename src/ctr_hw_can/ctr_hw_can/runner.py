@@ -20,7 +20,10 @@ class MotorLoopRunner:
     """Call ``driver.step()`` every period on a background thread.
 
     ``on_sample`` gets every fresh :class:`JointSample` (from the loop thread, outside the
-    timed step); ``thread_setup`` runs first on the loop thread (real-time priority, CPU
+    timed step); ``devices``, if given, runs right after each step, untimed, before
+    ``on_sample`` (simulated drives served by this loop:
+    :meth:`ctr_hw_can.sim_amplifier.SimulatedAmplifierBank.serve`); ``thread_setup`` runs
+    first on the loop thread (real-time priority, CPU
     affinity: :func:`ctr_common.realtime.apply_realtime` applies to the calling thread only).
     The loop itself is :class:`ctr_common.periodic.PeriodicThread`.
     """
@@ -29,9 +32,11 @@ class MotorLoopRunner:
                  on_sample: Callable[[JointSample], None] | None = None,
                  clock: Callable[[], float] = time.monotonic,
                  thread_setup: Callable[[], None] | None = None,
-                 timing_window: int = TIMING_WINDOW):
+                 timing_window: int = TIMING_WINDOW,
+                 devices: Callable[[], None] | None = None):
         self.driver = driver
         self.on_sample = on_sample
+        self.devices = devices
         self.period_s = driver.config.period_s
         self.timing = LoopStatistics(self.period_s, timing_window)
         self._loop = PeriodicThread(driver.step, self.period_s, 'motor-loop', self.timing,
@@ -39,6 +44,8 @@ class MotorLoopRunner:
                                     clock=clock)
 
     def _after_step(self, sample: JointSample | None) -> None:
+        if self.devices is not None:       # simulated drives answer the cycle just sent
+            self.devices()
         if sample is not None and self.on_sample is not None:
             self.on_sample(sample)
 

@@ -698,6 +698,7 @@ class SimulatedAmplifierBank:
         self._wall_map = WallClockMap(clock)      # frames' send times onto this clock
         self.ignored_frames = 0           # frames for other nodes, or malformed
         self.frames_sent = 0
+        self.served_cpu_s = 0.0           # CPU time of serve() calls (another thread's loop)
         self._thread: threading.Thread | None = None
         self._running = False
         self._lock = threading.Lock()
@@ -748,6 +749,26 @@ class SimulatedAmplifierBank:
                 self._handle(msg, self.clock())
             self._tick(self.clock())
             return handled
+
+    def serve(self) -> None:
+        """Handle every frame waiting and what falls due, on the caller's thread.
+
+        For a bank served by the driver's motor loop right after each cycle
+        (``sim_drives_in_motor_loop``, the way ros2_control's mock hardware is read and
+        written by the controller manager's loop) instead of by a thread of its own: the
+        cycle's RPDOs and SYNC are handled at their send times, as on the bank's thread
+        (:meth:`_handle_waiting`), and the drives' answers wait on the bus for the next
+        cycle. The caller's CPU time spent here is summed in ``served_cpu_s``, so that a
+        benchmark can count it to the simulation rather than to the loop that serves it.
+        """
+        start = time.thread_time()
+        try:
+            msg = self.bus.recv(timeout=0.0)
+        except can.CanError:
+            msg = None
+        with self._lock:
+            self._handle_waiting(msg)
+        self.served_cpu_s += time.thread_time() - start
 
     def true_positions(self) -> list[float]:
         """Return every amplifier's true position in joint units (bank order)."""

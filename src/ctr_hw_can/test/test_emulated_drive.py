@@ -85,7 +85,11 @@ def test_factory_drive_is_configured_enabled_and_follows(rig):
         abs(d.position / j.counts_per_unit - q) < 2e-3
         for d, j, q in zip(drives, JOINTS, target)), 10.0), driver.faults
     assert driver.faults == []
-    assert driver.latest_sample.positions == pytest.approx(target, abs=3e-3)
+    # the driver's sample is a SYNC older than the drives' position read above: while they
+    # still settle it may be farther from the target than they are (a loaded machine's
+    # stretched cycle); it must reach them
+    assert wait_for(lambda: driver.latest_sample.positions == pytest.approx(target, abs=3e-3),
+                    2.0), (driver.latest_sample.positions, target)
     assert all(d.emcy_sent == [] for d in drives)                 # no PDO length errors
     assert all(d.tpdos_sent > 50 for d in drives)
 

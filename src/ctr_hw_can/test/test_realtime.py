@@ -189,6 +189,48 @@ def _move_all_drives(config, driver_bus, sim_bus, keep_going) -> tuple[list[str]
         bank.stop()
 
 
+def test_drives_served_by_the_motor_loop_are_configured_enabled_and_follow():
+    # sim_drives_in_motor_loop: no thread of the drives; the motor loop serves them after
+    # each cycle. Configuration by SDO (which blocks the caller while the loop runs), enable
+    # and following must work as with their own thread, and their CPU is counted apart.
+    config = DriverConfig(joints=JOINTS, channel=unique_channel(), motor_loop_rate_hz=250.0,
+                          **{**RELAXED, 'runaway_window_s': 0.02})   # the robot's window
+    driver_bus = can.Bus(interface='virtual', channel=config.channel,
+                         receive_own_messages=True)
+    sim_bus = can.Bus(interface='virtual', channel=config.channel)
+    bank = SimulatedAmplifierBank.for_joints(sim_bus, config.joints,
+                                             seed002_dynamics(config.joints),
+                                             sync_timeout_s=0.1)     # the robot's SYNC loss
+    driver = MotorDriver(config, driver_bus)
+    runner = MotorLoopRunner(driver, devices=bank.serve)
+    bank.power_on()
+    runner.start()
+    try:
+        assert driver.configure()[0], driver.startup_error
+        driver.start()
+        assert wait_for(lambda: driver.phase is Phase.RUNNING, 5.0), driver.startup_error
+        assert driver.enable()[0]
+        assert wait_for(lambda: driver.all_enabled, 2.0)
+        start_positions = bank.true_positions()
+        speeds = [j.velocity_max * 0.3 for j in config.joints]
+        start = time.monotonic()
+        while (t := time.monotonic() - start) < 1.0 and not driver.faults:
+            driver.set_command([q + v * t for q, v in zip(start_positions, speeds)], speeds)
+            time.sleep(0.002)
+        target = [q + v * 1.0 for q, v in zip(start_positions, speeds)]
+        driver.set_command(target, [0.0] * len(target))
+        assert wait_for(lambda: all(abs(a - b) < 0.2 * v * 0.1 + 1e-4 for a, b, v in
+                                    zip(bank.true_positions(), target, speeds)), 2.0), \
+            (bank.true_positions(), target)
+        assert not driver.faults, [f.text() for f in driver.faults]
+        assert bank._thread is None                  # served by the loop, no thread of its own
+        assert bank.served_cpu_s > 0.0
+    finally:
+        runner.stop()
+        driver_bus.shutdown()
+        sim_bus.shutdown()
+
+
 def _moving_with_delayed_syncs(receive_own_messages: bool,
                                min_delayed: int = 10) -> tuple[list[str], int, list]:
     """Move all drives at the robot's runaway settings with every 25th SYNC delayed.
