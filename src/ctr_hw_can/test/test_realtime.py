@@ -155,6 +155,15 @@ class SyncDelayingBus:
         self.bus.shutdown()
 
 
+def _configure_start_enable(driver: MotorDriver) -> None:
+    """Configure the drives by SDO, bring them up and enable them (the motor loop runs)."""
+    assert driver.configure()[0], driver.startup_error
+    driver.start()
+    assert wait_for(lambda: driver.phase is Phase.RUNNING, 5.0), driver.startup_error
+    assert driver.enable()[0]
+    assert wait_for(lambda: driver.all_enabled, 2.0)
+
+
 def _move_all_drives(config, driver_bus, sim_bus, keep_going) -> tuple[list[str], int, list]:
     """Bring the drives up on threads and ramp all of them at 30 % of their speed limits.
 
@@ -170,11 +179,7 @@ def _move_all_drives(config, driver_bus, sim_bus, keep_going) -> tuple[list[str]
     bank.start()
     runner.start()
     try:
-        assert driver.configure()[0], driver.startup_error
-        driver.start()
-        assert wait_for(lambda: driver.phase is Phase.RUNNING, 5.0), driver.startup_error
-        assert driver.enable()[0]
-        assert wait_for(lambda: driver.all_enabled, 2.0)
+        _configure_start_enable(driver)
         speeds = [j.velocity_max * 0.3 for j in config.joints]
         cycles = driver.counters.cycles
         start = time.monotonic()
@@ -206,11 +211,7 @@ def test_drives_served_by_the_motor_loop_are_configured_enabled_and_follow():
     bank.power_on()
     runner.start()
     try:
-        assert driver.configure()[0], driver.startup_error
-        driver.start()
-        assert wait_for(lambda: driver.phase is Phase.RUNNING, 5.0), driver.startup_error
-        assert driver.enable()[0]
-        assert wait_for(lambda: driver.all_enabled, 2.0)
+        _configure_start_enable(driver)
         start_positions = bank.true_positions()
         speeds = [j.velocity_max * 0.3 for j in config.joints]
         start = time.monotonic()
