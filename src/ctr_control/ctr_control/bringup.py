@@ -682,6 +682,18 @@ class DiagnosticsWatch:
         """Process pending callbacks, waiting at most ``timeout_s``."""
         self.executor.spin_once(timeout_sec=timeout_s)
 
+    def wait_for_future(self, future, timeout_s: float) -> bool:
+        """Spin until ``future`` is done or ``timeout_s`` passed; return whether it is done.
+
+        Not the executor's ``spin_until_future_complete``: on rclpy's EventsExecutor (the
+        probe's) it kept a core busy while it waited and, with the service in this process,
+        never returned (10 min at 100 % of a core, deaf to SIGTERM, session 12).
+        """
+        deadline = time.monotonic() + timeout_s
+        while not future.done() and time.monotonic() < deadline:
+            self.spin_once(min(0.05, max(deadline - time.monotonic(), 0.0)))
+        return future.done()
+
     def statuses_of(self, node_name: str) -> list:
         """Statuses named ``node_name`` or ``node_name: ...`` (the stack's convention)."""
         return [s for n, s in self.latest.items()
@@ -732,9 +744,8 @@ def _check_topics_and_services(probe, checks, supervisor, deadline) -> bool:
             response = None
             if passed:
                 future = client.call_async(srv_type.Request(**(c.request or {})))
-                probe.executor.spin_until_future_complete(
-                    future, timeout_sec=max(0.1, deadline - time.monotonic()))
-                response = future.result()
+                probe.wait_for_future(future, max(0.1, deadline - time.monotonic()))
+                response = future.result() if future.done() else None
                 passed = response is not None
             text = str(response)[:200] if response is not None else ''
             print(f'[smoke] service {node.resolve_service_name(c.name)} ({c.type_name}): '

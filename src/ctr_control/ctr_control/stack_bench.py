@@ -426,7 +426,7 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
     client = node.create_client(Trigger, 'haptic_sim/restart')
     if client.wait_for_service(timeout_sec=5.0):
         future = client.call_async(Trigger.Request())
-        probe.executor.spin_until_future_complete(future, timeout_sec=5.0)
+        probe.wait_for_future(future, 5.0)
     processes = stack_processes(supervisor)
     cpu0 = {name: cpu_seconds(pid) for name, (pid, _) in processes.items()}
     sim0 = {name: simulator_thread_cpu_seconds(pid) for name, (pid, _) in processes.items()}
