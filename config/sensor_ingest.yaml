@@ -29,3 +29,9 @@ sensor_ingest:
     thread_priority: 0
     cpu_affinity: [-1]
     lock_memory: false
+    # Nice value of every thread of the process (DDS's too): -10 puts the chain ahead of the
+    # machine's other normally scheduled work (the other nodes' executors, a CI runner),
+    # and below every SCHED_FIFO loop, which it cannot delay. At 0, two busy processes on
+    # this 2-core machine dropped the RLS's slowest second to 163-184 Hz; at -10, 237-239 Hz
+    # (docs/architecture.md, "Real-time settings"). Needs CAP_SYS_NICE or a nice limit.
+    process_nice: -10

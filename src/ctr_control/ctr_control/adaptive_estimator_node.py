@@ -122,7 +122,8 @@ class AdaptiveEstimatorNode(Node):
         self.create_service(SetBool, '~/enable', self._on_enable)
         DiagnosticsTimer(self, self._diagnostics)
         # This (main) thread spins the executor: each tracker sample's work runs on it.
-        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
+        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory,
+                                      p.process_nice):
             self.get_logger().warning(f'loop: {problem}')
         self._publish(force=True)
 

@@ -126,7 +126,8 @@ class HapticSimNode(Node):
 
     def _servo_setup(self) -> None:
         p = self.params
-        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
+        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory,
+                                      p.process_nice):
             self.get_logger().warning(f'loop: {problem}')
         self._servo_scheduling = describe_current_thread()
 

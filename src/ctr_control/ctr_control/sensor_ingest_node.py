@@ -116,7 +116,8 @@ class SensorIngestNode(Node):
         self.create_service(Trigger, '~/reload_registration', self._on_reload_registration)
         DiagnosticsTimer(self, self._diagnostics)
         # This (main) thread spins the executor: each tracker sample's work runs on it.
-        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
+        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory,
+                                      p.process_nice):
             self.get_logger().warning(f'loop: {problem}')
 
     def _now(self) -> float:

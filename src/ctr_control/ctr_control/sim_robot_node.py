@@ -125,7 +125,8 @@ class SimRobotNode(Node):
         self.create_timer(1.0 / p.ft_rate_hz, self._ft_tick)
         DiagnosticsTimer(self, self._diagnostics)
         self._warm_up(joint_map)
-        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
+        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory,
+                                      p.process_nice):
             self.get_logger().warning(f'loop: {problem}')
 
     def _warm_up(self, joint_map) -> None:

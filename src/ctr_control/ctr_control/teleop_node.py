@@ -218,7 +218,8 @@ class TeleopNode(Node):
         DiagnosticsTimer(self, self._diagnostics)
         # This (main) thread spins the executor, which runs the cycles: it is the loop thread.
         # Threads started later (the executor's) inherit its scheduling; DDS's do not.
-        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory):
+        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory,
+                                      p.process_nice):
             self.get_logger().warning(f'loop: {problem}')
         if self.haptic_stream is not None:      # last: cycles may start at once
             self.haptic_stream.subscribe(self._on_local_haptic)

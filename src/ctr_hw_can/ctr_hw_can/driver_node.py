@@ -152,7 +152,7 @@ class CanMotorDriverNode(LifecycleNode):
             self.torques = BaseTorqueInput(self, self.config.joints)
         self.create_timer(0.1, self._log_events)
         DiagnosticsTimer(self, self._diagnostics, p.diagnostics_period_s)
-        self._realtime = (p.thread_priority, p.cpu_affinity, p.lock_memory)
+        self._realtime = (p.thread_priority, p.cpu_affinity, p.lock_memory, p.process_nice)
         self.realtime_problems: list[str] = []
         self.loop_scheduling = 'not started'
         self._raise_executor_thread(p.executor_priority)
