@@ -61,6 +61,9 @@ can_motor_driver:
     thread_priority: 90
     cpu_affinity: [-1]
     lock_memory: false
+    # Nice value of every other thread of the process (DDS's among them, which the loops
+    # wait on for a publish or a take; docs/architecture.md, "Real-time settings").
+    process_nice: -10
     # The thread that spins the executor (set points in, joint states out): below the motor
     # loop. It shares the interpreter lock with the motor loop, so at the normal scheduler a
     # preempted executor stalls the loop (120 s bench at 500 Hz: 315 overruns and 4 watchdog

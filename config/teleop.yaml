@@ -41,3 +41,6 @@ teleop:
     thread_priority: 75
     cpu_affinity: [-1]
     lock_memory: false
+    # Nice value of every other thread of the process (DDS's among them, which the loops
+    # wait on for a publish or a take; docs/architecture.md, "Real-time settings").
+    process_nice: -10
