@@ -42,3 +42,11 @@ shape_estimator:
     tracker_warn_distance: 0.005   # m
     balance_warn_torque: 0.01      # N*m
     frame_id: ctr_base
+    # Real-time settings of the executor thread, which runs each estimate (docs/architecture.md,
+    # "Real-time settings"): the normal scheduler, every thread of the process at nice -10
+    # like the 240 Hz chain's. SCHED_FIFO priority (0: normal scheduler), CPUs ([-1]: all),
+    # mlockall; refused settings are one WARN each at start.
+    thread_priority: 0
+    cpu_affinity: [-1]
+    lock_memory: false
+    process_nice: -10

@@ -42,6 +42,7 @@ from ctr_common.loop_stats import RateWindow
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.paths import resolve_config_path
+from ctr_common.realtime import REALTIME_PARAMETERS, apply_realtime
 from ctr_control.friction_identification import load_friction
 from ctr_control.geometry import matrix_to_quaternion
 from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
@@ -124,7 +125,7 @@ class ShapeEstimatorNode(Node):
                       'torques miss the balance by more than this (N·m; friction, a fault).',
                       min=0.0),
         ParameterSpec('frame_id', 'ctr_base', 'Frame of the published estimates.'),
-    )
+    ) + REALTIME_PARAMETERS     # for the executor thread, which runs each estimate
 
     def __init__(self, **node_kwargs):
         super().__init__(self.NODE_NAME, **node_kwargs)
@@ -184,6 +185,10 @@ class ShapeEstimatorNode(Node):
         self.create_subscription(PoseStamped, 'ctr/tip_measured', self._on_tip, 10)
         self.create_service(Trigger, '~/reload_friction', self._on_reload_friction)
         DiagnosticsTimer(self, self._diagnostics)
+        # This (main) thread spins the executor: each torque sample's estimate runs on it.
+        for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory,
+                                      p.process_nice):
+            self.get_logger().warning(f'estimates: {problem}')
 
     def _per_drive(self, name: str, n: int) -> np.ndarray:
         values = getattr(self.params, name)

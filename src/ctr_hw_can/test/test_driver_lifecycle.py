@@ -75,13 +75,16 @@ class Harness:
         self.executor.add_node(self.node)
         self.bank = None
         self.last_sent = -1.0
+        self.sent = 0
 
     def command(self, positions):
         now = time.monotonic()
         if now - self.last_sent < 0.005:
             return
         self.last_sent = now
+        self.sent += 1
         msg = JointState()
+        msg.header.frame_id = f'probe-{self.sent}'     # which one the driver took last
         msg.name = NAMES
         msg.position = [float(q) for q in positions]
         self.pub.publish(msg)
@@ -93,6 +96,15 @@ class Harness:
                 every()
             self.executor.spin_once(timeout_sec=0.005)
         return predicate()
+
+    def spin_until_taken(self):
+        """Spin until the driver has taken the last set point sent (none left in flight)."""
+        last = f'probe-{self.sent}'
+        def taken():
+            msg = self.driver._last_command
+            return msg is not None and msg.header.frame_id == last
+        self.spin_until(taken)
+        assert taken(), f'the driver never took set point {last}'
 
     def spin_for(self, seconds, every=None):
         end = time.monotonic() + seconds
@@ -272,6 +284,7 @@ def test_set_points_ignored_while_inactive_are_not_followed_after_activation(ros
         assert h.driver.trigger_configure() == TransitionCallbackReturn.SUCCESS
         h.bank = h.driver.bank
         h.spin_for(0.3, lambda: h.command(TARGET))           # ignored: inactive
+        h.spin_until_taken()     # else one may still be in flight and arrive after activation
         assert h.driver.driver._setpoints is None
         # activated with no fresh set point: the drives hold where they are (watchdog)
         assert h.driver.trigger_activate() == TransitionCallbackReturn.SUCCESS
