@@ -36,7 +36,7 @@ import time
 
 import numpy as np
 
-from ctr_common.realtime import SIMULATOR_THREAD_PREFIX
+from ctr_common.realtime import SIMULATOR_THREAD_PREFIX, apply_process_nice
 from ctr_control.messages import stamp_seconds
 from ctr_models import json_util as strict_json
 from ctr_models.timing import machine_description
@@ -332,6 +332,25 @@ def node_parameters(nodes, executable: str, parameters) -> dict | None:
     return None
 
 
+def stack_process_nice(nodes) -> int:
+    """Return the most favourable ``process_nice`` that the bring-up's parameter files give.
+
+    The bench's probe takes it too: at the normal nice value below a stack at -10 it is the
+    first to lose CPU on a slow host, and the topic rates it counts then describe the
+    probe, not the stack (a session-13 soak: joint states 207.5 Hz counted by the probe
+    while the driver published 250).
+    """
+    values = [0]
+    for entry in nodes:
+        for path in entry.params_files:
+            data = yaml12_load(path.read_text()) or {}
+            for key in (entry.name, f'/{entry.name}', '/**'):
+                params = (data.get(key) or {}).get('ros__parameters') or {}
+                if isinstance(params.get('process_nice'), int):
+                    values.append(params['process_nice'])
+    return min(values)
+
+
 def haptic_square(nodes) -> dict:
     """Return the square that the bring-up's ``haptic_sim`` entry traces."""
     from ctr_control.haptic_sim_node import HapticSimNode
@@ -372,6 +391,12 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
     from ctr_control.bringup import _import_type
 
     node = probe.node
+    nice = stack_process_nice(nodes)
+    problems = apply_process_nice(nice)
+    for problem in problems:
+        print(f'[bench] probe: {problem}', flush=True)
+    if nice and not problems:
+        print(f'[bench] probe at nice {nice}, as the stack (process_nice)', flush=True)
     rec = BenchRecorder()
     topics = (ALL_TOPICS_ONLY if all_topics else ()) + BENCH_TOPICS
     # relative names (the probe's namespace: the stack's), reported as resolved

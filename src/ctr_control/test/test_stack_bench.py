@@ -77,6 +77,28 @@ def test_summarize_loop_counts_cycles_over_the_window():
     assert summary['period_p99_s'] == pytest.approx(0.00145)
 
 
+def test_the_probe_takes_the_most_favourable_nice_of_the_stack_files(tmp_path):
+    pytest.importorskip('rclpy', reason='rclpy not importable: source env.sh')
+    from ctr_control.bringup import NodeEntry
+    from ctr_control.stack_bench import stack_process_nice
+
+    def params(file_name, node, text):
+        path = tmp_path / f'{file_name}.yaml'
+        path.write_text(f'{node}:\n  ros__parameters:\n    {text}\n')
+        return path
+    ingest = params('ingest', 'sensor_ingest', 'process_nice: -5')
+    driver = params('driver', 'can_motor_driver', 'thread_priority: 90')
+    overlay = params('driver_overlay', 'can_motor_driver', 'process_nice: -12')
+    other = params('teleop', 'teleop', 'process_nice: -3')
+    nodes = [NodeEntry('sensor_ingest', 'sensor_ingest', (ingest,)),
+             NodeEntry('can_motor_driver', 'can_motor_driver', (driver, overlay)),
+             NodeEntry('teleop', 'teleop', (other,))]
+    assert stack_process_nice(nodes) == -12
+    assert stack_process_nice(nodes[2:]) == -3
+    # a file's values for another node do not count; none given: the normal 0
+    assert stack_process_nice([NodeEntry('haptic_sim', 'haptic_sim', (ingest, driver))]) == 0
+    assert stack_process_nice([]) == 0
+
 def test_haptic_square_from_the_entry_files_merged_in_order(tmp_path):
     pytest.importorskip('rclpy', reason='rclpy not importable: source env.sh')
     from ctr_control.bringup import NodeEntry
