@@ -694,6 +694,40 @@ class DiagnosticsWatch:
             self.spin_once(min(0.05, max(deadline - time.monotonic(), 0.0)))
         return future.done()
 
+    def call_idempotent(self, client, make_request, timeout_s: float, retry_s: float = 2.0,
+                        check=None, on_retry=None):
+        """Call a service whose request may be repeated; return the response or None.
+
+        A request unanswered after ``retry_s`` is sent again, until ``timeout_s``: a client is
+        "ready" once it has matched the server's request reader, and a response sent before
+        the server has matched the client's response reader is lost (on a slow host, the
+        first call after start-up: a CI run's "adaptive_estimator/enable did not answer
+        within 10.0 s" while the stack ran on). Only for services that a repeated request
+        does not harm (enable, reset, restart, tare, a shape solve), never for lifecycle
+        transitions. ``check()`` runs between spins (it may raise); ``on_retry()`` is told.
+        """
+        now = time.monotonic()
+        deadline = now + timeout_s
+        futures, asked = [client.call_async(make_request())], now
+        answered = None
+        while answered is None:
+            if check is not None:
+                check()
+            now = time.monotonic()
+            if now >= deadline:
+                break
+            if now - asked > retry_s:      # the earlier requests stay open: a slow answer
+                if on_retry is not None:   # to any of them is as good
+                    on_retry()
+                futures.append(client.call_async(make_request()))
+                asked = now
+            self.spin_once(min(0.01, max(deadline - now, 0.0)))
+            answered = next((f for f in futures if f.done()), None)
+        for future in futures:
+            if not future.done():
+                client.remove_pending_request(future)
+        return None if answered is None else answered.result()
+
     def statuses_of(self, node_name: str) -> list:
         """Statuses named ``node_name`` or ``node_name: ...`` (the stack's convention)."""
         return [s for n, s in self.latest.items()
@@ -743,9 +777,11 @@ def _check_topics_and_services(probe, checks, supervisor, deadline) -> bool:
             passed = client.wait_for_service(timeout_sec=max(0.1, deadline - time.monotonic()))
             response = None
             if passed:
-                future = client.call_async(srv_type.Request(**(c.request or {})))
-                probe.wait_for_future(future, max(0.1, deadline - time.monotonic()))
-                response = future.result() if future.done() else None
+                response = probe.call_idempotent(
+                    client, lambda t=srv_type, r=c.request: t.Request(**(r or {})),
+                    max(0.1, deadline - time.monotonic()),
+                    on_retry=lambda n=c.name: print(f'[smoke] service {n}: no answer within 2 '
+                                                    's, asking again', flush=True))
                 passed = response is not None
             text = str(response)[:200] if response is not None else ''
             print(f'[smoke] service {node.resolve_service_name(c.name)} ({c.type_name}): '

@@ -178,8 +178,15 @@ class StackSession:
             raise ExperimentAbort(f'the driver faulted: {driver.message} (the machine\'s load '
                                   f'average: {os.getloadavg()[0]:.1f})')
 
-    def call(self, name: str, srv_type, timeout_s: float = 10.0, **request):
-        """Call a service; return the response, raise ExperimentAbort if none comes."""
+    def call(self, name: str, srv_type, timeout_s: float = 10.0, retry_s: float = 2.0,
+             **request):
+        """Call a service; return the response, raise ExperimentAbort if none comes.
+
+        The protocol's services are idempotent (enable, reset, restart, tool): a request
+        unanswered after ``retry_s`` is sent again, until ``timeout_s``
+        (:meth:`DiagnosticsWatch.call_idempotent`: a response can be lost while discovery
+        completes).
+        """
         client = self._clients.get(name)
         if client is None:
             client = self._clients[name] = self.probe.node.create_client(srv_type, name)
@@ -189,13 +196,13 @@ class StackSession:
             if time.monotonic() > deadline:
                 raise ExperimentAbort(f'service {name} is not available')
             self.probe.spin_once(0.05)
-        future = client.call_async(srv_type.Request(**request))
-        while not future.done():
-            self._check()
-            if time.monotonic() > deadline:
-                raise ExperimentAbort(f'service {name} did not answer within {timeout_s} s')
-            self.probe.spin_once(0.01)
-        response = future.result()
+        response = self.probe.call_idempotent(
+            client, lambda: srv_type.Request(**request), max(deadline - time.monotonic(), 0.0),
+            retry_s, check=self._check,
+            on_retry=lambda: print(f'[experiment] service {name}: no answer within {retry_s} '
+                                   's, asking again', file=sys.stderr, flush=True))
+        if response is None:
+            raise ExperimentAbort(f'service {name} did not answer within {timeout_s} s')
         if hasattr(response, 'success') and not response.success:
             raise ExperimentAbort(f'{name} refused: {response.message}')
         return response
@@ -359,6 +366,7 @@ def run_stack(directory: Path, options: StackOptions) -> dict:
     from rclpy.signals import SignalHandlerOptions
 
     from ctr_common.qos import MODEL_QOS
+    from ctr_common.realtime import apply_process_nice
     from ctr_control.bag_io import BagRecorder
     from ctr_control.bringup import (
         STOP_SIGNALS,
@@ -367,6 +375,7 @@ def run_stack(directory: Path, options: StackOptions) -> dict:
         describe_exit,
         load_environment,
     )
+    from ctr_control.stack_bench import stack_process_nice
 
     qos = {'sensor': qos_profile_sensor_data, 'reliable': QoSProfile(depth=100),
            'latched': MODEL_QOS}
@@ -385,6 +394,10 @@ def run_stack(directory: Path, options: StackOptions) -> dict:
     try:
         recorder.recording = True
         supervisor.start(probe)
+        # the probe records the bag and calls the services: at the stack's nice value (after
+        # the nodes started, which keep their own), as the bench's probe
+        for problem in apply_process_nice(stack_process_nice(nodes)):
+            print(f'[experiment] probe: {problem}', file=sys.stderr, flush=True)
         session = StackSession(supervisor, probe, recorder)
         session.wait_status('can_motor_driver: driver', 0, 30.0)
         session.watch_driver = True
