@@ -917,7 +917,9 @@ def _check_rates(probe, spec: RateCheck, since: float, deadline: float) -> bool:
                                   'NOT KEPT (not enforced)')
         print(f'[smoke] rate {name}: {achieved:.1f} of {configured:.0f} Hz over '
               f'{len(rates)} s, slowest second {min(rates):.1f} Hz '
-              f'(needs {100 * spec.min_fraction:.0f} %) {word}', flush=True)
+              f'(needs {100 * spec.min_fraction:.0f} %) {word}'
+              + ('' if kept else f" (each second: {', '.join(f'{r:.1f}' for r in rates)})"),
+              flush=True)
     return ok
 
 
@@ -962,6 +964,23 @@ def _supervise(supervisor: Supervisor, probe) -> bool:
                 print(f'[bringup] {name}: {word}: {status.message}', flush=True)
             levels[name] = (level, lifecycle)
     return True
+
+
+def probe_at_the_stack_nice(nodes) -> None:
+    """Give this process (probe, supervisor) the stack's most favourable ``process_nice``.
+
+    After the nodes have started (they keep their own): an observer below the stack is the
+    first to starve on a slow host (:func:`ctr_control.stack_bench.stack_process_nice`).
+    """
+    from ctr_common.realtime import apply_process_nice
+    from ctr_control.stack_bench import stack_process_nice
+
+    nice = stack_process_nice(nodes)
+    problems = apply_process_nice(nice)
+    for problem in problems:
+        print(f'[bringup] probe: {problem}', flush=True)
+    if nice and not problems:
+        print(f'[bringup] probe at nice {nice}, as the stack (process_nice)', flush=True)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -1023,6 +1042,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ok = True
     try:
         supervisor.start(probe)
+        probe_at_the_stack_nice(nodes)
         if args.smoke:
             ok = run_smoke(checks, tracking, diagnostics_ok, supervisor, probe, args.timeout,
                            rates)

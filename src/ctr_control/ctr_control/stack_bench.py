@@ -36,7 +36,7 @@ import time
 
 import numpy as np
 
-from ctr_common.realtime import SIMULATOR_THREAD_PREFIX, apply_process_nice
+from ctr_common.realtime import SIMULATOR_THREAD_PREFIX
 from ctr_control.messages import stamp_seconds
 from ctr_models import json_util as strict_json
 from ctr_models.timing import machine_description
@@ -335,10 +335,10 @@ def node_parameters(nodes, executable: str, parameters) -> dict | None:
 def stack_process_nice(nodes) -> int:
     """Return the most favourable ``process_nice`` that the bring-up's parameter files give.
 
-    The bench's probe takes it too: at the normal nice value below a stack at -10 it is the
-    first to lose CPU on a slow host, and the topic rates it counts then describe the
-    probe, not the stack (a session-13 soak: joint states 207.5 Hz counted by the probe
-    while the driver published 250).
+    The bring-up's probe takes it too, once the nodes have started: at the normal nice value
+    below a stack at -10 it is the first to lose CPU on a slow host, and then describes
+    itself, not the stack (a session-13 soak: joint states 207.5 Hz counted by the bench's
+    probe while the driver published 250; a smoke run with no rate status received at all).
     """
     values = [0]
     for entry in nodes:
@@ -391,12 +391,6 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
     from ctr_control.bringup import _import_type
 
     node = probe.node
-    nice = stack_process_nice(nodes)
-    problems = apply_process_nice(nice)
-    for problem in problems:
-        print(f'[bench] probe: {problem}', flush=True)
-    if nice and not problems:
-        print(f'[bench] probe at nice {nice}, as the stack (process_nice)', flush=True)
     rec = BenchRecorder()
     topics = (ALL_TOPICS_ONLY if all_topics else ()) + BENCH_TOPICS
     # relative names (the probe's namespace: the stack's), reported as resolved

@@ -366,7 +366,6 @@ def run_stack(directory: Path, options: StackOptions) -> dict:
     from rclpy.signals import SignalHandlerOptions
 
     from ctr_common.qos import MODEL_QOS
-    from ctr_common.realtime import apply_process_nice
     from ctr_control.bag_io import BagRecorder
     from ctr_control.bringup import (
         STOP_SIGNALS,
@@ -374,8 +373,8 @@ def run_stack(directory: Path, options: StackOptions) -> dict:
         apply_environment,
         describe_exit,
         load_environment,
+        probe_at_the_stack_nice,
     )
-    from ctr_control.stack_bench import stack_process_nice
 
     qos = {'sensor': qos_profile_sensor_data, 'reliable': QoSProfile(depth=100),
            'latched': MODEL_QOS}
@@ -394,10 +393,7 @@ def run_stack(directory: Path, options: StackOptions) -> dict:
     try:
         recorder.recording = True
         supervisor.start(probe)
-        # the probe records the bag and calls the services: at the stack's nice value (after
-        # the nodes started, which keep their own), as the bench's probe
-        for problem in apply_process_nice(stack_process_nice(nodes)):
-            print(f'[experiment] probe: {problem}', file=sys.stderr, flush=True)
+        probe_at_the_stack_nice(nodes)     # it records the bag and calls the services
         session = StackSession(supervisor, probe, recorder)
         session.wait_status('can_motor_driver: driver', 0, 30.0)
         session.watch_driver = True
