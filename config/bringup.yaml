@@ -85,7 +85,7 @@ smoke:
   # tracker; one below 95 % fails the smoke. The RLS updates (the normally scheduled 240 Hz
   # chain) are printed only (report_only), again since session 13: enforced from session 10,
   # they failed the project's CI (194.5 Hz, slowest second 116.9) and, in a slow stretch of
-  # this host, 7 of 11 smokes (RLS 128-195 Hz over the window, slowest seconds 1.8-121) while
+  # this host, 6 of 11 smokes (RLS 128-195 Hz over the window, slowest seconds 1.8-121) while
   # every SCHED_FIFO loop kept its rate; on a quiet host 20 of 20 kept 239.5-240.0 Hz. The
   # stack bench reports RLS over its whole window (docs/architecture.md, "Open problems").
   rates:
