@@ -682,18 +682,6 @@ class DiagnosticsWatch:
         """Process pending callbacks, waiting at most ``timeout_s``."""
         self.executor.spin_once(timeout_sec=timeout_s)
 
-    def wait_for_future(self, future, timeout_s: float) -> bool:
-        """Spin until ``future`` is done or ``timeout_s`` passed; return whether it is done.
-
-        Not the executor's ``spin_until_future_complete``: on rclpy's EventsExecutor (the
-        probe's) it kept a core busy while it waited and, with the service in this process,
-        never returned (10 min at 100 % of a core, deaf to SIGTERM, session 12).
-        """
-        deadline = time.monotonic() + timeout_s
-        while not future.done() and time.monotonic() < deadline:
-            self.spin_once(min(0.05, max(deadline - time.monotonic(), 0.0)))
-        return future.done()
-
     def call_idempotent(self, client, make_request, timeout_s: float, retry_s: float = 2.0,
                         check=None, on_retry=None):
         """Call a service whose request may be repeated; return the response or None.
@@ -705,6 +693,9 @@ class DiagnosticsWatch:
         within 10.0 s" while the stack ran on). Only for services that a repeated request
         does not harm (enable, reset, restart, tare, a shape solve), never for lifecycle
         transitions. ``check()`` runs between spins (it may raise); ``on_retry()`` is told.
+        Spins once at a time, not with the executor's ``spin_until_future_complete``: on
+        rclpy's EventsExecutor (the probe's) that kept a core busy while it waited and, with
+        the service in this process, never returned (10 min at 100 % of a core, session 12).
         """
         now = time.monotonic()
         deadline = now + timeout_s

@@ -321,15 +321,20 @@ def node_parameters(nodes, executable: str, parameters) -> dict | None:
     Its parameter files are merged in order over the node's declared defaults
     (``parameters``: its ``PARAMETERS`` specs).
     """
-    p = {spec.name: spec.default for spec in parameters}
     for entry in nodes:
         if entry.executable == executable:
-            for path in entry.params_files:
-                data = yaml12_load(path.read_text()) or {}
-                for key in (entry.name, f'/{entry.name}', '/**'):
-                    p.update((data.get(key) or {}).get('ros__parameters') or {})
-            return p
+            return {spec.name: spec.default for spec in parameters} | _file_parameters(entry)
     return None
+
+
+def _file_parameters(entry) -> dict:
+    """Return the parameters that the entry's files give its node, merged in order."""
+    p = {}
+    for path in entry.params_files:
+        data = yaml12_load(path.read_text()) or {}
+        for key in (entry.name, f'/{entry.name}', '/**'):
+            p.update((data.get(key) or {}).get('ros__parameters') or {})
+    return p
 
 
 def stack_process_nice(nodes) -> int:
@@ -340,15 +345,8 @@ def stack_process_nice(nodes) -> int:
     itself, not the stack (a session-13 soak: joint states 207.5 Hz counted by the bench's
     probe while the driver published 250; a smoke run with no rate status received at all).
     """
-    values = [0]
-    for entry in nodes:
-        for path in entry.params_files:
-            data = yaml12_load(path.read_text()) or {}
-            for key in (entry.name, f'/{entry.name}', '/**'):
-                params = (data.get(key) or {}).get('ros__parameters') or {}
-                if isinstance(params.get('process_nice'), int):
-                    values.append(params['process_nice'])
-    return min(values)
+    values = (_file_parameters(entry).get('process_nice', 0) for entry in nodes)
+    return min((v for v in values if isinstance(v, int)), default=0)
 
 
 def haptic_square(nodes) -> dict:
@@ -444,8 +442,7 @@ def run_bench(supervisor, probe, seconds: float, settle_s: float, nodes,
     square = haptic_square(nodes)
     client = node.create_client(Trigger, 'haptic_sim/restart')
     if client.wait_for_service(timeout_sec=5.0):
-        future = client.call_async(Trigger.Request())
-        probe.wait_for_future(future, 5.0)
+        probe.call_idempotent(client, Trigger.Request, 5.0)
     processes = stack_processes(supervisor)
     cpu0 = {name: cpu_seconds(pid) for name, (pid, _) in processes.items()}
     sim0 = {name: simulator_thread_cpu_seconds(pid) for name, (pid, _) in processes.items()}

@@ -2,7 +2,6 @@
 import os
 from pathlib import Path
 import re
-import time
 
 import pytest
 
@@ -343,32 +342,3 @@ def test_bringup_environment_sets_udp_only_dds_unless_the_caller_chose(monkeypat
         path.write_text(text + 'nodes: []\n')
         with pytest.raises(BringupError, match=re.escape(needle)):
             load_environment(path)
-
-
-def test_the_probe_waits_for_a_future_by_spinning_until_done_or_timeout():
-    # The probe's service calls: done when a callback completes the future, False once the
-    # timeout passed (not the EventsExecutor's spin_until_future_complete: session 12).
-    from rclpy.task import Future
-
-    from ctr_control.bringup import DiagnosticsWatch
-
-    class FakeProbe:
-        wait_for_future = DiagnosticsWatch.wait_for_future
-
-        def __init__(self, complete_after):
-            self.spins, self.complete_after, self.future = 0, complete_after, Future()
-
-        def spin_once(self, timeout_s):
-            assert 0.0 <= timeout_s <= 0.05
-            self.spins += 1
-            if self.spins == self.complete_after:
-                self.future.set_result('answer')
-            time.sleep(timeout_s)
-
-    answered = FakeProbe(complete_after=3)
-    assert answered.wait_for_future(answered.future, 5.0)
-    assert answered.spins == 3 and answered.future.result() == 'answer'
-    silent = FakeProbe(complete_after=None)
-    start = time.monotonic()
-    assert not silent.wait_for_future(silent.future, 0.2)
-    assert 0.2 <= time.monotonic() - start < 1.0

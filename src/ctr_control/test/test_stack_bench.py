@@ -95,6 +95,10 @@ def test_the_probe_takes_the_most_favourable_nice_of_the_stack_files(tmp_path):
              NodeEntry('teleop', 'teleop', (other,))]
     assert stack_process_nice(nodes) == -12
     assert stack_process_nice(nodes[2:]) == -3
+    # the files merge in order: an overlay that sets 0 over a base's -12 wins
+    back = params('driver_back', 'can_motor_driver', 'process_nice: 0')
+    assert stack_process_nice([NodeEntry('can_motor_driver', 'can_motor_driver',
+                                         (overlay, back))]) == 0
     # a file's values for another node do not count; none given: the normal 0
     assert stack_process_nice([NodeEntry('haptic_sim', 'haptic_sim', (ingest, driver))]) == 0
     assert stack_process_nice([]) == 0
