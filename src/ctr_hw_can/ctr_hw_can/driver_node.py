@@ -20,6 +20,10 @@ Lifecycle (``~/change_state``, ``~/get_state`` of lifecycle_msgs; docs/ctr_hw_ca
   not enable); deactivate: ramp to zero and disable (ERROR, then a quick stop, if they do not);
 - cleanup: NMT pre-operational, bus closed; shutdown (from any state, and on SIGINT/SIGTERM
   through ``run_node``): ramp to zero, disable, bus closed; error: quick stop, bus closed.
+- a transition that the current state does not have (``activate`` sent twice, ``configure``
+  to an active node) is refused (success false, one WARN naming it and the state) and
+  changes nothing: rclpy's lifecycle node raises inside its service callback there, which
+  stopped the driver's process (exit 1; found when two supervisors shared a ROS domain).
 
 With ``auto_enable`` the node configures and activates itself at start (no lifecycle
 manager). Services (std_srvs/Trigger): ``~/estop`` (latch: quick stop, refuses enabling until
@@ -179,6 +183,28 @@ class CanMotorDriverNode(LifecycleNode):
         return self._state_machine.current_state[1]
 
     # --- lifecycle transitions ---------------------------------------------------------------
+
+    def _LifecycleNodeMixin__on_change_state(self, request, response):  # noqa: N802
+        """Refuse a transition the current state does not have; else rclpy's own handling.
+
+        (rclpy's LifecycleNodeMixin names this service callback ``__on_change_state``; it
+        raises on a transition that is not available, which would stop the process.)
+        """
+        transition = request.transition
+        state_label = self._state_machine.current_state[1]
+        available = {t[0]: t[1] for t in self._state_machine.available_transitions}
+        if transition.label:
+            known = transition.label in available.values()
+        else:
+            known = transition.id in available
+        if not known:
+            asked = transition.label or f'id {transition.id}'
+            self.get_logger().warning(
+                f'lifecycle transition {asked} refused: not available from state '
+                f'{state_label} (available: {", ".join(sorted(available.values())) or "none"})')
+            response.success = False
+            return response
+        return super()._LifecycleNodeMixin__on_change_state(request, response)
 
     @_transition
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:

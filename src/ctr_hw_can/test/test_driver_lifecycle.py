@@ -292,3 +292,31 @@ def test_set_points_ignored_while_inactive_are_not_followed_after_activation(ros
         assert near(h.bank.true_positions(), START, (1e-4, 1e-4, 1e-4, 1e-6, 1e-6))
     finally:
         h.close()
+
+
+def test_a_transition_the_state_does_not_have_is_refused_and_changes_nothing(ros):
+    """activate twice, configure while active: success false, the drives stay as they are.
+
+    rclpy's own lifecycle service raises there, and the exception stopped the driver's
+    process (two supervisors on one ROS domain sent a second activate).
+    """
+    h = Harness()
+    try:
+        assert not h.change_state(Transition.TRANSITION_ACTIVATE)       # unconfigured
+        assert h.get_state() == 'unconfigured'
+        assert h.change_state(Transition.TRANSITION_CONFIGURE)
+        h.bank = h.driver.bank
+        assert h.change_state(Transition.TRANSITION_ACTIVATE)
+        assert h.amp_states() == [co.DriveState.OPERATION_ENABLED] * 5
+        assert not h.change_state(Transition.TRANSITION_ACTIVATE)       # again
+        assert not h.change_state(Transition.TRANSITION_CONFIGURE)
+        response = h.call(ChangeState, 'change_state', ChangeState.Request(
+            transition=Transition(label='no_such_transition')))
+        assert not response.success
+        assert h.get_state() == 'active'
+        h.spin_for(0.2)
+        assert h.amp_states() == [co.DriveState.OPERATION_ENABLED] * 5
+        assert h.change_state(Transition.TRANSITION_DEACTIVATE)          # still served
+        assert h.get_state() == 'inactive'
+    finally:
+        h.close()
