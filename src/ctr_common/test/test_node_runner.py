@@ -132,3 +132,82 @@ def test_nodes_needing_different_executors_cannot_share_a_process():
     with pytest.raises(ParameterError, match='different executors cannot share a process: '
                                              'a events, b single'):
         executor_kind([Events, Single])
+
+
+def test_nodes_are_grouped_by_their_executor_thread_and_the_main_group_always_exists():
+    from ctr_common.node_runner import executor_groups
+
+    class Main:
+        pass
+
+    class Chain:
+        EXECUTOR_THREAD = 'chain'
+
+    a, b, c = Main(), Chain(), Chain()
+    assert executor_groups([('a', a), ('b', b), ('c', c)]) == {'': [a], 'chain': [b, c]}
+    # nodes of one named group only (a container of the chain alone): the main thread
+    assert executor_groups([('b', b), ('c', c)]) == {'': [b, c]}
+
+
+SIDE_THREAD = textwrap.dedent('''
+    import os, sys, threading
+    from rclpy.node import Node
+    from std_msgs.msg import Int32
+    from ctr_common.node_runner import NodeSpec, run_nodes
+
+    class Loop(Node):
+        NODE_NAME = 'loop'
+        PARAMETERS = ()
+
+        def __init__(self, **kwargs):
+            super().__init__(self.NODE_NAME, **kwargs)
+            self.pub = self.create_publisher(Int32, 'numbers', 10)
+            self.count = 0
+            self.create_timer(0.01, self._tick)
+
+        def _tick(self):
+            self.count += 1
+            self.pub.publish(Int32(data=self.count))
+
+        def on_shutdown(self):
+            print('loop shut down', flush=True)
+
+    class Chain(Node):
+        NODE_NAME = 'chain'
+        PARAMETERS = ()
+        EXECUTOR_THREAD = 'chain'
+
+        def __init__(self, **kwargs):
+            super().__init__(self.NODE_NAME, **kwargs)
+            self.create_subscription(Int32, 'numbers', self._on_number, 10)
+            self.heard = 0
+
+        def _on_number(self, msg):
+            self.heard += 1
+            if self.heard == 5:
+                print(f'chain on {threading.current_thread().name}, main thread: '
+                      f'{threading.current_thread() is threading.main_thread()}', flush=True)
+                raise RuntimeError('boom on the chain thread')
+
+        def on_shutdown(self):
+            print(f'chain shut down on the main thread: '
+                  f'{threading.current_thread() is threading.main_thread()}', flush=True)
+
+    sys.exit(run_nodes([NodeSpec(Loop, ('--ros-args',)), NodeSpec(Chain, ('--ros-args',))],
+                       ['container']))
+''')
+
+
+def test_a_side_executor_thread_runs_its_nodes_and_its_exception_stops_the_process():
+    """A node of another EXECUTOR_THREAD spins on its own thread; its failure stops all."""
+    pytest.importorskip('rclpy', reason='rclpy not importable: source env.sh')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(101 + (os.getpid() + 13) % 100))
+    done = subprocess.run([sys.executable, '-c', SIDE_THREAD], capture_output=True, text=True,
+                          timeout=60, env=env)
+    assert done.returncode == 1, done.stderr
+    assert done.stdout.splitlines() == [
+        'chain on ctr-chain, main thread: False',
+        'chain shut down on the main thread: True',      # newest first, after the thread
+        'loop shut down'], done.stdout
+    assert 'RuntimeError: boom on the chain thread' in done.stderr
+    assert 'stopped after an exception in a callback' in done.stderr
