@@ -239,11 +239,10 @@ def run_nodes(specs: Sequence[NodeSpec], init_args: Sequence[str],
         _drain(executor, drain_s)
         for thread in side:
             _drain(thread.executor, drain_s)
-            if thread.failure is not None:
-                raise SideExecutorError(thread.failure)
-    except SideExecutorError as exc:
-        status = EXIT_RUNTIME_ERROR
-        failure = str(exc)
+        failed = [thread.failure for thread in side if thread.failure is not None]
+        if failed:                       # a side thread's callback raised: as on this one
+            status = EXIT_RUNTIME_ERROR
+            failure = failed[0]
     except ParameterError as exc:
         _error(label, str(exc))
         status = EXIT_CONFIG_ERROR
@@ -284,10 +283,6 @@ def side_switch_interval_s() -> float:
     except ValueError:
         return SIDE_SWITCH_INTERVAL_S
     return value if 1e-6 <= value <= 5e-3 else SIDE_SWITCH_INTERVAL_S
-
-
-class SideExecutorError(Exception):
-    """A callback of a side executor's node raised (its traceback is the message)."""
 
 
 def executor_groups(nodes) -> dict[str, list]:

@@ -55,8 +55,8 @@ def test_an_exception_in_a_callback_stops_the_node_via_on_shutdown_with_status_1
     assert 'RuntimeError: boom in tick 5' in done.stderr
 
 
-TWO_NODES = textwrap.dedent('''
-    import sys
+TALKER = textwrap.dedent('''
+    import sys, threading
     from rclpy.node import Node
     from std_msgs.msg import Int32
     from ctr_common.node_runner import NodeSpec, run_nodes
@@ -77,7 +77,9 @@ TWO_NODES = textwrap.dedent('''
 
         def on_shutdown(self):
             print(f'{self.get_fully_qualified_name()} shut down', flush=True)
+''')
 
+TWO_NODES = TALKER + textwrap.dedent('''
     class Listener(Node):
         NODE_NAME = 'listener'
         PARAMETERS = ()
@@ -149,29 +151,7 @@ def test_nodes_are_grouped_by_their_executor_thread_and_the_main_group_always_ex
     assert executor_groups([('b', b), ('c', c)]) == {'': [b, c]}
 
 
-SIDE_THREAD = textwrap.dedent('''
-    import os, sys, threading
-    from rclpy.node import Node
-    from std_msgs.msg import Int32
-    from ctr_common.node_runner import NodeSpec, run_nodes
-
-    class Loop(Node):
-        NODE_NAME = 'loop'
-        PARAMETERS = ()
-
-        def __init__(self, **kwargs):
-            super().__init__(self.NODE_NAME, **kwargs)
-            self.pub = self.create_publisher(Int32, 'numbers', 10)
-            self.count = 0
-            self.create_timer(0.01, self._tick)
-
-        def _tick(self):
-            self.count += 1
-            self.pub.publish(Int32(data=self.count))
-
-        def on_shutdown(self):
-            print('loop shut down', flush=True)
-
+SIDE_THREAD = TALKER + textwrap.dedent('''
     class Chain(Node):
         NODE_NAME = 'chain'
         PARAMETERS = ()
@@ -193,7 +173,7 @@ SIDE_THREAD = textwrap.dedent('''
             print(f'chain shut down on the main thread: '
                   f'{threading.current_thread() is threading.main_thread()}', flush=True)
 
-    sys.exit(run_nodes([NodeSpec(Loop, ('--ros-args',)), NodeSpec(Chain, ('--ros-args',))],
+    sys.exit(run_nodes([NodeSpec(Talker, ('--ros-args',)), NodeSpec(Chain, ('--ros-args',))],
                        ['container']))
 ''')
 
@@ -208,6 +188,6 @@ def test_a_side_executor_thread_runs_its_nodes_and_its_exception_stops_the_proce
     assert done.stdout.splitlines() == [
         'chain on ctr-chain, main thread: False',
         'chain shut down on the main thread: True',      # newest first, after the thread
-        'loop shut down'], done.stdout
+        '/talker shut down'], done.stdout
     assert 'RuntimeError: boom on the chain thread' in done.stderr
     assert 'stopped after an exception in a callback' in done.stderr

@@ -15,21 +15,21 @@ import pytest
 pytestmark = pytest.mark.ros
 
 
-def _stamp(t: float):
-    from builtin_interfaces.msg import Time
-    return Time(sec=int(t), nanosec=int(round((t % 1) * 1e9)))
+def _stamp(t: float) -> tuple[int, int]:
+    return int(t), int(round((t % 1) * 1e9))
 
 
 def _tracker_sample(t: float, xyz):
+    """What ingest's DDS subscription hands it: the decoded view of the tracker's bytes."""
     from ctr_common import cdr
     return cdr.decode_pose_stamped(cdr.encode_pose_stamped(
-        _stamp(t).sec, _stamp(t).nanosec, 'em_tracker', xyz, (0.0, 0.0, 0.0, 1.0)))
+        *_stamp(t), 'em_tracker', xyz, (0.0, 0.0, 0.0, 1.0)))
 
 
 def _joint_state(t: float, names, q):
     from ctr_common import cdr
     encoder = cdr.JointStateEncoder(names)
-    return cdr.decode_joint_state(encoder.encode(_stamp(t).sec, _stamp(t).nanosec, q))
+    return cdr.decode_joint_state(encoder.encode(*_stamp(t), q))
 
 
 def test_tips_and_models_go_in_process_and_to_dds_only_while_read(rclpy_context, spin_until):
