@@ -14,14 +14,14 @@
 # place): each stylus sample reaches teleop in-process (ctr_common.intra_process, the master
 # listed first) and its IK cycle runs on the master's servo thread, with no message built or
 # taken: teleop's period p99 here went from 3.1-3.6 ms (two processes) to 1.34-1.50 ms.
-# `estimation` is the 240 Hz chain (session 14): sensor_ingest hands each measured tip to
-# the RLS estimator by a call (ctr_common.intra_process, ingest listed first), and to DDS
-# for teleop; the models go to teleop over DDS. Against two processes: -0.09 and -0.17 core
-# and more RLS updates through on a slow host (239.8 against 208.9 a second), the 1 kHz
-# loops as before. The chain inside the teleoperation container as well saved 0.3-0.4 core
-# but its Python work on the 1 kHz loop's interpreter lock cost the stylus loop its rate
-# (955-990 Hz), so it stays in a process of its own (docs/architecture.md, "Open
-# problems"). The driver, which moves the motors, runs alone; so does sim_robot.
+# The 240 Hz chain (sensor_ingest, the RLS estimator) runs as two processes. Measured in
+# session 14 and not shipped: both in one container (`container: estimation`, the tip
+# handed over in-process, listed ingest first) saved 0.09-0.17 core in two 60 s pairs, but
+# its one thread at the normal scheduler fell behind in a 10-minute soak on a slow host
+# (RLS 167.8 of 240 Hz) and the process grew by 6.25 MB (issue 9's limit: 5); all four
+# nodes in the teleoperation container saved 0.3-0.4 core but cost the stylus loop its rate
+# (939.8-991.7 Hz) (docs/architecture.md, "Executors and threads"). The driver, which moves
+# the motors, runs alone; so does sim_robot.
 # Figures: docs/architecture.md, "Open problems".
 # Set for every node (and the bring-up's own probe) unless the caller's environment sets it.
 # Fast DDS over UDP only, without its shared-memory transport: with the default transports a
@@ -41,11 +41,9 @@ nodes:
     params_file: sim_robot.yaml
   - name: sensor_ingest
     executable: sensor_ingest
-    container: estimation
     params_file: sensor_ingest.yaml
   - name: adaptive_estimator
     executable: adaptive_estimator
-    container: estimation
     params_file: adaptive_estimator.yaml
   - name: teleop
     executable: teleop

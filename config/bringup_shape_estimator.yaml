@@ -17,9 +17,9 @@
 # (ctr_container, the rclpy counterpart of a ROS 2 component container). `teleoperation` is
 # the master and the 1 kHz loop it clocks (a real master's driver node takes haptic_sim's
 # place): each stylus sample's IK cycle runs without another process's wake-up, which cut
-# teleop's period p99 here from 3.1-3.6 to 1.9-2.0 ms. `estimation` is the 240 Hz chain as
-# in bringup.yaml (ingest's tips to the RLS estimator in-process). The driver, which moves
-# the motors, runs alone; so does sim_robot (its mechanics solve).
+# teleop's period p99 here from 3.1-3.6 to 1.9-2.0 ms. The 240 Hz chain runs as two
+# processes, as in bringup.yaml (which says why). The driver, which moves the motors, runs
+# alone; so does sim_robot (its mechanics solve).
 # Figures: docs/architecture.md, "Open problems".
 # Set for every node (and the bring-up's own probe) unless the caller's environment sets it.
 # Fast DDS over UDP only, without its shared-memory transport: with the default transports a
@@ -39,11 +39,9 @@ nodes:
     params_file: sim_robot.yaml
   - name: sensor_ingest
     executable: sensor_ingest
-    container: estimation
     params_file: sensor_ingest.yaml
   - name: adaptive_estimator
     executable: adaptive_estimator
-    container: estimation
     params_file: adaptive_estimator.yaml
   - name: teleop
     executable: teleop

@@ -159,8 +159,17 @@ class SharedPublisher:
 
         Returns whether the message went to DDS.
         """
-        self.samples += 1
         self.stream.deliver(*sample)
+        return self.publish_if_read(build)
+
+    def publish_if_read(self, build: Callable[[], object]) -> bool:
+        """Publish ``build()``'s message to DDS if it is read there, with no in-process sample.
+
+        For a publisher whose in-process sample costs something to make: while
+        :attr:`in_process_subscribers` is 0 it need not be made. Returns whether the
+        message went to DDS.
+        """
+        self.samples += 1
         if not self.demand():
             return False
         self.publisher.publish(build())

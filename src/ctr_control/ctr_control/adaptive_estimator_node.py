@@ -11,9 +11,10 @@ still gets it) after every accepted update, at most ``publish_rate_hz`` on avera
 bucket: a jittered 240 Hz stream passes whole). Services: ``~/reset`` (std_srvs/Trigger: back
 to the offline model), ``~/enable`` (std_srvs/SetBool: adaptation on/off).
 
-In the teleoperation container (``config/bringup.yaml``) the tips come from sensor_ingest
-and the models go to teleop by a call (:mod:`ctr_common.intra_process`; the model as the
-:class:`ctr_models.fourier.FourierModel` itself, not a message to parse again), and the
+When sensor_ingest, or teleop, shares its process (a container; the shipped bring-up runs
+them as processes of their own: ``config/bringup.yaml`` says why), the tips come from
+ingest and the models go to teleop by a call (:mod:`ctr_common.intra_process`; the model as
+the :class:`ctr_models.fourier.FourierModel` itself, not a message to parse again). The
 model message is built and published to DDS only while a reader there is matched; a reader
 that joins while the model does not change gets it at the next diagnostics tick (1 s).
 """
@@ -168,19 +169,26 @@ class AdaptiveEstimatorNode(Node):
         if not force and (version == self._published_version
                           or not self._limiter.allow(time.monotonic())):
             return
-        model = self.estimator.current_model()
-        if self.models.publish(lambda: self._model_message(model), model):
-            self._dds_version = model.version
+        coefficients, source, version = self.estimator.current_coefficients()
+        message = lambda: self._model_message(coefficients, source, version)  # noqa: E731
+        if force or self.models.in_process_subscribers:
+            # the model itself for subscribers in this process (and the latched sample for
+            # those constructed later): built (and checked) only when somebody takes it
+            sent = self.models.publish(message, self.estimator.current_model())
+        else:
+            sent = self.models.publish_if_read(message)
+        if sent:
+            self._dds_version = version
         self._published_version = version
 
-    def _model_message(self, model: FourierModel) -> FourierModelMsg:
+    def _model_message(self, coefficients, source: str, version: int) -> FourierModelMsg:
         # the template carries the offline model's structure (names, order, wavelengths);
-        # an update changes only these. Building the message from the model's own fields
+        # an update changes only these. Building the message from current_model()'s fields
         # checked every coefficient again: a third of this node's CPU at 240 Hz.
         msg = self._model_msg
-        msg.version, msg.source = model.version, model.source
+        msg.version, msg.source = version, source
         flat = array.array('d')
-        flat.frombytes(np.ascontiguousarray(model.coefficients, dtype=np.float64).tobytes())
+        flat.frombytes(np.ascontiguousarray(coefficients, dtype=np.float64).tobytes())
         msg.coefficients = flat
         msg.header.stamp = self.get_clock().now().to_msg()
         return msg
@@ -188,9 +196,9 @@ class AdaptiveEstimatorNode(Node):
     def _publish_to_late_readers(self) -> None:
         """Give a DDS reader that joined since the last model published there the newest."""
         if self._dds_version != self._published_version and self.models.demand():
-            model = self.estimator.current_model()
-            self.models.publish_dds(self._model_message(model))
-            self._dds_version = model.version
+            coefficients, source, version = self.estimator.current_coefficients()
+            self.models.publish_dds(self._model_message(coefficients, source, version))
+            self._dds_version = version
 
     def _on_joints(self, msg: JointState) -> None:
         try:

@@ -10,8 +10,8 @@ orientation) and ``/ctr/base_wrench`` (WrenchStamped in ``ctr_base``, bias remov
 the sensor's own time stamps; the wrench only while it has a subscriber (looked up every
 50 ms: ``ctr_common.demand``; every F/T sample is still corrected and supervised). The tip
 goes to nodes of the same process by a call (:class:`ctr_common.intra_process.SharedPublisher`:
-the estimator and teleop in the teleoperation container) and to DDS while a reader there is
-matched. Service
+the estimator and teleop when a container holds them; not the shipped layout) and to DDS
+while a reader there is matched. Service
 ``~/tare`` (std_srvs/Trigger) re-estimates the F/T bias over the next ``ft_tare_samples``
 samples. ``registration_file`` (written by the registration node,
 :mod:`ctr_control.registration_node`) replaces the ``em_to_base_*`` parameters at start when

@@ -25,8 +25,9 @@ ros2_control calls a hardware interface from the controller's loop); otherwise, 
 ``haptic_input: topic``, from the topic. Every callback holds the node's lock, so the
 servo thread's cycles and the executor's callbacks (joints, models, services) take turns.
 The measured tips and models of nodes in the same process (sensor_ingest and the estimator
-in the teleoperation container, on their own executor thread at the normal scheduler) come
-in-process too, into an inbox that the next cycle takes under the lock: their thread never
+when a container holds them too, on their own executor thread at the normal scheduler; not
+the shipped layout) come in-process too, into an inbox that the next cycle takes under the
+lock: their thread never
 holds the lock the loop needs (preempted while holding it, it would stall the loop), and the
 cycle applies the newest model (one superseded within the same millisecond is skipped).
 With the haptic trigger a timer at ``hold_rate_hz`` keeps

@@ -279,9 +279,10 @@ def test_shipped_containers_hold_no_lifecycle_node_and_only_events_executor_node
 
 # (publisher, consumer) of the in-process streams: a consumer finds a stream only if its
 # publisher was constructed before it (listed before it in the container); the shipped
-# bring-ups put the first two pairs into one process each
-SHIPPED_IN_PROCESS = (('haptic_sim', 'teleop'), ('sensor_ingest', 'adaptive_estimator'))
-OTHER_IN_PROCESS = (('sensor_ingest', 'teleop'), ('adaptive_estimator', 'teleop'))
+# bring-ups put the first pair into one process
+SHIPPED_IN_PROCESS = (('haptic_sim', 'teleop'),)
+OTHER_IN_PROCESS = (('sensor_ingest', 'adaptive_estimator'), ('sensor_ingest', 'teleop'),
+                    ('adaptive_estimator', 'teleop'))
 
 
 def test_shipped_containers_list_each_in_process_publisher_before_its_consumers():
