@@ -55,6 +55,14 @@ def test_an_exception_in_a_callback_stops_the_node_via_on_shutdown_with_status_1
     assert 'RuntimeError: boom in tick 5' in done.stderr
 
 
+def _run_in_a_process(script: str, domain_offset: int) -> subprocess.CompletedProcess:
+    """Run ``script`` with ``python -c`` on a ROS domain of its own; return what it did."""
+    pytest.importorskip('rclpy', reason='rclpy not importable: source env.sh')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(101 + (os.getpid() + domain_offset) % 100))
+    return subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                          timeout=60, env=env)
+
+
 TALKER = textwrap.dedent('''
     import sys, threading
     from rclpy.node import Node
@@ -106,10 +114,7 @@ TWO_NODES = TALKER + textwrap.dedent('''
 
 def test_nodes_sharing_a_process_talk_and_all_stop_via_on_shutdown_on_one_exception():
     """Each node gets its own --ros-args; one failing callback stops both, newest first."""
-    pytest.importorskip('rclpy', reason='rclpy not importable: source env.sh')
-    env = dict(os.environ, ROS_DOMAIN_ID=str(101 + (os.getpid() + 7) % 100))
-    done = subprocess.run([sys.executable, '-c', TWO_NODES], capture_output=True, text=True,
-                          timeout=60, env=env)
+    done = _run_in_a_process(TWO_NODES, domain_offset=7)
     assert done.returncode == 1, done.stderr
     # the remaps applied to one node each; shutdown in reverse order of construction
     assert done.stdout.split('\n')[:2] == ['/robot_a/listener shut down',
@@ -180,10 +185,7 @@ SIDE_THREAD = TALKER + textwrap.dedent('''
 
 def test_a_side_executor_thread_runs_its_nodes_and_its_exception_stops_the_process():
     """A node of another EXECUTOR_THREAD spins on its own thread; its failure stops all."""
-    pytest.importorskip('rclpy', reason='rclpy not importable: source env.sh')
-    env = dict(os.environ, ROS_DOMAIN_ID=str(101 + (os.getpid() + 13) % 100))
-    done = subprocess.run([sys.executable, '-c', SIDE_THREAD], capture_output=True, text=True,
-                          timeout=60, env=env)
+    done = _run_in_a_process(SIDE_THREAD, domain_offset=13)
     assert done.returncode == 1, done.stderr
     assert done.stdout.splitlines() == [
         'chain on ctr-chain, main thread: False',

@@ -84,7 +84,7 @@ def design_matrix(variables: np.ndarray, order: int, omegas: Sequence[float]) ->
     return phi
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True)
 def tensor_basis_and_gradient(v, order, omegas, h, dh, phi, dphi):  # pragma: no cover - jit
     """Fill phi (P,) and dphi (m, P) = d phi / d v at ``v`` (m,); h, dh are (m, 2q+1) work."""
     m = v.shape[0]
@@ -121,7 +121,7 @@ def tensor_basis_and_gradient(v, order, omegas, h, dh, phi, dphi):  # pragma: no
         size *= width
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True)
 def model_outputs(coefficients, order, omegas, u, h, dh, phi, dphi, local, dlocal,
                   position, direction, jac_position, jac_direction):  # pragma: no cover - jit
     """Evaluate tip position/unit direction and their Jacobians w.r.t. ``u = (theta, z, v)``.

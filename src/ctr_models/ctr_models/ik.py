@@ -90,7 +90,7 @@ class IKResult(SolverResult):
                 f'iterations')
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True)
 def _residual(position, direction, goal_p, goal_d, weight, r):  # pragma: no cover - jit
     cost = 0.0
     for a in range(3):
@@ -101,7 +101,7 @@ def _residual(position, direction, goal_p, goal_d, weight, r):  # pragma: no cov
     return 0.5 * cost
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True)
 def _position_error(position, goal_p):  # pragma: no cover - jit
     # scaled by the largest component: a finite goal far away (1e160 m) gives a finite
     # distance, not the overflow of its square
@@ -114,7 +114,7 @@ def _position_error(position, goal_p):  # pragma: no cover - jit
     return big * math.sqrt((dx / big) ** 2 + (dy / big) ** 2 + (dz / big) ** 2)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True)
 def _direction_angle(direction, goal_d):  # pragma: no cover - jit
     cx = direction[1] * goal_d[2] - direction[2] * goal_d[1]
     cy = direction[2] * goal_d[0] - direction[0] * goal_d[2]
@@ -123,7 +123,7 @@ def _direction_angle(direction, goal_d):  # pragma: no cover - jit
     return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), dot)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True)
 def _solve_free(mat, rhs, free, delta):  # pragma: no cover - jit
     """Solve mat[free, free] delta[free] = rhs[free] in place; delta is 0 where not free."""
     k = rhs.shape[0]
@@ -155,10 +155,10 @@ def work_layout(m, width, size):
     return bounds
 
 
-_work_layout_jit = numba.njit(cache=True, nogil=True)(work_layout)
+_work_layout_jit = numba.njit(cache=True)(work_layout)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True)
 def lm_solve(coefficients, order, omegas, u, limits, goal, settings, max_iterations, state,
              work, free):  # pragma: no cover - jit
     """Entry point with a packed workspace (few arguments: numba's dispatch costs ~0.3 us each).
@@ -207,7 +207,7 @@ def lm_solve(coefficients, order, omegas, u, limits, goal, settings, max_iterati
     return result
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True)
 def lm_iterate(coefficients, order, omegas, u, lower, upper, step_limit, goal_p, goal_d,
              weight, max_iterations, tol_position, tol_direction, state,
              h, dh, phi, dphi, local, dlocal, position, direction, jac_p, jac_d,

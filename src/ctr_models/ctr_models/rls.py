@@ -76,7 +76,7 @@ class RLSInputError(CtrInputError):
         self.reason = reason
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True)
 def rls_update(m, coefficients, phi, y, kappa, gate, trace_limit, sigma, gain,
                innovation):  # pragma: no cover - jit
     """One RLS step (eqs 5-7) in place on ``m`` (P, P) and ``coefficients`` (n_out, P).
