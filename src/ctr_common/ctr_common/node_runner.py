@@ -320,7 +320,6 @@ class SideExecutor(threading.Thread):
         self.stop = stop
         self.failure: str | None = None
         self.nodes = list(nodes)
-        self.problems: list[str] = []
         for node in nodes:
             executor.add_node(node)
 
@@ -340,8 +339,7 @@ class SideExecutor(threading.Thread):
         priority = max((int(getattr(p, 'thread_priority', 0)) for p in params), default=0)
         cpus = next((list(p.cpu_affinity) for p in params
                      if any(int(c) >= 0 for c in getattr(p, 'cpu_affinity', ()))), [])
-        self.problems = apply_realtime(priority, cpus)
-        for problem in self.problems:
+        for problem in apply_realtime(priority, cpus):
             self.nodes[0].get_logger().warning(f'{self.name}: {problem}')
 
     def run(self) -> None:

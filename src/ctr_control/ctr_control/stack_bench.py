@@ -49,23 +49,22 @@ ROBOT_PC_NODES = ('can_motor_driver', 'teleop', 'sensor_ingest', 'adaptive_estim
 # The 1 kHz streams are counted only with --all-topics: receiving them costs the probe
 # about a tenth of a core each, which the stack under test then lacks; their rates are the
 # publishing loops' own (haptic_sim: stylus, teleop) in the loop table.
-# So are the streams built only while somebody reads them over DDS (ctr_common.demand,
-# ctr_common.intra_process.SharedPublisher) and that the default bring-up does not read
-# there: subscribing would make them cost what the stack saves (the measured tip and the
-# models go to their readers in-process; the 240 Hz chain's stages are counted by the
-# nodes' own counters, "chain_hz").
+# So are the streams built only while somebody reads them (ctr_common.demand) and that the
+# default bring-up does not read: subscribing would make them cost what the stack saves.
+# (A layout that hands the tip and the models over in-process would add those two here:
+# ctr_common.intra_process.SharedPublisher builds them for DDS only while read there.)
 ALL_TOPICS_ONLY = (
     ('haptic/measured_cp', 'geometry_msgs/msg/PoseStamped'),
     ('ctr/joint_command', 'sensor_msgs/msg/JointState'),
     ('ctr/base_wrench', 'geometry_msgs/msg/WrenchStamped'),
-    ('ctr/tip_measured', 'geometry_msgs/msg/PoseStamped'),
-    ('ctr/kinematic_model', 'ctr_interfaces/msg/FourierModel'),
 )
 BENCH_TOPICS = (
     ('ctr/joint_states', 'sensor_msgs/msg/JointState'),
     ('sim/true_joint_states', 'sensor_msgs/msg/JointState'),
     ('em_tracker/raw', 'geometry_msgs/msg/PoseStamped'),
+    ('ctr/tip_measured', 'geometry_msgs/msg/PoseStamped'),
     ('ft_sensor/raw', 'geometry_msgs/msg/WrenchStamped'),
+    ('ctr/kinematic_model', 'ctr_interfaces/msg/FourierModel'),
 )
 
 
