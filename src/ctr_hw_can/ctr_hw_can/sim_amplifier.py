@@ -831,7 +831,7 @@ class SimulatedAmplifierBank:
         heartbeat_lost while their feedback kept coming. The drives' supervision of the
         master (SYNC loss, its heartbeat) runs at the end of the burst only, so a master
         stall that ends in a burst of frames is forgiven, which a real drive would not do
-        (measured stalls: docs/architecture.md, "Open problems").
+        (measured stalls: docs/history.md).
         """
         now = self.clock()
         due = self._next_due()
