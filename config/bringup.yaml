@@ -20,9 +20,9 @@
 # its one thread at the normal scheduler fell behind in a 10-minute soak on a slow host
 # (RLS 167.8 of 240 Hz) and the process grew by 6.25 MB (issue 9's limit: 5); all four
 # nodes in the teleoperation container saved 0.3-0.4 core but cost the stylus loop its rate
-# (939.8-991.7 Hz) (docs/architecture.md, "Executors and threads"). The driver, which moves
-# the motors, runs alone; so does sim_robot.
-# Figures: docs/architecture.md, "Open problems".
+# (939.8-991.7 Hz) (docs/architecture.md, "Executors and threads"; that code was removed in
+# session 15). The driver, which moves the motors, runs alone; so does sim_robot.
+# Figures: docs/history.md.
 # Set for every node (and the bring-up's own probe) unless the caller's environment sets it.
 # Fast DDS over UDP only, without its shared-memory transport: with the default transports a
 # new subscriber to a driver topic (`ros2 topic echo /ctr/joint_states`, the smoke's probe)

@@ -20,7 +20,7 @@
 # teleop's period p99 here from 3.1-3.6 to 1.9-2.0 ms. The 240 Hz chain runs as two
 # processes, as in bringup.yaml (which says why). The driver, which moves the motors, runs
 # alone; so does sim_robot (its mechanics solve).
-# Figures: docs/architecture.md, "Open problems".
+# Figures: docs/history.md.
 # Set for every node (and the bring-up's own probe) unless the caller's environment sets it.
 # Fast DDS over UDP only, without its shared-memory transport: with the default transports a
 # new subscriber to a driver topic (`ros2 topic echo /ctr/joint_states`, the smoke's probe)

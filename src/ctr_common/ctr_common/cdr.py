@@ -35,7 +35,7 @@ from ctr_models.errors import CtrInputError
 __all__ = ['CdrError', 'Header', 'JointStateEncoder', 'JointStateView', 'PoseStampedView',
            'WrenchStampedView', 'decode', 'decode_joint_state', 'decode_pose_stamped',
            'decode_wrench_stamped', 'encode_pose_stamped', 'encode_wrench_stamped',
-           'pose_stamped_view', 'subscribe_decoded']
+           'subscribe_decoded']
 
 _CDR_LE = b'\x00\x01'
 _U32 = struct.Struct('<I')
@@ -112,19 +112,6 @@ class WrenchStampedView:
 
     def __init__(self, header: Header, wrench: _Wrench):
         self.header, self.wrench = header, wrench
-
-
-def pose_stamped_view(stamp: Time, frame_id: str, position, orientation) -> PoseStampedView:
-    """Build the view :func:`decode_pose_stamped` would return for these fields (no bytes).
-
-    For a sample handed to a subscriber in the same process (:mod:`ctr_common.intra_process`)
-    in the form a DDS subscriber of the topic gets it.
-    """
-    x, y, z = position
-    qx, qy, qz, qw = orientation
-    return PoseStampedView(Header(stamp, frame_id), _Pose(_Xyz(float(x), float(y), float(z)),
-                                                          _Quaternion(float(qx), float(qy),
-                                                                      float(qz), float(qw))))
 
 
 def _align(offset: int, size: int) -> int:

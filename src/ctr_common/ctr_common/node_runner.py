@@ -213,7 +213,6 @@ def run_nodes(specs: Sequence[NodeSpec], init_args: Sequence[str],
         return EXIT_CONFIG_ERROR
 
     nodes: list = []
-    side: list[SideExecutor] = []
     status = EXIT_OK
     gc_monitor = None
     try:
@@ -222,27 +221,14 @@ def run_nodes(specs: Sequence[NodeSpec], init_args: Sequence[str],
         for spec in specs:
             kwargs = {'cli_args': list(spec.ros_args)} if per_node_arguments else {}
             nodes.append((spec.name, spec.node_class(**kwargs)))
-        groups = executor_groups(nodes)
         executor = make_executor(kind)
-        for node in groups.pop(''):
+        for _, node in nodes:
             executor.add_node(node)
-        side = [SideExecutor(group, members, make_executor(kind), stop)
-                for group, members in groups.items()]
         gc_monitor = _keep_collector_out_of_loops(label)
-        for thread in side:
-            thread.start()
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
-        for thread in side:
-            thread.join()
-        drain_s = max(getattr(spec.node_class, 'DRAIN_ON_STOP_S', 0.0) for spec in specs)
-        _drain(executor, drain_s)
-        for thread in side:
-            _drain(thread.executor, drain_s)
-        failed = [thread.failure for thread in side if thread.failure is not None]
-        if failed:                       # a side thread's callback raised: as on this one
-            status = EXIT_RUNTIME_ERROR
-            failure = failed[0]
+        _drain(executor, max(getattr(spec.node_class, 'DRAIN_ON_STOP_S', 0.0)
+                             for spec in specs))
     except ParameterError as exc:
         _error(label, str(exc))
         status = EXIT_CONFIG_ERROR
@@ -251,10 +237,6 @@ def run_nodes(specs: Sequence[NodeSpec], init_args: Sequence[str],
         status = EXIT_RUNTIME_ERROR
         failure = traceback.format_exc()
     finally:
-        if side:                         # no callback on a side thread while nodes stop
-            stop.set()
-            for thread in side:
-                thread.join(timeout=5.0)
         for name, node in reversed(nodes):
             _shutdown_node(node, name)
         if gc_monitor is not None:
@@ -271,93 +253,6 @@ def run_nodes(specs: Sequence[NodeSpec], init_args: Sequence[str],
             _error(label, f'stopped after an exception in a callback:\n{failure}')
         rclpy.try_shutdown()
     return status
-
-
-SIDE_SWITCH_INTERVAL_S = 1e-4
-
-
-def side_switch_interval_s() -> float:
-    """Return the switch interval for a process with a side executor (env override)."""
-    try:
-        value = float(os.environ.get('CTR_SIDE_SWITCH_INTERVAL_S', SIDE_SWITCH_INTERVAL_S))
-    except ValueError:
-        return SIDE_SWITCH_INTERVAL_S
-    return value if 1e-6 <= value <= 5e-3 else SIDE_SWITCH_INTERVAL_S
-
-
-def executor_groups(nodes) -> dict[str, list]:
-    """Group ``(name, node)`` pairs by their class's ``EXECUTOR_THREAD`` ('' : the main one).
-
-    A node class that sets ``EXECUTOR_THREAD = 'NAME'`` asks, when it shares a process with
-    nodes of another group (a container), for an executor of its own on a thread of that
-    name at the normal scheduler: its callbacks then neither wait for nor delay the others'
-    (the 240 Hz chain of sensor_ingest and the estimator beside teleop, whose executor runs
-    at SCHED_FIFO). Alone, or with nodes of its own group only, it spins on the main thread.
-    The returned dict always has the main group '' (when no node is of it, the first
-    named group spins on the main thread).
-    """
-    groups: dict[str, list] = {}
-    for _, node in nodes:
-        groups.setdefault(getattr(type(node), 'EXECUTOR_THREAD', ''), []).append(node)
-    if '' not in groups:                 # no node asks for the main thread: the first group
-        first = next(iter(groups), None)
-        groups = {'': groups.pop(first, []), **groups}
-    return groups
-
-
-class SideExecutor(threading.Thread):
-    """Spin ``nodes`` in ``executor`` on a thread of their own until ``stop`` is set.
-
-    The thread runs at the normal scheduler (SCHED_OTHER) whatever the main thread's
-    policy was when it was created (threads inherit it); the process's nice value applies.
-    A callback that raises stops the process as one on the main thread does: ``stop`` is
-    set, and ``failure`` holds the traceback.
-    """
-
-    def __init__(self, name: str, nodes, executor, stop: threading.Event):
-        super().__init__(name=f'ctr-{name}', daemon=True)
-        self.executor = executor
-        self.stop = stop
-        self.failure: str | None = None
-        self.nodes = list(nodes)
-        for node in nodes:
-            executor.add_node(node)
-
-    def _apply_scheduling(self) -> None:
-        """Take the group's own real-time settings (its nodes' ``thread_priority``, ...).
-
-        The highest ``thread_priority`` among the nodes (0: the normal scheduler, which this
-        thread is reset to first: it inherits the main thread's policy) and the first
-        ``cpu_affinity`` that names CPUs; refusals are logged by the nodes' loggers.
-        """
-        from ctr_common.realtime import apply_realtime
-        try:
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-        except (OSError, AttributeError):
-            pass                         # already at the normal scheduler, or no such call
-        params = [getattr(node, 'params', None) for node in self.nodes]
-        priority = max((int(getattr(p, 'thread_priority', 0)) for p in params), default=0)
-        cpus = next((list(p.cpu_affinity) for p in params
-                     if any(int(c) >= 0 for c in getattr(p, 'cpu_affinity', ()))), [])
-        for problem in apply_realtime(priority, cpus):
-            self.nodes[0].get_logger().warning(f'{self.name}: {problem}')
-
-    def run(self) -> None:
-        """Spin until the stop request; a callback's exception is kept and stops the process."""
-        self._apply_scheduling()
-        # This thread runs Python most of the time beside the process's SCHED_FIFO loop: a
-        # loop thread that wakes while it holds the GIL waits one switch interval before
-        # asking for it (CPython's take_gil), so the interval is the loop's added latency.
-        interval = side_switch_interval_s()
-        if sys.getswitchinterval() > interval:
-            sys.setswitchinterval(interval)
-        try:
-            import rclpy
-            while not self.stop.is_set() and rclpy.ok():
-                self.executor.spin_once(timeout_sec=0.05)
-        except Exception:
-            self.failure = traceback.format_exc()
-            self.stop.set()
 
 
 def executor_kind(node_classes) -> str | None:

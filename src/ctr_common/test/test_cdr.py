@@ -172,20 +172,3 @@ def test_an_encoder_refuses_arrays_of_the_wrong_length():
     encoder = cdr.JointStateEncoder(['a', 'b'])
     with pytest.raises(cdr.CdrError, match='3 values for 2 names'):
         encoder.encode(0, 0, [1.0, 2.0, 3.0])
-
-
-@pytest.mark.parametrize('case', range(50))
-def test_an_in_process_view_equals_the_decoded_bytes_of_the_same_fields(case):
-    from builtin_interfaces.msg import Time
-    stamp = Time(sec=RNG.randint(0, 2**31 - 1), nanosec=RNG.randint(0, 10**9 - 1))
-    frame_id = _text()
-    position = [_value() for _ in range(3)]
-    orientation = [_value() for _ in range(4)]
-    made = cdr.pose_stamped_view(stamp, frame_id, position, orientation)
-    read = cdr.decode_pose_stamped(cdr.encode_pose_stamped(stamp.sec, stamp.nanosec, frame_id,
-                                                           position, orientation))
-    assert made.header.stamp == read.header.stamp and made.header.frame_id == frame_id
-    for a, b in ((made.pose.position, read.pose.position),
-                 (made.pose.orientation, read.pose.orientation)):
-        assert all(_same(getattr(a, k), getattr(b, k)) for k in b.__slots__)
-    assert type(made) is type(read)

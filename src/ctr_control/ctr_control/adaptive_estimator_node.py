@@ -10,13 +10,6 @@ the joints at its time stamp (:class:`ctr_control.estimation.JointHistory`, fed 
 still gets it) after every accepted update, at most ``publish_rate_hz`` on average (a token
 bucket: a jittered 240 Hz stream passes whole). Services: ``~/reset`` (std_srvs/Trigger: back
 to the offline model), ``~/enable`` (std_srvs/SetBool: adaptation on/off).
-
-When sensor_ingest, or teleop, shares its process (a container; the shipped bring-up runs
-them as processes of their own: ``config/bringup.yaml`` says why), the tips come from
-ingest and the models go to teleop by a call (:mod:`ctr_common.intra_process`; the model as
-the :class:`ctr_models.fourier.FourierModel` itself, not a message to parse again). The
-model message is built and published to DDS only while a reader there is matched; a reader
-that joins while the model does not change gets it at the next diagnostics tick (1 s).
 """
 from __future__ import annotations
 
@@ -30,7 +23,6 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
-from ctr_common import intra_process
 from ctr_common.cdr import subscribe_decoded
 from ctr_common.diagnostics import OK, WARN, DiagnosticsTimer, make_status, rate_diagnostic
 from ctr_common.loop_stats import RateLimiter, RateWindow
@@ -53,10 +45,6 @@ class AdaptiveEstimatorNode(Node):
     """Refine the kinematic model online and publish it."""
 
     NODE_NAME = 'adaptive_estimator'
-    # In a container with teleop (whose executor runs at SCHED_FIFO): the 240 Hz chain's
-    # callbacks on an executor thread of their own at the normal scheduler
-    # (ctr_common.node_runner.executor_groups)
-    EXECUTOR_THREAD = 'chain'
     PARAMETERS = (
         ParameterSpec('model_file', 'models/seed002_fourier_q2.json',
                       'Offline Fourier model (relative paths: the config directory).'),
@@ -126,17 +114,10 @@ class AdaptiveEstimatorNode(Node):
         # (taken as bytes and read by ctr_common.cdr: no message object per sample)
         subscribe_decoded(self, JointState, 'ctr/joint_states', self._on_joints,
                           EVERY_SAMPLE_QOS)
-        # in-process from sensor_ingest when it shares this process (constructed first);
-        # otherwise reliable, and 1 s of tips kept: a stalled estimator works through them
-        # later rather than losing updates (each is paired with the joints of its own stamp)
-        self.tip_stream = intra_process.subscribe_local(
-            self.resolve_topic_name('ctr/tip_measured'), self._on_tip)
-        if self.tip_stream is None:
-            subscribe_decoded(self, PoseStamped, 'ctr/tip_measured', self._on_tip,
-                              EVERY_SAMPLE_RELIABLE_QOS)
-        else:
-            self.get_logger().info('ctr/tip_measured: in-process from sensor_ingest (its '
-                                   'node shares this process)')
+        # reliable, and 1 s of tips kept: a stalled estimator works through them later
+        # rather than losing updates (each is paired with the joints of its own stamp)
+        subscribe_decoded(self, PoseStamped, 'ctr/tip_measured', self._on_tip,
+                          EVERY_SAMPLE_RELIABLE_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/enable', self._on_enable)
         DiagnosticsTimer(self, self._diagnostics)
@@ -144,18 +125,7 @@ class AdaptiveEstimatorNode(Node):
         for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory,
                                       p.process_nice):
             self.get_logger().warning(f'loop: {problem}')
-        # last: nothing below can fail and leave the topic's in-process stream advertised
-        self.models = intra_process.SharedPublisher(self.model_pub, latched=True)
-        self._dds_version = -1
         self._publish(force=True)
-
-    def destroy_node(self):
-        """Leave the in-process tip stream and withdraw the model stream with the node."""
-        if getattr(self, 'tip_stream', None) is not None:
-            self.tip_stream.unsubscribe(self._on_tip)
-        if getattr(self, 'models', None) is not None:
-            self.models.close()
-        return super().destroy_node()
 
     def _warm_up(self) -> None:
         """Compile (or load from the cache) the RLS kernels before the first sample."""
@@ -170,18 +140,6 @@ class AdaptiveEstimatorNode(Node):
                           or not self._limiter.allow(time.monotonic())):
             return
         coefficients, source, version = self.estimator.current_coefficients()
-        message = lambda: self._model_message(coefficients, source, version)  # noqa: E731
-        if force or self.models.in_process_subscribers:
-            # the model itself for subscribers in this process (and the latched sample for
-            # those constructed later): built (and checked) only when somebody takes it
-            sent = self.models.publish(message, self.estimator.current_model())
-        else:
-            sent = self.models.publish_if_read(message)
-        if sent:
-            self._dds_version = version
-        self._published_version = version
-
-    def _model_message(self, coefficients, source: str, version: int) -> FourierModelMsg:
         # the template carries the offline model's structure (names, order, wavelengths);
         # an update changes only these. Building the message from current_model()'s fields
         # checked every coefficient again: a third of this node's CPU at 240 Hz.
@@ -191,14 +149,8 @@ class AdaptiveEstimatorNode(Node):
         flat.frombytes(np.ascontiguousarray(coefficients, dtype=np.float64).tobytes())
         msg.coefficients = flat
         msg.header.stamp = self.get_clock().now().to_msg()
-        return msg
-
-    def _publish_to_late_readers(self) -> None:
-        """Give a DDS reader that joined since the last model published there the newest."""
-        if self._dds_version != self._published_version and self.models.demand():
-            coefficients, source, version = self.estimator.current_coefficients()
-            self.models.publish_dds(self._model_message(coefficients, source, version))
-            self._dds_version = version
+        self.model_pub.publish(msg)
+        self._published_version = version
 
     def _on_joints(self, msg: JointState) -> None:
         try:
@@ -249,13 +201,10 @@ class AdaptiveEstimatorNode(Node):
         return response
 
     def _diagnostics(self):
-        self._publish_to_late_readers()
         stats = self.estimator.rls.stats
         values = {'model_version': self.estimator.version, 'updates': stats.updates,
                   'skipped': self.skipped, 'unpaired_tip_samples': self.unpaired,
-                  'last_problem': self.last_problem,
-                  'models_in_process_subscribers': self.models.in_process_subscribers,
-                  'models_published_dds': self.models.dds_published}
+                  'last_problem': self.last_problem}
         values.update(gated=stats.rejected, trace_clamps=stats.trace_clamps,
                       numerical_resets=stats.numerical_resets, resets=stats.resets)
         if self._update_times:

@@ -8,10 +8,7 @@ stream with sensor-data QoS (newest samples only), the tracker's with ``EVERY_SA
 (PoseStamped in ``ctr_base``: registered, Kalman-filtered position, registered
 orientation) and ``/ctr/base_wrench`` (WrenchStamped in ``ctr_base``, bias removed), with
 the sensor's own time stamps; the wrench only while it has a subscriber (looked up every
-50 ms: ``ctr_common.demand``; every F/T sample is still corrected and supervised). The tip
-goes to nodes of the same process by a call (:class:`ctr_common.intra_process.SharedPublisher`:
-the estimator and teleop when a container holds them; not the shipped layout) and to DDS
-while a reader there is matched. Service
+50 ms: ``ctr_common.demand``; every F/T sample is still corrected and supervised). Service
 ``~/tare`` (std_srvs/Trigger) re-estimates the F/T bias over the next ``ft_tare_samples``
 samples. ``registration_file`` (written by the registration node,
 :mod:`ctr_control.registration_node`) replaces the ``em_to_base_*`` parameters at start when
@@ -32,10 +29,9 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from std_srvs.srv import Trigger
 
-from ctr_common.cdr import encode_pose_stamped, pose_stamped_view, subscribe_decoded
+from ctr_common.cdr import encode_pose_stamped, subscribe_decoded
 from ctr_common.demand import SubscriberDemand
 from ctr_common.diagnostics import ERROR, OK, WARN, DiagnosticsTimer, make_status
-from ctr_common.intra_process import SharedPublisher
 from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, ParameterSpec, declare_parameters
 from ctr_common.qos import EVERY_SAMPLE_QOS
@@ -50,10 +46,6 @@ class SensorIngestNode(Node):
     """Register, filter and re-publish the EM tracker and F/T sensor streams."""
 
     NODE_NAME = 'sensor_ingest'
-    # In a container with teleop (whose executor runs at SCHED_FIFO): the 240 Hz chain's
-    # callbacks on an executor thread of their own at the normal scheduler
-    # (ctr_common.node_runner.executor_groups)
-    EXECUTOR_THREAD = 'chain'
     PARAMETERS = (
         ParameterSpec('em_to_base_translation', [0.0, 0.0, 0.0],
                       'Tracker-to-ctr_base translation (m), from the registration.', length=3),
@@ -127,15 +119,6 @@ class SensorIngestNode(Node):
         for problem in apply_realtime(p.thread_priority, p.cpu_affinity, p.lock_memory,
                                       p.process_nice):
             self.get_logger().warning(f'loop: {problem}')
-        # last: nothing below can fail and leave the topic's in-process stream advertised
-        self.tip_stream = SharedPublisher(self.tip_pub)
-
-    def destroy_node(self):
-        """Withdraw the in-process tip stream with the node."""
-        stream = getattr(self, 'tip_stream', None)
-        if stream is not None:
-            stream.close()
-        return super().destroy_node()
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -158,14 +141,11 @@ class SensorIngestNode(Node):
         if quat is not None:
             orientation = matrix_to_quaternion(
                 self.registration.rotate(quaternion_to_matrix(quat))).tolist()
-        # in-process: a view like a DDS subscriber's; to DDS (only while read there) as
-        # serialized bytes (ctr_common.cdr): no message object per sample either way
-        stamp, frame_id = msg.header.stamp, self.params.frame_id
-        position = [float(v) for v in self.tip_filter.position]
-        self.tip_stream.publish(
-            lambda: encode_pose_stamped(stamp.sec, stamp.nanosec, frame_id, position,
-                                        orientation),
-            pose_stamped_view(stamp, frame_id, position, orientation))
+        # published as serialized bytes (ctr_common.cdr): no message object per sample
+        stamp = msg.header.stamp
+        self.tip_pub.publish(encode_pose_stamped(
+            stamp.sec, stamp.nanosec, self.params.frame_id,
+            [float(v) for v in self.tip_filter.position], orientation))
 
     def _on_ft(self, msg: WrenchStamped) -> None:
         self._last_ft_rx = self._now()
@@ -230,8 +210,6 @@ class SensorIngestNode(Node):
             'accepted': c.accepted, 'outliers': c.rejected_outlier,
             'non_finite': c.rejected_nonfinite, 'out_of_order': c.rejected_out_of_order,
             'filter_reinitialisations': self.tip_filter.reinitialisations,
-            'tips_in_process_subscribers': self.tip_stream.in_process_subscribers,
-            'tips_published_dds': self.tip_stream.dds_published,
             'last_rejection': self.last_rejection, 'scheduling': describe_current_thread()})
         ft = self._stream_status('F/T sensor', self._last_ft_rx, self.params.ft_timeout_s, {
             'taring': self.wrench.taring, 'bias': np.round(self.wrench.bias, 6).tolist(),

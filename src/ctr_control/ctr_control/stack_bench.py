@@ -51,8 +51,6 @@ ROBOT_PC_NODES = ('can_motor_driver', 'teleop', 'sensor_ingest', 'adaptive_estim
 # publishing loops' own (haptic_sim: stylus, teleop) in the loop table.
 # So are the streams built only while somebody reads them (ctr_common.demand) and that the
 # default bring-up does not read: subscribing would make them cost what the stack saves.
-# (A layout that hands the tip and the models over in-process would add those two here:
-# ctr_common.intra_process.SharedPublisher builds them for DDS only while read there.)
 ALL_TOPICS_ONLY = (
     ('haptic/measured_cp', 'geometry_msgs/msg/PoseStamped'),
     ('ctr/joint_command', 'sensor_msgs/msg/JointState'),

@@ -24,12 +24,6 @@ servo thread right after its sample, with no message built, sent or taken (the w
 ros2_control calls a hardware interface from the controller's loop); otherwise, or with
 ``haptic_input: topic``, from the topic. Every callback holds the node's lock, so the
 servo thread's cycles and the executor's callbacks (joints, models, services) take turns.
-The measured tips and models of nodes in the same process (sensor_ingest and the estimator
-when a container holds them too, on their own executor thread at the normal scheduler; not
-the shipped layout) come in-process too, into an inbox that the next cycle takes under the
-lock: their thread never
-holds the lock the loop needs (preempted while holding it, it would stall the loop), and the
-cycle applies the newest model (one superseded within the same millisecond is skipped).
 With the haptic trigger a timer at ``hold_rate_hz`` keeps
 publishing hold set points while the stylus stream is silent, so the driver's command
 watchdog sees a controller that is alive and holding. Each cycle is timed
@@ -188,19 +182,8 @@ class TeleopNode(Node):
         # joint states and measured tips taken as bytes, read by ctr_common.cdr
         subscribe_decoded(self, JointState, 'ctr/joint_states', self._on_joints,
                           qos_profile_sensor_data)
-        # the estimator's models and the measured tips in-process when their publishers
-        # share this process (constructed first: the teleoperation container), else DDS
-        # in-process samples wait in these until the loop's next cycle takes them (the
-        # publisher's thread, the 240 Hz chain's at the normal scheduler, never takes the
-        # lock the loop runs under: preempted while holding it, it would stall the loop)
-        self._model_inbox: FourierModel | None = None
-        self._model_taken: FourierModel | None = None
-        self._tip_inbox: deque = deque(maxlen=64)
-        self.model_stream = intra_process.subscribe_local(
-            self.resolve_topic_name('ctr/kinematic_model'), self._on_local_model)
-        if self.model_stream is None:
-            self.create_subscription(FourierModelMsg, 'ctr/kinematic_model', self._on_model,
-                                     MODEL_QOS)
+        self.create_subscription(FourierModelMsg, 'ctr/kinematic_model', self._on_model,
+                                 MODEL_QOS)
         haptic_topic = self.resolve_topic_name('haptic/measured_cp')
         self.haptic_stream = (intra_process.find(haptic_topic) if p.haptic_input == 'auto'
                               else None)
@@ -211,16 +194,8 @@ class TeleopNode(Node):
         self._loop_scheduling = 'no cycle yet'
         # The measured (registered, filtered) tip against the goal of its instant: how well
         # the loop really tracks, which the IK residual (model space) cannot tell.
-        self.tip_stream = intra_process.subscribe_local(
-            self.resolve_topic_name('ctr/tip_measured'), self._tip_inbox.append)
-        if self.tip_stream is None:
-            subscribe_decoded(self, PoseStamped, 'ctr/tip_measured', self._on_tip,
-                              qos_profile_sensor_data)
-        for name, stream in (('ctr/kinematic_model', self.model_stream),
-                             ('ctr/tip_measured', self.tip_stream)):
-            if stream is not None:
-                self.get_logger().info(f'{name}: in-process (its publisher shares this '
-                                       'process)')
+        subscribe_decoded(self, PoseStamped, 'ctr/tip_measured', self._on_tip,
+                          qos_profile_sensor_data)
         self._goals: deque[tuple[float, np.ndarray]] = deque(maxlen=512)
         self.tip_error_m = float('nan')
         self._tip_time: float | None = None
@@ -257,10 +232,6 @@ class TeleopNode(Node):
             self._stopped = True
             if self.haptic_stream is not None:
                 self.haptic_stream.unsubscribe(self._on_local_haptic)
-            if self.model_stream is not None:
-                self.model_stream.unsubscribe(self._on_local_model)
-            if self.tip_stream is not None:
-                self.tip_stream.unsubscribe(self._tip_inbox.append)
         return super().destroy_node()
 
     def _check_against_description(self, model: FourierModel, path, max_velocity) -> None:
@@ -323,9 +294,6 @@ class TeleopNode(Node):
 
     @_locked
     def _on_tip(self, msg: PoseStamped) -> None:
-        self._take_tip(msg)
-
-    def _take_tip(self, msg: PoseStamped) -> None:
         stamp = stamp_seconds(msg.header.stamp)
         goal = next((g for t, g in reversed(self._goals) if t <= stamp), None)
         self._tip_time = self._now()
@@ -377,41 +345,17 @@ class TeleopNode(Node):
                 self.controller.counters.last_problem = (f'model version {msg.version} '
                                                          f'rejected: {exc}')
             return
-        self._take_model(model)
-
-    def _on_local_model(self, model: FourierModel) -> None:
-        """Keep a model from the estimator in this process for the next cycle (no lock).
-
-        A FourierModel, checked when built; its order, wavelengths and joint map are checked
-        against the IK's by ``set_model``.
-        """
-        self._model_inbox = model
-
-    def _take_inbox(self) -> None:
-        """Take the in-process samples that came since the last cycle (holding the lock)."""
-        model = self._model_inbox
-        if model is not None and model is not self._model_taken:
-            self._model_taken = model
-            self._apply_model(model)
-        inbox = self._tip_inbox
-        while inbox:
-            self._take_tip(inbox.popleft())
-
-    def _take_model(self, model: FourierModel) -> None:
         with self._lock:
-            self._apply_model(model)
-
-    def _apply_model(self, model: FourierModel) -> None:
-        if self.model_updates and model.version <= self.controller.model.version:
-            return   # an older or repeated estimate
-        try:
-            self.controller.set_model(model)
-        except ValueError as exc:   # IKInputError is a ValueError
-            self.rejected_models += 1
-            self.controller.counters.last_problem = (f'model version {model.version} '
-                                                     f'rejected: {exc}')
-            return
-        self.model_updates += 1
+            if self.model_updates and model.version <= self.controller.model.version:
+                return   # an older or repeated estimate
+            try:
+                self.controller.set_model(model)
+            except ValueError as exc:   # IKInputError is a ValueError
+                self.rejected_models += 1
+                self.controller.counters.last_problem = (f'model version {msg.version} '
+                                                         f'rejected: {exc}')
+                return
+            self.model_updates += 1
 
     @_locked
     def _on_engage(self, request, response):
@@ -445,7 +389,6 @@ class TeleopNode(Node):
     @_locked
     def _cycle(self) -> None:
         start = self._last_cycle = time.perf_counter()
-        self._take_inbox()
         if self._loop_thread != threading.get_ident():     # the thread that runs the loop
             self._loop_thread = threading.get_ident()
             self._loop_scheduling = describe_current_thread()

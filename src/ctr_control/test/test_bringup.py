@@ -278,23 +278,18 @@ def test_shipped_containers_hold_no_lifecycle_node_and_only_events_executor_node
 
 
 # (publisher, consumer) of the in-process streams: a consumer finds a stream only if its
-# publisher was constructed before it (listed before it in the container); the shipped
-# bring-ups put the first pair into one process
+# publisher was constructed before it (listed before it in the container)
 SHIPPED_IN_PROCESS = (('haptic_sim', 'teleop'),)
-OTHER_IN_PROCESS = (('sensor_ingest', 'adaptive_estimator'), ('sensor_ingest', 'teleop'),
-                    ('adaptive_estimator', 'teleop'))
 
 
-def test_shipped_containers_list_each_in_process_publisher_before_its_consumers():
+def test_shipped_containers_list_each_in_process_publisher_before_its_consumer():
     for config in ('bringup.yaml', 'bringup_shape_estimator.yaml'):
         nodes, *_ = load_bringup(CONFIG / config)
         order = {n.executable: (n.container, i) for i, n in enumerate(nodes)}
-        for publisher, consumer in SHIPPED_IN_PROCESS + OTHER_IN_PROCESS:
+        for publisher, consumer in SHIPPED_IN_PROCESS:
             (container_p, i_p), (container_c, i_c) = order[publisher], order[consumer]
-            if (publisher, consumer) in SHIPPED_IN_PROCESS:
-                assert container_p and container_p == container_c, (config, publisher)
-            if container_p and container_p == container_c:
-                assert i_p < i_c, f'{config}: {publisher} must come before {consumer}'
+            assert container_p and container_p == container_c, (config, publisher)
+            assert i_p < i_c, f'{config}: {publisher} must come before {consumer}'
 
 
 def _rate_status(rate, configured=240.0):

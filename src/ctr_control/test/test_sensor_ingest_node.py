@@ -39,8 +39,6 @@ def test_em_samples_registered_and_bad_ones_dropped(rclpy_context, spin_until):
     tare = probe.create_client(Trigger, '/sensor_ingest/tare')
     try:
         assert _spin(executor, lambda: em.get_subscription_count() > 0)
-        # the tip goes to DDS only while a reader there is matched (SharedPublisher)
-        assert _spin(executor, lambda: node.tip_pub.get_subscription_count() > 0)
 
         def em_processed():
             c = node.tip_filter.counters

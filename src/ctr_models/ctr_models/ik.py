@@ -353,7 +353,6 @@ class IKSolver:
         self.cold_start_attempts = int(cold_start_attempts)
         self._model = model
         self._joint_map = model.joint_map
-        self._equal_map = None       # another JointMap object found equal (set_model)
         self._coefficients = model.coefficients.copy()
         self._lower, self._upper = (np.ascontiguousarray(b) for b in
                                     self._joint_map.coordinate_bounds())
@@ -400,18 +399,13 @@ class IKSolver:
 
         The new model must have the same order, wavelengths and joint map.
         """
-        # an equal map of another object (the estimator's, handed over in-process) is
-        # compared once: JointMap.__eq__ compares every field, under teleop's lock
-        same_map = (model.joint_map is self._joint_map or model.joint_map is self._equal_map
-                    or model.joint_map == self._joint_map)
+        same_map = model.joint_map is self._joint_map or model.joint_map == self._joint_map
         if (model.order != self._model.order or not same_map
                 or not np.array_equal(model.wavelengths, self._model.wavelengths)):
             raise IKInputError('model', 'order, wavelengths and joint map must match the '
                                         'solver\'s model; build a new IKSolver instead')
         np.copyto(self._coefficients, model.coefficients)
         self._model = model
-        if model.joint_map is not self._joint_map:
-            self._equal_map = model.joint_map
 
     def reset(self) -> None:
         """Forget the warm start."""
