@@ -26,6 +26,10 @@ can_motor_driver:
     # teleop uses them for its status and holds), and each message costs the driver's
     # motor-loop thread and every reader a publish or a take (docs/architecture.md).
     joint_state_rate_hz: 250.0
+    # Its efforts (the drives' torque actual values, which seed 000's shape estimator reads)
+    # are the mean of the two samples, not the newest one: each SYNC's torque carries its own
+    # noise, and the mean halves its variance for 1 ms of lag (docs/seed000_shape_estimator.md).
+    joint_state_effort: mean
     command_timeout_s: 0.05        # watchdog: teleop publishes at 1 kHz (50 missed set points)
     heartbeat_period_s: 0.1
     heartbeat_timeout_s: 0.35      # a drive silent for 3.5 heartbeat periods faults

@@ -49,7 +49,7 @@ from ctr_models.joints import JointMap, seed002_joint_map
 from ctr_models.tubeset import TubeSet
 
 __all__ = ['TORQUE_SOURCES', 'EstimateHistory', 'ReversalHold', 'ShapeEstimate',
-           'ShapeEstimateError', 'ShapeEstimator', 'TorqueSourceError',
+           'ShapeEstimateError', 'ShapeEstimator', 'TorqueAverage', 'TorqueSourceError',
            'base_torques_from_efforts', 'base_torques_from_ft', 'check_torque_source',
            'default_joint_map', 'joint_efforts', 'joint_velocities', 'required_torques',
            'tube_sections']
@@ -291,6 +291,56 @@ class ReversalHold:
             self.held += 1
             return True
         return False
+
+
+class TorqueAverage:
+    """The mean of the newest ``samples`` torque samples, restarted where friction was unknown.
+
+    Each drive's torque actual value carries its own noise (the simulated drives: 0.5 mN·m
+    and a 0.95 mN·m count), and seed 000's model passes a torque error straight into the
+    tip (:mod:`ctr_control.shape_estimation`'s module text). The mean of N consecutive samples
+    has 1/N of one sample's noise variance and lags the newest sample by (N - 1) / 2 sample
+    periods; the joints stay the newest sample's, so the lag costs (N - 1) / 2 periods times
+    the torque's rate of change (the seed-002 robot in the stack: p99 15 mN·m/s, 0.09 mN·m
+    at N = 4 and 250 Hz, against 0.4 mN·m of noise per sample). Samples more than
+    (N - 0.5) periods older than the newest leave the window (a lost sample shortens it, never
+    lengthens its lag). :meth:`clear` (a held sample: a joint reversing, its friction unknown)
+    restarts it: the next N - 1 samples only fill it and give no mean, so no estimate mixes
+    torques from both sides of a reversal or rests on fewer samples than N. ``samples`` 1 is
+    the sample itself.
+    """
+
+    def __init__(self, samples: int, period_s: float):
+        if samples < 1:
+            raise ValueError(f'samples must be >= 1, got {samples}')
+        if not period_s > 0.0:
+            raise ValueError(f'period_s must be > 0, got {period_s}')
+        self.samples = int(samples)
+        self.span_s = (self.samples - 0.5) * period_s
+        self._items: deque[tuple[float, np.ndarray]] = deque(maxlen=self.samples)
+        self._to_fill = self.samples - 1
+        self.filling = 0                  # samples that only filled the window (counted)
+
+    def clear(self) -> None:
+        """Restart: the next ``samples - 1`` samples fill the window and give no mean."""
+        self._items.clear()
+        self._to_fill = self.samples - 1
+
+    def push(self, stamp: float, torques) -> np.ndarray | None:
+        """Take one sample (stamp in s); return the window's mean, or None while it fills."""
+        items = self._items
+        if items and stamp < items[-1][0]:            # time went back (a restarted source)
+            self.clear()
+        items.append((stamp, np.asarray(torques, dtype=float)))
+        while stamp - items[0][0] > self.span_s:
+            items.popleft()
+        if self._to_fill > 0:
+            self._to_fill -= 1
+            self.filling += 1
+            return None
+        if len(items) == 1:
+            return items[0][1]
+        return np.mean([tau for _, tau in items], axis=0)
 
 
 class EstimateHistory:

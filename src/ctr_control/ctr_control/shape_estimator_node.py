@@ -14,7 +14,10 @@ Torque source (``torque_source``, :mod:`ctr_control.shape_estimation` explains w
 each configuration needs): ``ft`` = the z torque of ``/ctr/base_wrench`` (the F/T sensor at
 the outer tube's base; a tube pair only), joints from the newest ``/ctr/joint_states``;
 ``joint_effort`` = the rotation joints' ``effort`` in ``/ctr/joint_states`` (each drive's
-torque actual value, CiA 402 0x6077), positions and torques from the same message.
+torque actual value, CiA 402 0x6077), positions and torques from the same message. Either
+way an estimate takes the mean of the newest ``torque_average_samples`` torques
+(:class:`ctr_control.shape_estimation.TorqueAverage`: less noise for a little lag; restarted
+after a sample held at a reversal) with the newest joints.
 
 Bad input (a joint state with missing names, NaN positions or efforts; a wrench with NaN;
 joints too old for a wrench) is dropped and named in the diagnostics; the last good
@@ -53,6 +56,7 @@ from ctr_control.shape_estimation import (
     ShapeEstimate,
     ShapeEstimateError,
     ShapeEstimator,
+    TorqueAverage,
     TorqueSourceError,
     base_torques_from_efforts,
     base_torques_from_ft,
@@ -111,6 +115,9 @@ class ShapeEstimatorNode(Node):
                       'sample in which a joint slower than moving_speed turned faster less '
                       'than this long ago (it reverses: its friction is unknown; s, 0: off).',
                       min=0.0, max=1.0),
+        ParameterSpec('torque_average_samples', 1, 'Each estimate takes the mean of the '
+                      'newest this many torque samples (1/N of the noise variance, (N - 1) / 2 '
+                      'source periods of lag), restarted after a held sample.', min=1, max=64),
         ParameterSpec('shape_rate_hz', 20.0, 'Rate of /ctr/shape and the markers (Hz).',
                       min=0.1, max=1000.0),
         ParameterSpec('max_joint_age_s', 0.05, 'ft: joints older than this (by arrival) are '
@@ -161,6 +168,7 @@ class ShapeEstimatorNode(Node):
         self._last_shape = -np.inf
         self._reversal = ReversalHold(len(self.rotation_names), p.moving_speed,
                                       p.reversal_hold_s)
+        self._average = TorqueAverage(p.torque_average_samples, 1.0 / p.rate_hz)
         self.estimates = 0
         self.skipped = 0
         self.dropped = 0
@@ -269,9 +277,13 @@ class ShapeEstimatorNode(Node):
         self.balance_residual = residual
         self._balance_window.append(abs(residual))
         self._torque_rx = self._joints_rx
-        if self._reversal.hold(velocities, stamp_seconds(msg.header.stamp)):
+        stamp = stamp_seconds(msg.header.stamp)
+        if self._reversal.hold(velocities, stamp):
+            self._average.clear()
             return
-        self._solve(joints, torques, msg.header.stamp)
+        torques = self._average.push(stamp, torques)
+        if torques is not None:
+            self._solve(joints, torques, msg.header.stamp)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         f, t = msg.wrench.force, msg.wrench.torque
@@ -288,7 +300,9 @@ class ShapeEstimatorNode(Node):
             return
         torques = base_torques_from_ft(t.z, self.estimator.n_tubes)
         self._torque_rx = now
-        self._solve(self._joints, torques, msg.header.stamp)
+        torques = self._average.push(stamp_seconds(msg.header.stamp), torques)
+        if torques is not None:
+            self._solve(self._joints, torques, msg.header.stamp)
 
     def _on_tip(self, msg: PoseStamped) -> None:
         p = msg.pose.position
@@ -364,7 +378,9 @@ class ShapeEstimatorNode(Node):
         values = {'torque_source': p.torque_source, 'estimates': self.estimates,
                   'skipped_above_max_rate': self.skipped, 'dropped_inputs': self.dropped,
                   'model_failures': self.estimator.failures, 'last_problem': self.last_problem,
-                  'rate_configured_hz': p.rate_hz, 'rate_in_window_hz': rate}
+                  'rate_configured_hz': p.rate_hz, 'rate_in_window_hz': rate,
+                  'torque_average_samples': p.torque_average_samples,
+                  'filling_torque_average': self._average.filling}
         if self._solve_times:
             s = summarize(list(self._solve_times))
             values.update(solve_median_s=s.median, solve_p99_s=s.p99, solve_max_s=s.max)

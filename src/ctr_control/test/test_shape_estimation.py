@@ -14,6 +14,7 @@ from ctr_control.shape_estimation import (
     ReversalHold,
     ShapeEstimateError,
     ShapeEstimator,
+    TorqueAverage,
     TorqueSourceError,
     base_torques_from_efforts,
     base_torques_from_ft,
@@ -194,3 +195,34 @@ def test_reversal_hold_leaves_out_the_slow_samples_of_a_reversing_joint():
     assert gate.held == 3
     assert not gate.hold(None, 0.05)                     # no velocities: nothing to judge
     assert not ReversalHold(3, 0.01, 0.0).hold(np.array([0.0, 0.0, 0.0]), 0.0)
+
+
+def test_torque_average_is_the_mean_of_the_newest_samples_and_restarts_when_cleared():
+    average = TorqueAverage(3, period_s=0.004)
+    tau = [np.array([k, -k, 0.0]) * 1e-3 for k in range(8)]
+    assert average.push(0.000, tau[0]) is None and average.push(0.004, tau[1]) is None
+    np.testing.assert_allclose(average.push(0.008, tau[2]), np.mean(tau[0:3], axis=0))
+    np.testing.assert_allclose(average.push(0.012, tau[3]), np.mean(tau[1:4], axis=0))
+    # a lost sample shortens the window (never lengthens its lag): 0.008 is now too old
+    np.testing.assert_allclose(average.push(0.020, tau[4]), np.mean([tau[3], tau[4]], axis=0))
+    average.clear()                         # a held sample: the next two only fill
+    assert average.push(0.028, tau[5]) is None and average.push(0.032, tau[6]) is None
+    np.testing.assert_allclose(average.push(0.036, tau[7]), np.mean(tau[5:8], axis=0))
+    assert average.filling == 4
+    assert average.push(0.001, tau[0]) is None           # time went back: a restart
+    np.testing.assert_array_equal(TorqueAverage(1, 0.004).push(0.0, tau[3]), tau[3])
+    with pytest.raises(ValueError, match='samples must be >= 1'):
+        TorqueAverage(0, 0.004)
+    with pytest.raises(ValueError, match='period_s must be > 0'):
+        TorqueAverage(2, 0.0)
+
+
+def test_torque_average_of_four_quarters_the_noise_variance():
+    rng = np.random.default_rng(7)
+    noise = rng.normal(scale=5e-4, size=(8000, 3))
+    average = TorqueAverage(4, period_s=0.004)
+    means = [average.push(0.004 * k, n) for k, n in enumerate(noise)]
+    means = np.array([m for m in means if m is not None])
+    assert len(means) == 8000 - 3
+    # consecutive means overlap, so their variance is that of one mean of 4: a quarter
+    assert np.var(means) / np.var(noise) == pytest.approx(0.25, abs=0.03)

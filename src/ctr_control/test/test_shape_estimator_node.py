@@ -68,7 +68,7 @@ class _Harness:
 
     def handled(self):
         return (self.node.estimates + self.node.dropped + self.node.skipped
-                + self.node._reversal.held)
+                + self.node._reversal.held + self.node._average.filling)
 
     def send(self, publisher, msg, spin):
         # Sensor-data QoS keeps only the newest sample: wait until each one is handled.
@@ -333,6 +333,57 @@ def test_a_sample_of_a_reversing_joint_gives_no_estimate(rclpy_context, spin_unt
         assert h.node.estimates == 2
         estimates, _ = h.node._diagnostics()
         assert _values(estimates)['held_at_reversals'] == '1'
+    finally:
+        h.close()
+
+
+def test_estimates_take_the_mean_of_the_newest_torques_and_restart_after_a_reversal(
+        rclpy_context, spin_until):
+    from ctr_control.shape_estimation import base_torques_from_efforts
+    _, joint_map, msg = _turning_robot(0.0)
+    h = _Harness(rclpy_context, {'tubeset_file': str(TRUTH), 'max_rate_hz': 10000.0,
+                                 'drive_friction': [0.002], 'reversal_hold_s': 0.02,
+                                 'torque_average_samples': 3})
+    offsets = np.array([[0.4, -0.2, 0.1], [-0.1, 0.3, 0.2], [0.6, 0.0, -0.5], [0.2, 0.2, 0.2],
+                        [-0.3, 0.1, 0.0]]) * 1e-3
+
+    def sample(k, tube2_velocity=None):
+        efforts = np.array(msg.effort)
+        efforts[:3] += offsets[k % len(offsets)] + 0.002 * np.sign(msg.velocity[:3])
+        out = _joint_state(joint_map.joint_names, msg.position, efforts,
+                           10**9 + 4_000_000 * k)
+        out.velocity = list(msg.velocity)
+        if tube2_velocity is not None:
+            out.velocity[1] = tube2_velocity
+        return out
+
+    def torques(k):      # what the node makes of sample k alone (friction off, balanced)
+        m = sample(k)
+        return base_torques_from_efforts(np.array(m.effort[:3]), True, np.full(3, 0.002),
+                                         np.array(m.velocity[:3]), 0.01)[0]
+    try:
+        assert spin_until(h.executor, lambda: h.joints.get_subscription_count() > 0)
+        for k in range(2):                                    # filling: no estimate yet
+            h.send(h.joints, sample(k), spin_until)
+        assert h.node.estimates == 0 and h.node._average.filling == 2
+        h.send(h.joints, sample(2), spin_until)
+        assert h.node.estimates == 1
+        assert h.node.estimator.last.base_torques == pytest.approx(
+            np.mean([torques(k) for k in range(3)], axis=0), abs=1e-12)
+        h.send(h.joints, sample(3), spin_until)               # the window moves on
+        assert h.node.estimator.last.base_torques == pytest.approx(
+            np.mean([torques(k) for k in (1, 2, 3)], axis=0), abs=1e-12)
+        h.send(h.joints, sample(4, tube2_velocity=0.0), spin_until)    # tube 2 reversing
+        assert h.node._reversal.held == 1 and h.node.estimates == 2
+        for k in (5, 6):                      # the window restarts: two samples fill it
+            h.send(h.joints, sample(k), spin_until)
+        assert h.node.estimates == 2
+        h.send(h.joints, sample(7), spin_until)
+        assert h.node.estimates == 3
+        assert h.node.estimator.last.base_torques == pytest.approx(
+            np.mean([torques(k) for k in (5, 6, 7)], axis=0), abs=1e-12)
+        values = _values(h.node._diagnostics()[0])
+        assert values['torque_average_samples'] == '3' and values['filling_torque_average'] == '4'
     finally:
         h.close()
 

@@ -113,6 +113,50 @@ class JointSample:
     efforts: tuple[float, ...] = ()     # N m (rotations) or N (translations); NaN: no torque
 
 
+class JointStateDecimator:
+    """Turns every ``every`` consecutive motor-loop samples into one published sample.
+
+    Positions, velocities and the stamp are the newest sample's. With ``effort='mean'`` the
+    efforts are the mean over the ``every`` samples, which is how a decimation keeps the
+    torque measurement's information: each SYNC's torque actual value carries its own noise,
+    and keeping one sample in ``every`` throws the others away (and aliases whatever the
+    torque does between them). The mean lags the newest sample by (every - 1) / 2 motor-loop
+    periods (1 ms at 500 Hz, every 2). A drive whose effort is NaN in any of the samples (not
+    mapped) gets NaN. ``effort='latest'`` keeps the newest sample's efforts too.
+    """
+
+    EFFORT_MODES = ('mean', 'latest')
+
+    def __init__(self, every: int, effort: str = 'mean'):
+        if every < 1:
+            raise ValueError(f'every must be >= 1, got {every}')
+        if effort not in self.EFFORT_MODES:
+            raise ValueError(f"effort must be one of {self.EFFORT_MODES}, got {effort!r}")
+        self.every = every
+        self.effort = effort
+        self._count = 0
+        self._effort_sums: list[float] | None = None
+
+    def push(self, sample: JointSample) -> JointSample | None:
+        """Take one motor-loop sample; return the sample to publish, or None."""
+        self._count += 1
+        if self.effort == 'mean' and self.every > 1 and sample.efforts:
+            sums = self._effort_sums
+            if sums is None or len(sums) != len(sample.efforts):
+                sums = self._effort_sums = [0.0] * len(sample.efforts)
+                self._count = 1                    # a changed drive set restarts the window
+            for i, value in enumerate(sample.efforts):
+                sums[i] += value
+        if self._count < self.every:
+            return None
+        self._count = 0
+        sums, self._effort_sums = self._effort_sums, None
+        if sums is None:
+            return sample
+        return JointSample(sample.stamp, sample.names, sample.positions, sample.velocities,
+                           tuple(total / self.every for total in sums))
+
+
 @dataclass
 class DriveChannel:
     """The master's view of one drive."""

@@ -67,7 +67,7 @@ from ctr_hw_can.config import (
     joint_state_decimation,
 )
 from ctr_hw_can.description import DescriptionError, described_joints
-from ctr_hw_can.driver import CommandError, JointSample, MotorDriver, Phase
+from ctr_hw_can.driver import CommandError, JointSample, JointStateDecimator, MotorDriver, Phase
 from ctr_hw_can.node_common import BaseTorqueInput, JointStateBytes, open_bus, torque_models
 from ctr_hw_can.ros_parameters import DRIVER_DEFAULTS, DRIVER_PARAMETERS
 from ctr_hw_can.runner import MotorLoopRunner
@@ -116,8 +116,8 @@ class CanMotorDriverNode(LifecycleNode):
             # the lifecycle enables the drives (activate), never the driver by itself
             self.config = replace(config, auto_enable=False)
             self.bus_load = MotorDriver.check_bus_load(self.config)
-            self._joint_state_every = joint_state_decimation(
-                p.joint_state_rate_hz, self.config.motor_loop_rate_hz)
+            self._joint_states = JointStateDecimator(joint_state_decimation(
+                p.joint_state_rate_hz, self.config.motor_loop_rate_hz), p.joint_state_effort)
         except ConfigError as error:
             raise ParameterError(error.field, error.reason) from None
         except DescriptionError as error:
@@ -135,7 +135,6 @@ class CanMotorDriverNode(LifecycleNode):
         self._last_command: JointState | None = None    # the newest set point received
         self._last_command_note = ''                     # why it was not followed, if not
         self._loop_rate = RateWindow()
-        self._samples_unpublished = 0        # motor-loop samples since the last joint state
         # relative names: under a namespace (ctr-bringup --namespace) a second robot's stack
         # has its own; /diagnostics stays global (ROS convention)
         # joint states (and the simulated truth) published as bytes: no message object built
@@ -426,11 +425,13 @@ class CanMotorDriverNode(LifecycleNode):
         return (read.value - Duration(nanoseconds=int(age * 1e9))).to_msg()
 
     def _publish_sample(self, sample: JointSample) -> None:
-        """Publish every n-th sample as /ctr/joint_states (on the motor-loop thread)."""
-        self._samples_unpublished += 1
-        if self._samples_unpublished < self._joint_state_every:
+        """Publish every n-th sample as /ctr/joint_states (on the motor-loop thread).
+
+        Its efforts are the mean over the n samples (``joint_state_effort``).
+        """
+        sample = self._joint_states.push(sample)
+        if sample is None:
             return
-        self._samples_unpublished = 0
         self.states_pub.publish(self._joint_state_bytes(
             sample.names, sample.positions, sample.velocities, self._ros_stamp(sample.stamp),
             sample.efforts))
@@ -583,7 +584,7 @@ class CanMotorDriverNode(LifecycleNode):
         values = dict(loop.diagnostics(), scheduling=self.loop_scheduling,
                       realtime_refused='; '.join(self.realtime_problems + self.executor_problems),
                       executor_scheduling=self.executor_scheduling,
-                      joint_state_rate_hz=loop.configured_rate_hz / self._joint_state_every)
+                      joint_state_rate_hz=loop.configured_rate_hz / self._joint_states.every)
         if latencies:
             values['command_to_frame_median_s'] = statistics.median(latencies)
             values['command_to_frame_max_s'] = max(latencies)

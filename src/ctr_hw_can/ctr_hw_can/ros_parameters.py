@@ -130,6 +130,10 @@ def _timing_specs() -> tuple[ParameterSpec, ...]:
         ParameterSpec('joint_state_rate_hz', 0.0, 'rate of ctr/joint_states, Hz: every n-th '
                       'motor-loop sample, n = motor_loop_rate_hz / this (must divide it); 0: '
                       'every sample', min=0.0, max=2000.0),
+        ParameterSpec('joint_state_effort', 'mean', "effort of a decimated ctr/joint_states: "
+                      "'mean' of the n motor-loop samples' torque actual values (n times less "
+                      "noise variance, (n - 1) / 2 loop periods of lag) or the 'latest' one",
+                      choices=('mean', 'latest')),
         seconds('command_timeout_s', 'watchdog: set point older than this -> ramp to zero'),
         seconds('heartbeat_period_s', 'heartbeat producer time written to every drive'),
         seconds('heartbeat_timeout_s', 'a drive silent for this long faults the driver'),

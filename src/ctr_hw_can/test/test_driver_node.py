@@ -1,4 +1,5 @@
 """Node-level test: can_motor_driver with in-process simulated amplifiers (rclpy in-process)."""
+import math
 import os
 import time
 from types import SimpleNamespace
@@ -189,27 +190,45 @@ def test_bad_parameters_are_refused_with_the_field(ros):
     assert info.value.field == 'interface'
 
 
-def test_joint_states_carry_every_nth_motor_loop_sample(ros):
-    # joint_state_rate_hz 100 of a 500 Hz loop: samples 5, 10, 15 ... go out, evenly spaced
-    driver = CanMotorDriverNode(overrides(auto_enable=False, joint_state_rate_hz=100.0))
+def _published_joint_states(driver, count):
+    """Feed ``count`` motor-loop samples (positions k mm, efforts k mN m); return the states."""
+    from rclpy.serialization import deserialize_message
     sent = []
     driver.states_pub = SimpleNamespace(publish=sent.append)
+    for k in range(1, count + 1):
+        driver._publish_sample(JointSample(stamp=time.monotonic(), names=tuple(NAMES),
+                                           positions=(0.001 * k,) * 5,
+                                           velocities=(0.0,) * 5,
+                                           efforts=(0.001 * k,) * 3 + (float('nan'),) * 2))
+    # published as serialized bytes (ctr_common.cdr): what a reader deserializes
+    return [deserialize_message(m, JointState) for m in sent]
+
+
+def test_joint_states_carry_every_nth_motor_loop_sample(ros):
+    # joint_state_rate_hz 100 of a 500 Hz loop: samples 5, 10, 15 ... go out, evenly spaced,
+    # their efforts the mean of the five samples each covers (shipped: joint_state_effort mean)
+    driver = CanMotorDriverNode(overrides(auto_enable=False, joint_state_rate_hz=100.0))
     try:
-        for k in range(1, 16):
-            driver._publish_sample(JointSample(stamp=time.monotonic(), names=tuple(NAMES),
-                                               positions=(0.001 * k,) * 5,
-                                               velocities=(0.0,) * 5))
-        # published as serialized bytes (ctr_common.cdr): what a reader deserializes
-        from rclpy.serialization import deserialize_message
-        from sensor_msgs.msg import JointState
-        states = [deserialize_message(m, JointState) for m in sent]
+        states = _published_joint_states(driver, 15)
         assert [round(m.position[0] / 0.001) for m in states] == [5, 10, 15]
         assert list(states[0].name) == list(NAMES)
+        assert [m.effort[0] * 1e3 for m in states] == pytest.approx([3.0, 8.0, 13.0])
+        assert all(math.isnan(m.effort[3]) for m in states)       # translations: not mapped
+    finally:
+        driver.destroy_node()
+    driver = CanMotorDriverNode(overrides(auto_enable=False, joint_state_rate_hz=100.0,
+                                          joint_state_effort='latest'))
+    try:
+        states = _published_joint_states(driver, 10)
+        assert [m.effort[1] * 1e3 for m in states] == pytest.approx([5.0, 10.0])
     finally:
         driver.destroy_node()
     with pytest.raises(ParameterError) as info:
         CanMotorDriverNode(overrides(joint_state_rate_hz=300.0))
     assert info.value.field == 'joint_state_rate_hz' and 'use 250 Hz' in str(info.value)
+    with pytest.raises(ParameterError) as info:
+        CanMotorDriverNode(overrides(joint_state_effort='median'))
+    assert info.value.field == 'joint_state_effort'
 
 
 def test_executor_thread_gets_its_own_priority_below_the_motor_loop(ros):

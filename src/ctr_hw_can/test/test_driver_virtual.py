@@ -3,13 +3,21 @@ from dataclasses import replace
 import math
 
 import can
+import numpy as np
 import pytest
 
 from ctr_hw_can import cia402 as co
 from ctr_hw_can import codec
 from ctr_hw_can.busload import BusLoadError
 from ctr_hw_can.config import DriverConfig, seed002_joints
-from ctr_hw_can.driver import STALL_GRACE_PERIODS, CommandError, MotorDriver, Phase
+from ctr_hw_can.driver import (
+    STALL_GRACE_PERIODS,
+    CommandError,
+    JointSample,
+    JointStateDecimator,
+    MotorDriver,
+    Phase,
+)
 from ctr_hw_can.virtual_rig import VirtualRig
 
 JOINTS = seed002_joints()
@@ -181,6 +189,49 @@ def test_joint_states_come_from_counts_at_the_sync_time(rig):
     for drive, q in zip(rig.driver.drives, sample.positions):
         assert q == drive.position_counts / drive.counts_per_unit
     assert sample.velocities[0] > 0
+
+
+def _sample(k: int, efforts) -> JointSample:
+    return JointSample(stamp=0.002 * k, names=('a', 'b'), positions=(0.01 * k, -0.01 * k),
+                       velocities=(1.0, -1.0), efforts=tuple(efforts))
+
+
+def test_decimated_joint_states_average_the_torque_noise():
+    """Two SYNCs per joint state: the mean halves the torque noise's variance (1 ms lag)."""
+    rng = np.random.default_rng(3)
+    noise = rng.normal(scale=5e-4, size=(4000, 2))
+    kept = {}
+    for mode in JointStateDecimator.EFFORT_MODES:
+        decimator = JointStateDecimator(2, mode)
+        out = [decimator.push(_sample(k, 0.01 + n)) for k, n in enumerate(noise)]
+        assert out[0::2] == [None] * 2000                     # every second sample goes out
+        kept[mode] = [s for s in out if s is not None]
+        # positions, velocities and the stamp are the newest sample's
+        assert kept[mode][0].positions == (0.01, -0.01) and kept[mode][0].stamp == 0.002
+    mean = np.array([s.efforts for s in kept['mean']]) - 0.01
+    latest = np.array([s.efforts for s in kept['latest']]) - 0.01
+    assert mean == pytest.approx((noise[0::2] + noise[1::2]) / 2)
+    assert latest == pytest.approx(noise[1::2])
+    # the variance ratio of 4000 samples: 0.5 within about 3 standard errors (0.03)
+    assert np.var(mean) / np.var(latest) == pytest.approx(0.5, abs=0.1)
+
+
+def test_decimated_efforts_keep_not_mapped_and_restart_on_a_new_drive_set():
+    decimator = JointStateDecimator(2)
+    assert decimator.push(_sample(1, (1.0, math.nan))) is None
+    published = decimator.push(_sample(2, (3.0, 2.0)))
+    assert published.efforts[0] == 2.0 and math.isnan(published.efforts[1])
+    assert decimator.push(_sample(3, (1.0, 1.0))) is None         # the next window is clean
+    assert decimator.push(_sample(4, (3.0, 3.0))).efforts == (2.0, 2.0)
+    decimator = JointStateDecimator(2)
+    assert decimator.push(_sample(1, (1.0, 1.0))) is None
+    assert decimator.push(_sample(2, (5.0,))) is None             # fewer drives: a new window
+    assert decimator.push(_sample(3, (7.0,))).efforts == (6.0,)
+    assert JointStateDecimator(1).push(_sample(1, (4.0, 5.0))).efforts == (4.0, 5.0)
+    with pytest.raises(ValueError, match='effort must be one of'):
+        JointStateDecimator(2, 'median')
+    with pytest.raises(ValueError, match='every must be >= 1'):
+        JointStateDecimator(0)
 
 
 def test_limits_clip_setpoints_and_velocity(rig):
