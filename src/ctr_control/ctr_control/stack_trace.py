@@ -4,7 +4,8 @@
 message of the streams that decide where the tip goes: the master's goal, teleop's set
 points, the measured and the true joints, the true and the measured tip, each kinematic model
 (with the model's tip error at the true joints of that instant: a corrupted estimate shows
-there) and every status message of teleop, the driver and the estimator. Receiving the 1 kHz
+there), seed 000's tip estimate if a shape estimator runs, and every status message of
+teleop, the driver and the estimator. Receiving the 1 kHz
 goal costs the probe about a tenth of a core, so tracing is off unless asked for.
 
 ``python -m ctr_control.stack_trace FILE.npz [--threshold-mm 1]`` then prints, for each lap
@@ -36,6 +37,8 @@ TRACE_TOPICS = {
     'true_joints': ('sim/true_joint_states', 'sensor_msgs/msg/JointState'),
     'tip_measured': ('ctr/tip_measured', 'geometry_msgs/msg/PoseStamped'),
     'model': ('ctr/kinematic_model', 'ctr_interfaces/msg/FourierModel'),
+    # seed 000's estimate (when a shape_estimator runs): against 'tip' at the same stamps
+    'tip_estimate': ('ctr/tip_estimate', 'geometry_msgs/msg/PoseStamped'),
 }
 STATUS_PREFIXES = ('teleop', 'can_motor_driver', 'adaptive_estimator', 'sensor_ingest',
                    'sim_robot')

@@ -1,9 +1,10 @@
 """Driver and simulated amplifiers together on the virtual bus, in simulated time."""
 from dataclasses import replace
 import math
+import random
+import statistics
 
 import can
-import numpy as np
 import pytest
 
 from ctr_hw_can import cia402 as co
@@ -198,22 +199,25 @@ def _sample(k: int, efforts) -> JointSample:
 
 def test_decimated_joint_states_average_the_torque_noise():
     """Two SYNCs per joint state: the mean halves the torque noise's variance (1 ms lag)."""
-    rng = np.random.default_rng(3)
-    noise = rng.normal(scale=5e-4, size=(4000, 2))
+    rng = random.Random(3)
+    noise = [(rng.gauss(0.0, 5e-4), rng.gauss(0.0, 5e-4)) for _ in range(4000)]
     kept = {}
     for mode in JointStateDecimator.EFFORT_MODES:
         decimator = JointStateDecimator(2, mode)
-        out = [decimator.push(_sample(k, 0.01 + n)) for k, n in enumerate(noise)]
+        out = [decimator.push(_sample(k, (0.01 + a, 0.01 + b)))
+               for k, (a, b) in enumerate(noise)]
         assert out[0::2] == [None] * 2000                     # every second sample goes out
         kept[mode] = [s for s in out if s is not None]
         # positions, velocities and the stamp are the newest sample's
         assert kept[mode][0].positions == (0.01, -0.01) and kept[mode][0].stamp == 0.002
-    mean = np.array([s.efforts for s in kept['mean']]) - 0.01
-    latest = np.array([s.efforts for s in kept['latest']]) - 0.01
-    assert mean == pytest.approx((noise[0::2] + noise[1::2]) / 2)
-    assert latest == pytest.approx(noise[1::2])
+    mean = [e - 0.01 for s in kept['mean'] for e in s.efforts]
+    latest = [e - 0.01 for s in kept['latest'] for e in s.efforts]
+    pairs = zip(noise[0::2], noise[1::2], strict=True)
+    assert mean == pytest.approx([(x + y) / 2 for p, q in pairs for x, y in zip(p, q)])
+    assert latest == pytest.approx([e for n in noise[1::2] for e in n])
     # the variance ratio of 4000 samples: 0.5 within about 3 standard errors (0.03)
-    assert np.var(mean) / np.var(latest) == pytest.approx(0.5, abs=0.1)
+    assert statistics.pvariance(mean) / statistics.pvariance(latest) == pytest.approx(
+        0.5, abs=0.1)
 
 
 def test_decimated_efforts_keep_not_mapped_and_restart_on_a_new_drive_set():
