@@ -26,10 +26,10 @@ shape_estimator:
     # While a joint passes through zero speed its friction is unknown (docs/seed000_shape_
     # estimator.md): no estimate from those samples, for at most this long after it turned.
     reversal_hold_s: 0.02
-    # Each estimate takes the mean of the newest 4 torque samples (16 ms at 250 Hz; with the
-    # driver's mean of two SYNCs per joint state, 8 drive samples): a quarter of the noise
-    # variance for 6 ms of lag in the torque (the joints are the newest sample's), restarted
-    # after a held sample; 1 takes each sample alone (docs/seed000_shape_estimator.md).
+    # Each estimate takes the mean of the newest 4 torque samples and of their joints (16 ms
+    # at 250 Hz; with the driver's mean of two SYNCs per joint state, 8 drive samples),
+    # stamped with their mean time: a quarter of the noise variance for 6 ms of latency,
+    # restarted after a held sample; 1 takes each sample alone (docs/seed000_shape_estimator.md).
     torque_average_samples: 4
     # 5 mm, not the seed's 10: tube 3 is curved at 18/m, and 10 mm segments alone cost 0.19 mm
     # (median, max 0.34) against the true tip; 5 mm: 0.05 / 0.11 mm at the same solve time

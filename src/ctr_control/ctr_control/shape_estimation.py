@@ -48,7 +48,7 @@ from ctr_models.fast_model import FastModel, FastResult
 from ctr_models.joints import JointMap, seed002_joint_map
 from ctr_models.tubeset import TubeSet
 
-__all__ = ['TORQUE_SOURCES', 'EstimateHistory', 'ReversalHold', 'ShapeEstimate',
+__all__ = ['TORQUE_SOURCES', 'AveragedSample', 'EstimateHistory', 'ReversalHold', 'ShapeEstimate',
            'ShapeEstimateError', 'ShapeEstimator', 'TorqueAverage', 'TorqueSourceError',
            'base_torques_from_efforts', 'base_torques_from_ft', 'check_torque_source',
            'default_joint_map', 'joint_efforts', 'joint_velocities', 'required_torques',
@@ -293,21 +293,34 @@ class ReversalHold:
         return False
 
 
+@dataclass(frozen=True)
+class AveragedSample:
+    """The mean of a window of torque samples and of the joints they came with."""
+
+    stamp: float                 # mean sample time (s): the instant the means describe
+    torques: np.ndarray          # (n,) mean base torques (N·m)
+    joints: np.ndarray           # mean joint vector
+
+
 class TorqueAverage:
-    """The mean of the newest ``samples`` torque samples, restarted where friction was unknown.
+    """The mean of the newest ``samples`` torque samples and their joints, at their mean time.
 
     Each drive's torque actual value carries its own noise (the simulated drives: 0.5 mN·m
     and a 0.95 mN·m count), and seed 000's model passes a torque error straight into the
-    tip (:mod:`ctr_control.shape_estimation`'s module text). The mean of N consecutive samples
-    has 1/N of one sample's noise variance and lags the newest sample by (N - 1) / 2 sample
-    periods; the joints stay the newest sample's, so the lag costs (N - 1) / 2 periods times
-    the torque's rate of change (the seed-002 robot in the stack: p99 15 mN·m/s, 0.09 mN·m
-    at N = 4 and 250 Hz, against 0.4 mN·m of noise per sample). Samples more than
-    (N - 0.5) periods older than the newest leave the window (a lost sample shortens it, never
-    lengthens its lag). :meth:`clear` (a held sample: a joint reversing, its friction unknown)
-    restarts it: the next N - 1 samples only fill it and give no mean, so no estimate mixes
-    torques from both sides of a reversal or rests on fewer samples than N. ``samples`` 1 is
-    the sample itself.
+    tip (:mod:`ctr_control.shape_estimation`'s module text). The mean of N consecutive
+    samples has 1/N of one sample's noise variance. The joints are averaged over the same
+    samples and the estimate is stamped with their mean time, so a torque that changes
+    while the joints move is paired with the joints of the same instant: a linear trend in
+    either cancels, and what is left is second order in the window's length. (Pairing the
+    mean torque with the newest joints instead lags the torque by (N - 1) / 2 periods: the
+    seed-002 robot's torques change at up to 600 mN·m/s in a fast reorientation, 3.6 mN·m
+    in 6 ms, and the tip was then 1.3 mm off; docs/seed000_shape_estimator.md.) The price
+    is latency: the estimate describes the robot (N - 1) / 2 periods ago, which its stamp
+    says. Samples more than (N - 0.5) periods older than the newest leave the window (a lost
+    sample shortens it). :meth:`clear` (a held sample: a joint reversing, its friction
+    unknown) restarts it: the next N - 1 samples only fill it and give no mean, so no
+    estimate mixes torques from both sides of a reversal or rests on fewer samples than N.
+    ``samples`` 1 is the sample itself.
     """
 
     def __init__(self, samples: int, period_s: float):
@@ -317,7 +330,7 @@ class TorqueAverage:
             raise ValueError(f'period_s must be > 0, got {period_s}')
         self.samples = int(samples)
         self.span_s = (self.samples - 0.5) * period_s
-        self._items: deque[tuple[float, np.ndarray]] = deque(maxlen=self.samples)
+        self._items: deque[tuple[float, np.ndarray, np.ndarray]] = deque(maxlen=self.samples)
         self._to_fill = self.samples - 1
         self.filling = 0                  # samples that only filled the window (counted)
 
@@ -326,12 +339,12 @@ class TorqueAverage:
         self._items.clear()
         self._to_fill = self.samples - 1
 
-    def push(self, stamp: float, torques) -> np.ndarray | None:
-        """Take one sample (stamp in s); return the window's mean, or None while it fills."""
+    def push(self, stamp: float, torques, joints) -> AveragedSample | None:
+        """Take one sample (stamp in s); return the window's means, or None while it fills."""
         items = self._items
         if items and stamp < items[-1][0]:            # time went back (a restarted source)
             self.clear()
-        items.append((stamp, np.asarray(torques, dtype=float)))
+        items.append((stamp, np.asarray(torques, dtype=float), np.asarray(joints, dtype=float)))
         while stamp - items[0][0] > self.span_s:
             items.popleft()
         if self._to_fill > 0:
@@ -339,8 +352,10 @@ class TorqueAverage:
             self.filling += 1
             return None
         if len(items) == 1:
-            return items[0][1]
-        return np.mean([tau for _, tau in items], axis=0)
+            return AveragedSample(stamp, items[0][1], items[0][2])
+        return AveragedSample(float(np.mean([t for t, _, _ in items])),
+                              np.mean([tau for _, tau, _ in items], axis=0),
+                              np.mean([q for _, _, q in items], axis=0))
 
 
 class EstimateHistory:

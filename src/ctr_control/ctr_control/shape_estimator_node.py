@@ -2,10 +2,11 @@
 
 At every torque sample (at most ``max_rate_hz``) it evaluates the fast Euler-angle model
 (:class:`ctr_models.fast_model.FastModel`, eqs 8-16, seeded by eq 14 u_iz(0) = tau_i / k_iz
-and eq 17's transmission correction) at the newest joints and publishes
+and eq 17's transmission correction) at the joints of the torque samples and publishes
 
 * ``/ctr/tip_estimate`` (geometry_msgs/PoseStamped, ``ctr_base``, sensor-data QoS), stamped
-  with the torque sample's time;
+  with the torque sample's time (with ``torque_average_samples`` N > 1: the mean time of
+  the N samples whose torques and joints it averages);
 * at ``shape_rate_hz`` (for RViz): ``/ctr/shape`` (nav_msgs/Path, the backbone nodes, one a
   segment) and ``/ctr/shape_markers`` (visualization_msgs/MarkerArray: one line strip per
   run of backbone where one tube is the outermost, as wide as that tube's outer diameter).
@@ -15,9 +16,10 @@ each configuration needs): ``ft`` = the z torque of ``/ctr/base_wrench`` (the F/
 the outer tube's base; a tube pair only), joints from the newest ``/ctr/joint_states``;
 ``joint_effort`` = the rotation joints' ``effort`` in ``/ctr/joint_states`` (each drive's
 torque actual value, CiA 402 0x6077), positions and torques from the same message. Either
-way an estimate takes the mean of the newest ``torque_average_samples`` torques
-(:class:`ctr_control.shape_estimation.TorqueAverage`: less noise for a little lag; restarted
-after a sample held at a reversal) with the newest joints.
+way an estimate takes the mean of the newest ``torque_average_samples`` torques and of their
+joints, and is stamped with their mean time
+(:class:`ctr_control.shape_estimation.TorqueAverage`: less noise for (N - 1) / 2 source
+periods of latency; restarted after a sample held at a reversal).
 
 Bad input (a joint state with missing names, NaN positions or efforts; a wrench with NaN;
 joints too old for a wrench) is dropped and named in the diagnostics; the last good
@@ -36,6 +38,7 @@ from nav_msgs.msg import Path
 import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
@@ -51,6 +54,7 @@ from ctr_control.geometry import matrix_to_quaternion
 from ctr_control.messages import JointStateError, joint_positions, stamp_seconds
 from ctr_control.shape_estimation import (
     TORQUE_SOURCES,
+    AveragedSample,
     EstimateHistory,
     ReversalHold,
     ShapeEstimate,
@@ -116,8 +120,9 @@ class ShapeEstimatorNode(Node):
                       'than this long ago (it reverses: its friction is unknown; s, 0: off).',
                       min=0.0, max=1.0),
         ParameterSpec('torque_average_samples', 1, 'Each estimate takes the mean of the '
-                      'newest this many torque samples (1/N of the noise variance, (N - 1) / 2 '
-                      'source periods of lag), restarted after a held sample.', min=1, max=64),
+                      'newest this many torque samples and their joints, stamped with their '
+                      'mean time (1/N of the noise variance, (N - 1) / 2 source periods of '
+                      'latency), restarted after a held sample.', min=1, max=64),
         ParameterSpec('shape_rate_hz', 20.0, 'Rate of /ctr/shape and the markers (Hz).',
                       min=0.1, max=1000.0),
         ParameterSpec('max_joint_age_s', 0.05, 'ft: joints older than this (by arrival) are '
@@ -281,9 +286,9 @@ class ShapeEstimatorNode(Node):
         if self._reversal.hold(velocities, stamp):
             self._average.clear()
             return
-        torques = self._average.push(stamp, torques)
-        if torques is not None:
-            self._solve(joints, torques, msg.header.stamp)
+        averaged = self._average.push(stamp, torques, joints)
+        if averaged is not None:
+            self._solve_averaged(averaged, msg.header.stamp)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         f, t = msg.wrench.force, msg.wrench.torque
@@ -300,9 +305,9 @@ class ShapeEstimatorNode(Node):
             return
         torques = base_torques_from_ft(t.z, self.estimator.n_tubes)
         self._torque_rx = now
-        torques = self._average.push(stamp_seconds(msg.header.stamp), torques)
-        if torques is not None:
-            self._solve(self._joints, torques, msg.header.stamp)
+        averaged = self._average.push(stamp_seconds(msg.header.stamp), torques, self._joints)
+        if averaged is not None:
+            self._solve_averaged(averaged, msg.header.stamp)
 
     def _on_tip(self, msg: PoseStamped) -> None:
         p = msg.pose.position
@@ -314,6 +319,13 @@ class ShapeEstimatorNode(Node):
         self._tracker_distances.append(float(np.linalg.norm(estimate - [p.x, p.y, p.z])))
 
     # -- the estimate --------------------------------------------------------------------
+    def _solve_averaged(self, averaged: AveragedSample, newest_stamp) -> None:
+        """Estimate from a window's means, stamped with their mean time."""
+        stamp = newest_stamp
+        if self._average.samples > 1:
+            stamp = Time(nanoseconds=round(averaged.stamp * 1e9)).to_msg()
+        self._solve(averaged.joints, averaged.torques, stamp)
+
     def _solve(self, joints, torques, stamp) -> None:
         start = time.monotonic()
         sample_time = stamp_seconds(stamp)

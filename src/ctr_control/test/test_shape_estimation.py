@@ -200,29 +200,59 @@ def test_reversal_hold_leaves_out_the_slow_samples_of_a_reversing_joint():
 def test_torque_average_is_the_mean_of_the_newest_samples_and_restarts_when_cleared():
     average = TorqueAverage(3, period_s=0.004)
     tau = [np.array([k, -k, 0.0]) * 1e-3 for k in range(8)]
-    assert average.push(0.000, tau[0]) is None and average.push(0.004, tau[1]) is None
-    np.testing.assert_allclose(average.push(0.008, tau[2]), np.mean(tau[0:3], axis=0))
-    np.testing.assert_allclose(average.push(0.012, tau[3]), np.mean(tau[1:4], axis=0))
-    # a lost sample shortens the window (never lengthens its lag): 0.008 is now too old
-    np.testing.assert_allclose(average.push(0.020, tau[4]), np.mean([tau[3], tau[4]], axis=0))
+    q = [np.array([0.1 * k, 1.0, 2.0, 0.01, 0.02]) for k in range(8)]
+    assert average.push(0.000, tau[0], q[0]) is None
+    assert average.push(0.004, tau[1], q[1]) is None
+    out = average.push(0.008, tau[2], q[2])
+    np.testing.assert_allclose(out.torques, np.mean(tau[0:3], axis=0))
+    np.testing.assert_allclose(out.joints, np.mean(q[0:3], axis=0))
+    assert out.stamp == pytest.approx(0.004)            # the instant the means describe
+    out = average.push(0.012, tau[3], q[3])
+    np.testing.assert_allclose(out.torques, np.mean(tau[1:4], axis=0))
+    # a lost sample shortens the window (never lengthens it): 0.008 is now too old
+    out = average.push(0.020, tau[4], q[4])
+    np.testing.assert_allclose(out.torques, np.mean([tau[3], tau[4]], axis=0))
+    assert out.stamp == pytest.approx(0.016)
     average.clear()                         # a held sample: the next two only fill
-    assert average.push(0.028, tau[5]) is None and average.push(0.032, tau[6]) is None
-    np.testing.assert_allclose(average.push(0.036, tau[7]), np.mean(tau[5:8], axis=0))
+    assert average.push(0.028, tau[5], q[5]) is None
+    assert average.push(0.032, tau[6], q[6]) is None
+    np.testing.assert_allclose(average.push(0.036, tau[7], q[7]).torques,
+                               np.mean(tau[5:8], axis=0))
     assert average.filling == 4
-    assert average.push(0.001, tau[0]) is None           # time went back: a restart
-    np.testing.assert_array_equal(TorqueAverage(1, 0.004).push(0.0, tau[3]), tau[3])
+    assert average.push(0.001, tau[0], q[0]) is None     # time went back: a restart
+    one = TorqueAverage(1, 0.004).push(0.5, tau[3], q[3])
+    np.testing.assert_array_equal(one.torques, tau[3])
+    assert one.stamp == 0.5
     with pytest.raises(ValueError, match='samples must be >= 1'):
         TorqueAverage(0, 0.004)
     with pytest.raises(ValueError, match='period_s must be > 0'):
         TorqueAverage(2, 0.0)
 
 
+def test_torque_average_pairs_torques_and_joints_of_one_instant():
+    """A torque and joints that change linearly: the means are their values at the mean time.
+
+    Pairing the mean torque with the newest joints would leave the torque (N - 1) / 2
+    periods behind them: 6 ms at N = 4 and 250 Hz, 3.6 mN·m at 600 mN·m/s.
+    """
+    rate, joint_speed = np.array([0.3, -0.6, 0.3]), np.array([0.5, 2.0, 2.4, 0.0, 0.01])
+    average = TorqueAverage(4, period_s=0.004)
+    out = None
+    for k in range(6):
+        t = 0.004 * k
+        out = average.push(t, rate * t, joint_speed * t) or out
+    assert out.stamp == pytest.approx(0.014)
+    np.testing.assert_allclose(out.torques, rate * out.stamp, atol=1e-15)
+    np.testing.assert_allclose(out.joints, joint_speed * out.stamp, atol=1e-15)
+    assert np.abs(rate * 0.020 - out.torques).max() == pytest.approx(0.0036)   # vs newest
+
+
 def test_torque_average_of_four_quarters_the_noise_variance():
     rng = np.random.default_rng(7)
     noise = rng.normal(scale=5e-4, size=(8000, 3))
     average = TorqueAverage(4, period_s=0.004)
-    means = [average.push(0.004 * k, n) for k, n in enumerate(noise)]
-    means = np.array([m for m in means if m is not None])
+    means = [average.push(0.004 * k, n, np.zeros(5)) for k, n in enumerate(noise)]
+    means = np.array([m.torques for m in means if m is not None])
     assert len(means) == 8000 - 3
     # consecutive means overlap, so their variance is that of one mean of 4: a quarter
     assert np.var(means) / np.var(noise) == pytest.approx(0.25, abs=0.03)

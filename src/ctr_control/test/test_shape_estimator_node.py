@@ -370,6 +370,10 @@ def test_estimates_take_the_mean_of_the_newest_torques_and_restart_after_a_rever
         assert h.node.estimates == 1
         assert h.node.estimator.last.base_torques == pytest.approx(
             np.mean([torques(k) for k in range(3)], axis=0), abs=1e-12)
+        # stamped with the mean time of the three samples: the instant the means describe
+        assert spin_until(h.executor, lambda: h.tips)
+        stamp = h.tips[-1].header.stamp
+        assert (stamp.sec, stamp.nanosec) == (1, 4_000_000)
         h.send(h.joints, sample(3), spin_until)               # the window moves on
         assert h.node.estimator.last.base_torques == pytest.approx(
             np.mean([torques(k) for k in (1, 2, 3)], axis=0), abs=1e-12)
