@@ -451,6 +451,10 @@ def driver_config_from_parameters(values: Mapping[str, Any]) -> DriverConfig:
     return replace(config, **scalars).validate()
 
 
+# What a decimated ctr/joint_states carries as efforts (driver.JointStateDecimator).
+JOINT_STATE_EFFORTS = ('mean', 'latest')
+
+
 def joint_state_decimation(rate_hz: float, loop_rate_hz: float) -> int:
     """How many motor-loop samples make one ``ctr/joint_states`` message.
 

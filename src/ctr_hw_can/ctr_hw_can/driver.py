@@ -38,7 +38,13 @@ import canopen
 from ctr_hw_can import cia402 as co
 from ctr_hw_can import codec
 from ctr_hw_can.busload import BusLoadReport, TrafficMeter, check_bus_load
-from ctr_hw_can.config import DriveDescription, DriverConfig, JointConfig, default_eds_path
+from ctr_hw_can.config import (
+    JOINT_STATE_EFFORTS,
+    DriveDescription,
+    DriverConfig,
+    JointConfig,
+    default_eds_path,
+)
 from ctr_hw_can.configure import (
     ACCELERATION_FACTOR,
     ConfigurationError,
@@ -125,7 +131,7 @@ class JointStateDecimator:
     mapped) gets NaN. ``effort='latest'`` keeps the newest sample's efforts too.
     """
 
-    EFFORT_MODES = ('mean', 'latest')
+    EFFORT_MODES = JOINT_STATE_EFFORTS
 
     def __init__(self, every: int, effort: str = 'mean'):
         if every < 1:

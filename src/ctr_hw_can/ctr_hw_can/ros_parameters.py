@@ -9,7 +9,13 @@ from __future__ import annotations
 
 from ctr_common.params import ParameterSpec
 from ctr_common.realtime import REALTIME_PARAMETERS
-from ctr_hw_can.config import DriverConfig, ParameterTable, seed002_dynamics, seed002_joints
+from ctr_hw_can.config import (
+    JOINT_STATE_EFFORTS,
+    DriverConfig,
+    ParameterTable,
+    seed002_dynamics,
+    seed002_joints,
+)
 
 _JOINTS = seed002_joints()
 _DEFAULTS = ParameterTable.seed002().values
@@ -133,7 +139,7 @@ def _timing_specs() -> tuple[ParameterSpec, ...]:
         ParameterSpec('joint_state_effort', 'mean', "effort of a decimated ctr/joint_states: "
                       "'mean' of the n motor-loop samples' torque actual values (n times less "
                       "noise variance, (n - 1) / 2 loop periods of lag) or the 'latest' one",
-                      choices=('mean', 'latest')),
+                      choices=JOINT_STATE_EFFORTS),
         seconds('command_timeout_s', 'watchdog: set point older than this -> ramp to zero'),
         seconds('heartbeat_period_s', 'heartbeat producer time written to every drive'),
         seconds('heartbeat_timeout_s', 'a drive silent for this long faults the driver'),
