@@ -3,7 +3,8 @@
 # The estimator takes the three rotation drives' torques from /ctr/joint_states `effort`
 # (torque_source: joint_effort; the F/T sensor alone cannot fix a three-tube robot's two
 # unknown torsions): the CAN driver maps CiA 402 0x6077 (torque actual) into TPDO1 and the
-# simulated amplifiers report the mechanics model's base torques plus friction and noise.
+# simulated amplifiers report the true robot's drive torques at each SYNC (the mechanics
+# model solved in the driver's process) plus friction and noise.
 # It is a bring-up of its own, not part of bringup.yaml, because it costs 10-15 % of a core
 # more and the default stack is already above issue 9's CPU budget (docs/architecture.md).
 # Nodes that `ctr-bringup` starts (each with --ros-args -r __node:=NAME --params-file FILE),
@@ -66,9 +67,12 @@ nodes:
   # loop faults the drives (as it should). Until it runs, teleop and sim_robot wait (WARN).
   # It also stops last (stop_last): once every other node has exited, so that teleop's final
   # zero-velocity set point reaches it before it ramps to zero and disables the drives.
+  # Its simulated drives measure the true robot's torque at each SYNC, with the counts
+  # (can_motor_driver_sim_drive_load.yaml), as a real drive does.
   - name: can_motor_driver
     executable: can_motor_driver
-    params_files: [can_motor_driver.yaml, can_motor_driver_sim.yaml]
+    params_files: [can_motor_driver.yaml, can_motor_driver_sim.yaml,
+                   can_motor_driver_sim_drive_load.yaml]
     stop_last: true
     lifecycle: true
 smoke:

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ctr_control.geometry import RigidTransform, matrix_to_quaternion
+from ctr_models.drive_load import drive_torques
 from ctr_models.joints import JointMap
 from ctr_models.mechanics import MechanicsModel, MechanicsResult
 
@@ -118,16 +119,13 @@ class SimulatedRobot:
     def drive_torques(self) -> np.ndarray:
         """Torque each rotation drive applies to its tube to hold it (N·m), from the last solve.
 
-        Sign: about +z of ``ctr_base``, positive in the direction of increasing
-        ``tubeI_rotation`` (the drive's motor torque with no friction). It is the opposite of
-        ``MechanicsResult.base_torques`` (the torque the tube exerts on its base, the
-        ``Torque`` of seed 000 eq 14). The straight transmission between drive and entry
-        point is held straight, so its torsion is constant (eq 6 with no bending) and the
-        drive holds the torque the tube carries at s = 0. Zero before the first solve.
+        Sign and meaning: :func:`ctr_models.drive_load.drive_torques` (the opposite of
+        ``MechanicsResult.base_torques``, seed 000 eq 14's ``Torque``). Zero before the
+        first solve.
         """
         if self.last is None:
             return np.zeros(self.mechanics.n_tubes)
-        return -np.asarray(self.last.base_torques, dtype=float)
+        return drive_torques(self.last)
 
     def em_sample(self) -> tuple[np.ndarray, np.ndarray]:
         """One EM-tracker sample: (position, quaternion xyzw), tracker frame."""

@@ -8,7 +8,8 @@ model of the "true" tube set at those joints (warm-started) and publishes ``/sim
 demand``), ``/em_tracker/raw`` (tracker frame, noisy) and
 ``/sim/base_torques`` (sensor_msgs/JointState, the three rotation joints' ``effort``: the
 torque each drive holds, N·m, sign in :attr:`ctr_control.sim_robot.SimulatedRobot.
-drive_torques`; the simulated amplifiers report it as their torque actual value), all
+drive_torques`; the simulated amplifiers with ``sim_load_source: topic`` report it as their
+torque actual value; built only while subscribed), all
 stamped with the joints' stamp. At the F/T rate it publishes ``/ft_sensor/raw`` from the
 newest solve (zero-order hold). Sensor streams use sensor-data QoS. Service ``~/tool``
 (std_srvs/SetBool): true inserts seed 002's mock tool (section III-B; the model of
@@ -118,6 +119,9 @@ class SimRobotNode(Node):
                                             qos_profile_sensor_data)
         self.torque_pub = self.create_publisher(JointState, 'sim/base_torques',
                                                 qos_profile_sensor_data)
+        # read by the simulated drives with sim_load_source 'topic' only (with 'model' they
+        # solve the true robot themselves at each SYNC): not built for no one
+        self._torque_demand = SubscriberDemand(self.torque_pub)
         self._drive_torques = JointStateEncoder(self.joint_names[:self.robot.mechanics.n_tubes])
         # taken as bytes and read by ctr_common.cdr (no message object built per sample)
         subscribe_decoded(self, JointState, 'sim/true_joint_states', self._on_joints,
@@ -201,7 +205,7 @@ class SimRobotNode(Node):
         position, quaternion = self.robot.em_sample()
         self.em_pub.publish(encode_pose_stamped(sec, nanosec, 'em_tracker', position.tolist(),
                                                 quaternion.tolist()))
-        if problem is None:
+        if problem is None and self._torque_demand():
             self.torque_pub.publish(self._drive_torques.encode(
                 sec, nanosec, (), (), self.robot.drive_torques.tolist()))
 
@@ -232,6 +236,12 @@ class SimRobotNode(Node):
         age = self._now() - self._joints_rx
         if age > self.params.joint_timeout_s:
             return [make_status('sim_robot', ERROR, f'true joints stale for {age:.2f} s',
+                                values), tracker]
+        if self.tool_inserted and not self._torque_demand():
+            # the drives' loads come from their own model of the tubes, without the tool
+            return [make_status('sim_robot', WARN, 'mock tool inserted, but no simulated drive '
+                                f'takes {self.torque_pub.topic_name}: drives with '
+                                "sim_load_source 'model' measure the robot without the tool",
                                 values), tracker]
         return [make_status('sim_robot', OK, 'simulating', values), tracker]
 

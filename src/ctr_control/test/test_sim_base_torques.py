@@ -40,6 +40,8 @@ def test_sim_robot_publishes_the_drives_holding_torques(rclpy_context, spin_unti
     joints = np.array([0.2, 0.2 + np.pi, 1.0, 0.01, 0.05])
     try:
         assert spin_until(executor, lambda: truth.get_subscription_count() > 0)
+        # built only while subscribed (the simulated drives with sim_load_source 'topic')
+        assert spin_until(executor, lambda: node.torque_pub.get_subscription_count() > 0)
         msg = JointState()
         msg.header.stamp.sec = 7
         msg.name = list(joint_map.joint_names)
@@ -58,3 +60,36 @@ def test_sim_robot_publishes_the_drives_holding_torques(rclpy_context, spin_unti
         executor.shutdown()
         node.destroy_node()
         probe.destroy_node()
+
+
+def test_sim_robot_warns_when_the_tool_is_in_but_no_drive_takes_its_torques(rclpy_context,
+                                                                            spin_until):
+    # with sim_load_source 'model' the drives solve the tubes without the tool themselves:
+    # the mock tool then changes the tip but not their torques, which the status must say
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from std_srvs.srv import SetBool
+
+    from ctr_common.diagnostics import OK, WARN
+    from ctr_control.sim_robot_node import SimRobotNode
+
+    node = SimRobotNode(context=rclpy_context, parameter_overrides=[
+        Parameter('tubeset_file', value=str(TRUTH)), Parameter('thread_priority', value=0)])
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+
+    def status():
+        node._joints_rx = node._now()                  # as if the true joints were live
+        return node._diagnostics()[0]
+
+    try:
+        assert status().level == OK
+        response = node._on_tool(SetBool.Request(data=True), SetBool.Response())
+        assert response.success
+        inserted = status()
+        assert inserted.level == WARN and 'without the tool' in inserted.message
+        node._on_tool(SetBool.Request(data=False), SetBool.Response())
+        assert status().level == OK
+    finally:
+        executor.shutdown()
+        node.destroy_node()

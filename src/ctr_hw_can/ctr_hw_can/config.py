@@ -453,6 +453,8 @@ def driver_config_from_parameters(values: Mapping[str, Any]) -> DriverConfig:
 
 # What a decimated ctr/joint_states carries as efforts (driver.JointStateDecimator).
 JOINT_STATE_EFFORTS = ('mean', 'latest')
+# Where the simulated drives' load torque comes from (node_common.simulated_load).
+SIM_LOAD_SOURCES = ('topic', 'model')
 
 
 def joint_state_decimation(rate_hz: float, loop_rate_hz: float) -> int:

@@ -68,7 +68,7 @@ from ctr_hw_can.config import (
 )
 from ctr_hw_can.description import DescriptionError, described_joints
 from ctr_hw_can.driver import CommandError, JointSample, JointStateDecimator, MotorDriver, Phase
-from ctr_hw_can.node_common import BaseTorqueInput, JointStateBytes, open_bus, torque_models
+from ctr_hw_can.node_common import JointStateBytes, open_bus, simulated_load, torque_models
 from ctr_hw_can.ros_parameters import DRIVER_DEFAULTS, DRIVER_PARAMETERS
 from ctr_hw_can.runner import MotorLoopRunner
 from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
@@ -152,7 +152,8 @@ class CanMotorDriverNode(LifecycleNode):
             # the truth is the simulated hardware's: sampled on a thread at the simulated
             # drives' priority (started with them), not by an executor timer that a loaded
             # machine delays or skips (each skipped truth instant is a lost tracker sample)
-            self.torques = BaseTorqueInput(self, self.config.joints)
+            # their load torque: sim/base_torques, or the true robot's model at each SYNC
+            self.torques = simulated_load(self, p, self.config.joints)
         self.create_timer(0.1, self._log_events)
         DiagnosticsTimer(self, self._diagnostics, p.diagnostics_period_s)
         self._realtime = (p.thread_priority, p.cpu_affinity, p.lock_memory, p.process_nice)

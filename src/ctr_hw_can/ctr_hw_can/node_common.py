@@ -1,9 +1,10 @@
 """What the two hardware nodes share (``can_motor_driver`` and ``sim_amplifier``).
 
 Opening the python-can bus, building sensor_msgs/JointState, the simulated drives' load
-torque input (``/sim/base_torques``) and their torque measurement models from the ``sim_*``
-parameters. ROS glue (it imports the message types, not rclpy's node machinery): kept here
-so that neither node imports the other.
+torque input (``/sim/base_torques``, or the true robot's mechanics model at each SYNC:
+``sim_load_source``) and their torque measurement models from the ``sim_*`` parameters. ROS
+glue (it imports the message types, not rclpy's node machinery): kept here so that neither
+node imports the other.
 """
 from __future__ import annotations
 
@@ -18,7 +19,8 @@ from ctr_common.cdr import JointStateEncoder, subscribe_decoded
 from ctr_common.params import ParameterError
 from ctr_hw_can.lean_virtual import LeanVirtualBus
 
-__all__ = ['BaseTorqueInput', 'joint_state', 'open_bus', 'torque_models']
+__all__ = ['BaseTorqueInput', 'ModelLoadInput', 'joint_state', 'open_bus', 'simulated_load',
+           'torque_models']
 
 
 def open_bus(interface: str, channel: str, bitrate: int,
@@ -117,6 +119,90 @@ class BaseTorqueInput:
             return f'{self.topic} {age:.1f} s old: load torque 0'
         return f'load torques from {self.topic}' + (
             f' (last rejected: {self.rejected})' if self.rejected else '')
+
+
+class ModelLoadInput:
+    """The simulated drives' load from the mechanics model of the true tubes, at each SYNC.
+
+    ``sim_load_source: model``: the drives' bank calls this at each SYNC with the positions
+    it samples there (:attr:`SimulatedAmplifierBank.load_model`), so a feedback PDO's
+    torque and counts belong to the same instant, as on a real drive. The ``topic`` source
+    (:class:`BaseTorqueInput`) takes ``sim_robot``'s solve at its 240 Hz tracker instants
+    instead, held between solves and one message late (3-5 ms, longer in a host stall).
+    ``tubeset_file`` and ``step`` must be ``sim_robot``'s (its ``tubeset_file`` and
+    ``integration_step``): they are the same true robot. This source does not know
+    ``sim_robot``'s mock tool (``~/tool``): with the tool inserted the drives measure the
+    robot without it (sim_robot's diagnostics say so).
+
+    The model (numba kernels) is loaded and solved once here, at the drives' power-on
+    positions, so that no compilation or kernel load falls into the motor loop. Raises
+    ParameterError naming ``sim_tubeset_file`` when the file or its joints do not fit.
+    """
+
+    def __init__(self, joints, tubeset_file: str, step: float, initial_positions):
+        from ctr_common.paths import resolve_config_path
+        from ctr_models.drive_load import DriveLoadError, DriveLoadModel
+        from ctr_models.joints import seed002_joint_map
+        from ctr_models.mechanics import MechanicsModel
+        from ctr_models.tubeset import TubeSetError, load_tubeset
+        path = resolve_config_path(tubeset_file)
+        try:
+            tubeset = load_tubeset(path)
+            self.model = DriveLoadModel(MechanicsModel(tubeset, step=step),
+                                        seed002_joint_map(tubeset), [j.name for j in joints])
+        except (TubeSetError, DriveLoadError, OSError, ValueError) as error:
+            raise ParameterError('sim_tubeset_file', f'{path}: {error}') from None
+        self.source = f'mechanics model of {path.name} at each SYNC'
+        self.node_of = {j.name: j.node_id for j in joints}
+        self.last_failure = ''
+        self._bank = None
+        first = self.model.loads(list(initial_positions))
+        if not first.success:
+            raise ParameterError('sim_initial_positions', 'the true robot cannot be solved at '
+                                 f'the drives\' power-on positions: {first.message}')
+        self.model.loads(list(initial_positions))        # the warm path's kernels too
+
+    @property
+    def bank(self):
+        """The simulated drives whose load this sets at each SYNC (None: none)."""
+        return self._bank
+
+    @bank.setter
+    def bank(self, bank) -> None:
+        if self._bank is not None:
+            self._bank.load_model = None
+        self._bank = bank
+        if bank is not None:
+            bank.load_model = self
+
+    def __call__(self, positions):
+        """Return the drives' loads by node id at ``positions`` (bank order); None: failed."""
+        loads = self.model.loads(positions)
+        if not loads.success:
+            self.last_failure = loads.message
+            return None
+        node_of = self.node_of
+        return {node_of[name]: effort for name, effort in loads.efforts.items()}
+
+    def status_note(self) -> str:
+        """Say where the load torques come from and how many solves failed."""
+        model = self.model
+        note = f'load torques from the {self.source} ({model.solves} solves'
+        if model.failures:
+            return note + f', {model.failures} failed, load kept; last: {self.last_failure})'
+        return note + ')'
+
+
+def simulated_load(node, p, joints):
+    """Return the simulated drives' load input that ``p.sim_load_source`` names.
+
+    ``topic``: :class:`BaseTorqueInput` (``sim/base_torques``); ``model``:
+    :class:`ModelLoadInput`. Both have ``bank`` and ``status_note()``.
+    """
+    if p.sim_load_source == 'model':
+        return ModelLoadInput(joints, p.sim_tubeset_file, p.sim_integration_step,
+                              p.sim_initial_positions)
+    return BaseTorqueInput(node, joints)
 
 
 def torque_models(p, joints):

@@ -11,6 +11,7 @@ from ctr_common.params import ParameterSpec
 from ctr_common.realtime import REALTIME_PARAMETERS
 from ctr_hw_can.config import (
     JOINT_STATE_EFFORTS,
+    SIM_LOAD_SOURCES,
     DriverConfig,
     ParameterTable,
     seed002_dynamics,
@@ -111,6 +112,16 @@ def _sim_specs() -> tuple[ParameterSpec, ...]:
         ParameterSpec('sim_torque_noise', [0.0005, 0.0005, 0.0005, 0.2, 0.2],
                       'simulated drives: standard deviation of the torque measurement noise '
                       '(N m, N)', min=0.0, length=-1),
+        ParameterSpec('sim_load_source', 'topic', "simulated drives' load torque: 'topic' "
+                      "(sim/base_torques, sim_robot's solve per tracker sample, held and one "
+                      "message late) or 'model' (the mechanics model of sim_tubeset_file at "
+                      'each SYNC, at the positions the drives sample there, as a real drive '
+                      'measures torque and counts together)', choices=SIM_LOAD_SOURCES),
+        ParameterSpec('sim_tubeset_file', 'tubesets/seed002_three_tube_simulated_truth.yaml',
+                      "sim_load_source 'model': the true tube set (sim_robot's tubeset_file; "
+                      'relative paths: the config directory)'),
+        ParameterSpec('sim_integration_step', 2e-3, "sim_load_source 'model': the mechanics "
+                      "model's RK4 step, m (sim_robot's integration_step)", min=1e-5, max=0.05),
         ParameterSpec('sim_factory_defaults', True, 'simulated drives power on in the factory '
                       'settings of the generic EDS (rpm, event-driven TPDO, RPDO1 = '
                       'controlword only): the driver must configure them'),

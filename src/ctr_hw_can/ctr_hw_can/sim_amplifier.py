@@ -198,6 +198,26 @@ class SimulatedAmplifier:
         """True position in joint units (not quantized to counts)."""
         return self.position / self.counts_per_unit + self.position_offset
 
+    def sampled_joint_position(self, now: float) -> float:
+        """Return the joint position this drive samples at a SYNC sent at ``now``.
+
+        The motor is advanced to ``now`` first; where it was already past it, the position
+        is taken back along its velocity (:meth:`_late_offset`), as the SYNC's feedback PDO
+        reports it.
+        """
+        self.advance(now)
+        return (self.position + self._late_offset(now)) / self.counts_per_unit \
+            + self.position_offset
+
+    def _late_offset(self, now: float) -> float:
+        """Return the counts from the motor's present position back to where it was at ``now``.
+
+        A SYNC handled after the motor was already advanced past its send time (this thread
+        was late) samples where the motor was then, back along its velocity (at most 50 ms).
+        """
+        behind = (self._last_time - now) if self._last_time is not None else 0.0
+        return -self.velocity * min(max(behind, 0.0), 0.05)
+
     @property
     def joint_velocity(self) -> float:
         """True velocity in joint units per second."""
@@ -392,10 +412,7 @@ class SimulatedAmplifier:
         self._sync_count += 1
         self._last_sync = now
         self.advance(now)
-        # a SYNC handled after the motor was already advanced past its send time (this
-        # thread was late): sample where the motor was then, back along its velocity
-        behind = (self._last_time - now) if self._last_time is not None else 0.0
-        self._sample_offset = -self.velocity * min(max(behind, 0.0), 0.05)
+        self._sample_offset = self._late_offset(now)
         if self._pending_rpdo is not None:
             data, self._pending_rpdo = self._pending_rpdo, None
             self._apply_rpdo(data)
@@ -685,8 +702,17 @@ class SimulatedAmplifier:
         self.acceleration = a
 
 
+LoadModel = Callable[[list[float]], 'Mapping[int, float] | None']
+"""The drives' loads at their true joint positions (bank order, joint units): the load by
+node id (N m or N at the joint), or None when there is none this time (keep the last)."""
+
+
 class SimulatedAmplifierBank:
-    """Several simulated amplifiers on one bus connection, polled or on their own thread."""
+    """Several simulated amplifiers on one bus connection, polled or on their own thread.
+
+    ``load_model`` (optional): called at each SYNC with the positions the drives sample
+    there; the loads it returns are what their torque actual values measure at that SYNC.
+    """
 
     def __init__(self, bus: can.BusABC, amplifiers: Sequence[SimulatedAmplifier],
                  clock: Callable[[], float] = time.monotonic):
@@ -702,6 +728,11 @@ class SimulatedAmplifierBank:
         self._thread: threading.Thread | None = None
         self._running = False
         self._lock = threading.Lock()
+        # the drives' load at each SYNC from their sampled positions (set_loads otherwise)
+        self.load_model: LoadModel | None = None
+        self.load_model_calls = 0
+        self.load_model_failures = 0
+        self.load_model_error = ''
 
     @classmethod
     def for_joints(cls, bus: can.BusABC, joints: Sequence[JointConfig],
@@ -879,6 +910,8 @@ class SimulatedAmplifierBank:
             self.ignored_frames += 1
             return
         if isinstance(frame, (codec.Sync, codec.Heartbeat)):
+            if self.load_model is not None and isinstance(frame, codec.Sync):
+                self._loads_at_sync(now)
             targets = self.amplifiers
         elif isinstance(frame, codec.Nmt):
             targets = (self.amplifiers if frame.node_id == 0
@@ -888,6 +921,28 @@ class SimulatedAmplifierBank:
             targets = [self._by_node[frame.node_id]]
         for amp in targets:
             self._send_all(amp.handle(frame, now))
+
+    def _loads_at_sync(self, now: float) -> None:
+        """Set every drive's load from :attr:`load_model` at the positions this SYNC samples.
+
+        A real drive samples its torque and its counts at the same SYNC; a load set from
+        outside (:meth:`set_loads`) is as old as its message. The model's failure keeps the
+        previous loads (counted, with its message): it must not stop the simulated drives.
+        """
+        positions = [a.sampled_joint_position(now) for a in self.amplifiers]
+        self.load_model_calls += 1
+        try:
+            loads = self.load_model(positions)
+        except Exception as error:     # noqa: BLE001 -- any model error: keep the loads
+            loads = None
+            self.load_model_error = f'{type(error).__name__}: {error}'
+        if loads is None:
+            self.load_model_failures += 1
+            return
+        for node_id, effort in loads.items():
+            amp = self._by_node.get(node_id)
+            if amp is not None:
+                amp.set_load(effort)
 
     def _tick(self, now: float) -> None:
         for amp in self.amplifiers:

@@ -21,7 +21,7 @@ from ctr_common.node_runner import run_node
 from ctr_common.params import ParameterError, declare_parameters
 from ctr_hw_can.config import ConfigError, dynamics_from_parameters, sim_joints_from_parameters
 from ctr_hw_can.description import DescriptionError, described_joints
-from ctr_hw_can.node_common import BaseTorqueInput, joint_state, open_bus, torque_models
+from ctr_hw_can.node_common import joint_state, open_bus, simulated_load, torque_models
 from ctr_hw_can.ros_parameters import DRIVER_DEFAULTS, SIM_AMPLIFIER_PARAMETERS
 from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
 
@@ -63,7 +63,7 @@ class SimAmplifierNode(Node):
         self.true_pub = self.create_publisher(JointState, 'sim/true_joint_states',
                                               qos_profile_sensor_data)
         self.create_timer(1.0 / p.true_state_rate_hz, self._publish)
-        self.torques = BaseTorqueInput(self, self.joints)
+        self.torques = simulated_load(self, p, self.joints)
         self.torques.bank = self.bank
         DiagnosticsTimer(self, self._diagnostics, p.diagnostics_period_s)
         self.bank.power_on()

@@ -92,10 +92,27 @@ def test_simulation_overlay_changes_only_what_a_simulation_must():
     assert dynamics_from_parameters(values, config.joints) == seed002_dynamics(
         config.joints, SEED002_SIM_START)
     assert values['sim_factory_defaults'] is True      # the stack exercises the configuration
-    # the bring-up files run the driver with exactly these two files, in this order
+    # the bring-up files run the driver with these two files first, in this order
     for bringup in ('bringup.yaml', 'bringup_shape_estimator.yaml'):
         text = (CONFIG / bringup).read_text()
-        assert 'params_files: [can_motor_driver.yaml, can_motor_driver_sim.yaml]' in text
+        assert 'params_files: [can_motor_driver.yaml, can_motor_driver_sim.yaml' in text
+    # bringup.yaml: the drives' load from sim_robot's torques (the code default)
+    assert 'sim_load_source' not in values and DRIVER_DEFAULTS['sim_load_source'] == 'topic'
+
+
+def test_drive_load_overlay_models_sim_robots_true_robot():
+    """The estimator's bring-up: the drives' load from the same true robot as sim_robot."""
+    overlay_file = CONFIG / 'can_motor_driver_sim_drive_load.yaml'
+    overlay = params.check_parameter_files([overlay_file], 'can_motor_driver',
+                                           DRIVER_PARAMETERS)
+    assert set(overlay) == {'sim_load_source', 'sim_tubeset_file', 'sim_integration_step'}
+    assert overlay['sim_load_source'] == 'model'
+    robot = params.load_parameter_file(CONFIG / 'sim_robot.yaml', 'sim_robot')
+    assert overlay['sim_tubeset_file'] == robot['tubeset_file']
+    assert overlay['sim_integration_step'] == robot['integration_step']
+    text = (CONFIG / 'bringup_shape_estimator.yaml').read_text()
+    assert ('params_files: [can_motor_driver.yaml, can_motor_driver_sim.yaml,\n'
+            '                   can_motor_driver_sim_drive_load.yaml]') in text
 
 
 def test_sim_file_matches_driver_scaling():

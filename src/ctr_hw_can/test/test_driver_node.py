@@ -178,6 +178,68 @@ def test_joint_command_in_joint_states_out_and_estop(ros):
     assert all(s is not co.DriveState.OPERATION_ENABLED for s in states)
 
 
+def test_model_load_source_measures_the_true_robot_at_each_syncs_positions(ros):
+    # sim_load_source model, no friction or noise: every joint state's rotation efforts are
+    # the true robot's drive torques at that state's own positions (the SYNC's samples), to
+    # the rounding of 0x6077 (one count = 0.95 mN m at the joint), also while the tubes turn
+    # at up to 1-2 rad/s, where a torque one SYNC (2 ms) old is off by more
+    from ctr_common.paths import resolve_config_path
+    from ctr_models.drive_load import DriveLoadModel
+    from ctr_models.joints import seed002_joint_map
+    from ctr_models.mechanics import MechanicsModel
+    from ctr_models.tubeset import load_tubeset
+
+    tubes = load_tubeset(resolve_config_path('tubesets/seed002_three_tube_simulated_truth.yaml'))
+    reference = DriveLoadModel(MechanicsModel(tubes, step=2e-3), seed002_joint_map(tubes),
+                               NAMES)
+    # drives served by the motor loop (shipped): a cycle reads every drive's answer to the
+    # same SYNC (on their own thread a cycle can read drive 1's newest and drive 2's previous
+    # one, and drive 1's torque then belongs to positions the state does not show)
+    driver = CanMotorDriverNode(overrides(sim_load_source='model', sim_drives_in_motor_loop=True,
+                                          sim_coulomb_friction=[0.0] * 5,
+                                          sim_viscous_friction=[0.0] * 5,
+                                          sim_torque_noise=[0.0] * 5))
+    probe = Probe()
+    executor = SingleThreadedExecutor()
+    executor.add_node(driver)
+    executor.add_node(probe.node)
+    try:
+        assert spin_until(executor, lambda: driver.driver.all_enabled, WAIT_S), \
+            driver.driver.faults
+        target = [0.0, 2.0, -1.0, 0.01, 0.03]
+        assert spin_until(executor, lambda: probe.states and near(probe.states[-1].position,
+                                                                  target), WAIT_S,
+                          lambda: probe.command(target)), driver.driver.faults
+        count = 0.05 * 19.0 / 1000.0          # N m at the joint per count of 0x6077
+        moving = 0
+        for state in probe.states[-400:]:
+            expected = reference.loads(list(state.position))
+            assert expected.success, expected.message
+            assert list(state.effort[:3]) == pytest.approx(
+                list(expected.efforts.values()), abs=0.5 * count + 1e-6)
+            moving += max(abs(v) for v in state.velocity[:3]) > 0.5
+        assert moving > 20                  # the check covers the tubes turning, too
+        assert max(abs(e) for e in probe.states[-1].effort[:3]) > 0.02   # an elastic torque
+        note = driver.torques.status_note()
+        assert 'mechanics model of seed002_three_tube_simulated_truth.yaml' in note
+        assert 'failed' not in note and driver.bank.load_model_failures == 0
+    finally:
+        driver.on_shutdown()
+        executor.shutdown()
+        driver.destroy_node()
+        probe.node.destroy_node()
+
+
+def test_model_load_source_refuses_a_tube_set_it_cannot_use(ros):
+    with pytest.raises(ParameterError) as info:
+        CanMotorDriverNode(overrides(sim_load_source='model',
+                                     sim_tubeset_file='tubesets/does_not_exist.yaml'))
+    assert info.value.field == 'sim_tubeset_file' and 'does_not_exist.yaml' in str(info.value)
+    with pytest.raises(ParameterError) as info:
+        CanMotorDriverNode(overrides(sim_load_source='sim_robot'))
+    assert info.value.field == 'sim_load_source'
+
+
 def test_bad_parameters_are_refused_with_the_field(ros):
     with pytest.raises(ParameterError) as info:
         CanMotorDriverNode(overrides(motor_loop_rate_hz=1000.0))

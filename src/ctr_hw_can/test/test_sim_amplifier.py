@@ -234,3 +234,96 @@ def test_bank_sends_the_heartbeats_that_fall_due_inside_a_backlog_of_frames():
     finally:
         master.shutdown()
         drives_bus.shutdown()
+
+
+class _FakeClock:
+    def __init__(self, t=0.0):
+        self.t = t
+
+    def __call__(self):
+        return self.t
+
+
+START_S = 25.0
+
+
+def _moving_drive_bank(channel, load_model):
+    """One enabled drive at 1000 counts/s, a bank in simulated time, the master's bus."""
+    # (at A_LIM = 50 counts/s^2 the drive reaches 1000 counts/s after 20 s)
+    import can
+
+    from ctr_hw_can.sim_amplifier import SimulatedAmplifierBank
+
+    master = can.Bus(interface='virtual', channel=channel)
+    drives_bus = can.Bus(interface='virtual', channel=channel)
+    amp = enabled(make_amp())
+    amp.handle(rpdo(co.Controlword.ENABLE_OPERATION, 1000), 0.0)
+    amp.handle(codec.Sync(), 0.0)
+    clock = _FakeClock(START_S)                  # at its steady velocity by then
+    bank = SimulatedAmplifierBank(drives_bus, [amp], clock=clock)
+    bank.load_model = load_model
+    return master, drives_bus, amp, bank, clock
+
+
+def _feedback_after_sync(master, bank):
+    master.send(codec.encode_sync())
+    bank.poll()
+    frames = [m for m in iter(lambda: master.recv(timeout=0.0), None)
+              if m.arbitration_id == co.COB_TPDO1 + 7]
+    return decoder().decode(frames[-1])
+
+
+def test_bank_load_model_sets_the_torque_at_the_positions_each_sync_samples():
+    # load = 1e-4 N m per count from the first SYNC's position: a torque one SYNC (2 counts)
+    # old reads 4 per mille off; the same SYNC's reads within the rounding of per mille
+    sampled = []
+
+    def load_model(positions):
+        sampled.append(positions[0])
+        return {7: 1e-4 * (positions[0] - sampled[0])}
+
+    master, drives_bus, amp, bank, clock = _moving_drive_bank('load_model_sync', load_model)
+    try:
+        rated = amp.od[(co.OD_RATED_TORQUE, 0)] / 1000.0             # N m
+        per_mille_per_count = 1000.0 * 1e-4 / rated
+        for k in range(20):
+            clock.t = START_S + 0.002 * k
+            fb = _feedback_after_sync(master, bank)
+            assert sampled[-1] == pytest.approx(fb.position, abs=1.0)
+            moved = sampled[-1] - sampled[0]
+            assert fb.torque == round(per_mille_per_count * moved)
+            assert fb.torque == pytest.approx(per_mille_per_count * 2.0 * k, abs=0.5)
+        assert bank.load_model_calls == 20 and bank.load_model_failures == 0
+        assert sampled[-1] - sampled[-2] == pytest.approx(2.0, rel=1e-6)   # 1000 counts/s
+    finally:
+        master.shutdown()
+        drives_bus.shutdown()
+
+
+@pytest.mark.parametrize('failure', ['raises', 'none'])
+def test_bank_load_model_failure_keeps_the_previous_load(failure):
+    calls = []
+
+    def load_model(positions):
+        calls.append(positions[0])
+        if len(calls) == 1:
+            return {7: 0.02}
+        if failure == 'raises':
+            raise RuntimeError('model did not converge')
+        return None
+
+    master, drives_bus, amp, bank, clock = _moving_drive_bank(f'load_fail_{failure}',
+                                                              load_model)
+    try:
+        rated = amp.od[(co.OD_RATED_TORQUE, 0)] / 1000.0
+        first = _feedback_after_sync(master, bank)
+        clock.t += 0.002
+        second = _feedback_after_sync(master, bank)
+        assert first.torque == second.torque == round(1000.0 * 0.02 / rated)
+        assert amp.load == 0.02
+        assert bank.load_model_failures == 1 and bank.load_model_calls == 2
+        assert bank.load_model_error == ('RuntimeError: model did not converge'
+                                         if failure == 'raises' else '')
+    finally:
+        master.shutdown()
+        drives_bus.shutdown()
