@@ -586,6 +586,8 @@ def _driver_counters(rec: BenchRecorder) -> dict:
             except (KeyError, ValueError):
                 pass
         out['message'] = status.message
+        if 'sim_load_torque' in values:          # where the simulated drives' load comes from
+            out['sim_load_torque'] = values['sim_load_torque']
     faults = [f'{n}: {s.message}' for n, (s, _) in rec.statuses.items()
               if n.startswith('can_motor_driver: drive') and s.level != b'\x00']
     out['drive_faults'] = faults
@@ -646,6 +648,8 @@ def format_report(report: dict) -> str:
                   f'{d.get("watchdog_trips", "?")}; motor-loop pauses that deferred the '
                   f'heartbeat check {d.get("loop_stalls", "?")}; drive faults: '
                   f'{"; ".join(d["drive_faults"]) or "none"}']
+    if d.get('sim_load_torque'):
+        lines.append(f"simulated drives' {d['sim_load_torque']}")
     if report['exited_nodes']:
         lines.append(f'NODES EXITED: {", ".join(report["exited_nodes"])}')
     if report.get('foreign_publishers'):

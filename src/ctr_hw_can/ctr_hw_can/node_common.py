@@ -155,6 +155,10 @@ class ModelLoadInput:
         self.source = f'mechanics model of {path.name} at each SYNC'
         self.node_of = {j.name: j.node_id for j in joints}
         self.last_failure = ''
+        self.calls = 0              # solves at the SYNCs (the two at start-up not counted)
+        self.failures = 0
+        self.solve_s = 0.0          # their time (on the motor loop's thread in the stack)
+        self.longest_solve_s = 0.0
         self._bank = None
         first = self.model.loads(list(initial_positions))
         if not first.success:
@@ -177,8 +181,14 @@ class ModelLoadInput:
 
     def __call__(self, positions):
         """Return the drives' loads by node id at ``positions`` (bank order); None: failed."""
+        start = time.perf_counter()
         loads = self.model.loads(positions)
+        took = time.perf_counter() - start
+        self.calls += 1
+        self.solve_s += took
+        self.longest_solve_s = max(self.longest_solve_s, took)
         if not loads.success:
+            self.failures += 1
             self.last_failure = loads.message
             return None
         node_of = self.node_of
@@ -186,10 +196,12 @@ class ModelLoadInput:
 
     def status_note(self) -> str:
         """Say where the load torques come from and how many solves failed."""
-        model = self.model
-        note = f'load torques from the {self.source} ({model.solves} solves'
-        if model.failures:
-            return note + f', {model.failures} failed, load kept; last: {self.last_failure})'
+        note = f'load torques from the {self.source} ({self.calls} solves'
+        if self.calls:
+            note += (f', mean {1e3 * self.solve_s / self.calls:.3f} ms, longest '
+                     f'{1e3 * self.longest_solve_s:.3f} ms')
+        if self.failures:
+            return note + f', {self.failures} failed, load kept; last: {self.last_failure})'
         return note + ')'
 
 

@@ -803,6 +803,30 @@ def solve_recorded(beta, alpha, x0, sec_ends, sec_counts, sec_curv, bending, tor
 
 
 @njit(cache=True)
+def solve_shooting_unloaded(beta, alpha, x0, sec_ends, sec_counts, sec_curv, bending,
+                            torsional, step, tol, max_iterations, jac0, jac0_tube):
+    """The unloaded shooting problem only: the converged unknowns, no full pass.
+
+    What ``MechanicsModel.solve_base_torques`` needs (the base torsions u_iz(0), eq 14), in
+    one compiled call: the torsion-only residual of the Newton iterations, without the
+    backbone's integration that :func:`solve_one` adds (and so without its re-check of the
+    eliminated tube's end condition, which the torque balance implies). Returns (x,
+    residual, iterations, status, evaluations, jacobian, torque_tube).
+    """
+    s_break, nsteps, ux, uy, kb, ratio, tube_end, tip = build_intervals(
+        beta, sec_ends, sec_counts, sec_curv, bending, torsional, step)
+    grid = (s_break, nsteps, ux, uy, kb, ratio, tube_end)
+    present = tube1_presence(kb)
+    torque_tube = torque_carrying_tube(tube_end, tip)
+    jac_start = jac0 if jac0_tube == torque_tube else np.empty((0, 0))
+    zero = np.zeros(3)
+    x, res, its, status, evals, jac = newton_solve(
+        x0, False, beta, alpha, torsional, grid, present, zero, zero, torque_tube, tol,
+        max_iterations, jac_start)
+    return x, res, its, status, evals, jac, torque_tube
+
+
+@njit(cache=True)
 def end_residual(y, n_tubes):
     """Largest |u_iz| at the tubes' distal ends from a final full state (unloaded check)."""
     out = 0.0

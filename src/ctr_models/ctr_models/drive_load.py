@@ -7,8 +7,9 @@ between drive and entry point stays straight, so its torsion is constant (eq 6 w
 bending) and the drive holds the torque the tube carries at the entry point.
 
 :class:`DriveLoadModel` solves the model at given joint positions (warm-started from its
-previous solve, as a moving robot follows its branch) and returns the drives' torques by
-joint name. The simulated amplifiers call it at each SYNC with the positions they sample
+previous solve, as a moving robot follows its branch; the base torques only, without the
+backbone: ``MechanicsModel.solve_base_torques``) and returns the drives' torques by joint
+name. The simulated amplifiers call it at each SYNC with the positions they sample
 there, so the torque and the counts of one feedback PDO belong to the same instant, as on a
 real drive (``ctr_hw_can.node_common.ModelLoadInput``).
 """
@@ -21,7 +22,7 @@ import numpy as np
 
 from ctr_models.errors import CtrInputError
 from ctr_models.joints import JointMap
-from ctr_models.mechanics import MechanicsModel, MechanicsResult
+from ctr_models.mechanics import BaseTorqueResult, MechanicsModel, MechanicsResult
 
 __all__ = ['DriveLoadError', 'DriveLoadModel', 'DriveLoads', 'drive_torques']
 
@@ -30,7 +31,7 @@ class DriveLoadError(CtrInputError):
     """The drives' joints do not fit the joint map (the message names what is missing)."""
 
 
-def drive_torques(result: MechanicsResult) -> np.ndarray:
+def drive_torques(result: MechanicsResult | BaseTorqueResult) -> np.ndarray:
     """Return the torque each rotation drive applies to its tube to hold it (N·m).
 
     About +z of ``ctr_base``, positive in the direction of increasing ``tubeI_rotation``
@@ -71,7 +72,7 @@ class DriveLoadModel:
         self.joint_map = joint_map
         self._order = [names.index(n) for n in joint_map.joint_names]
         self.rotation_names = joint_map.joint_names[:mechanics.n_tubes]
-        self.last: MechanicsResult | None = None
+        self.last: BaseTorqueResult | None = None
         self.solves = 0
         self.failures = 0
 
@@ -81,7 +82,8 @@ class DriveLoadModel:
         self.solves += 1
         try:
             beta, alpha, _ = self.joint_map.to_mechanics(joints)
-            result = self.mechanics.solve(beta, alpha, warm_start=self.last)
+            # the base torques only: no backbone (MechanicsModel.solve_base_torques)
+            result = self.mechanics.solve_base_torques(beta, alpha, warm_start=self.last)
         except ValueError as exc:        # e.g. a tube pulled behind the entry point
             self.failures += 1
             return DriveLoads(False, {}, str(exc))

@@ -58,7 +58,8 @@ from ctr_models.errors import CtrInputError
 from ctr_models.results import SolverResult, SolverStatus
 from ctr_models.tubeset import TubeSet
 
-__all__ = ['BatchResult', 'MechanicsError', 'MechanicsModel', 'MechanicsResult']
+__all__ = ['BaseTorqueResult', 'BatchResult', 'MechanicsError', 'MechanicsModel',
+           'MechanicsResult']
 
 _STATUS_MESSAGES = {
     SolverStatus.CONVERGED: 'converged',
@@ -103,6 +104,23 @@ class MechanicsResult(SolverResult):
     nfev: int = 0
     loaded: bool = False
     jacobian: np.ndarray | None = None     # shooting Jacobian, reused by warm starts
+    jacobian_tag: tuple = ()
+
+
+@dataclass(slots=True)
+class BaseTorqueResult(SolverResult):
+    """An unloaded configuration's base torques without its backbone
+    (:meth:`MechanicsModel.solve_base_torques`); a warm start for the next solve."""
+
+    success: bool
+    status: SolverStatus
+    message: str
+    nit: int
+    residual: float                        # 1/m, the shooting residual
+    base_torques: np.ndarray               # as MechanicsResult.base_torques
+    shooting_variables: np.ndarray
+    nfev: int = 0
+    jacobian: np.ndarray | None = None
     jacobian_tag: tuple = ()
 
 
@@ -170,6 +188,38 @@ class MechanicsModel:
         result.jacobian = jacobian
         result.jacobian_tag = (loaded, int(torque_tube))
         return result
+
+    def solve_base_torques(self, beta, alpha, warm_start=None) -> BaseTorqueResult:
+        """Solve one unloaded configuration for its base torques only (eq 14's Torque).
+
+        The same shooting problem as :meth:`solve` without a tip wrench, to the same
+        tolerance, but without the backbone's integration and the result's arrays: what a
+        simulated drive's torque needs at every SYNC (``ctr_models.drive_load``). The
+        base torques equal :meth:`solve`'s (tests: ``test_drive_load``). ``warm_start``: a
+        :class:`BaseTorqueResult` or :class:`MechanicsResult` of an unloaded solve (its
+        unknowns and shooting Jacobian), or the unknowns. Raises MechanicsError on invalid
+        input only.
+        """
+        beta, alpha = self._check_configuration(beta, alpha)
+        x0 = self._initial_guess(warm_start, False)
+        jac0, jac0_tube = _NO_JACOBIAN, -1
+        if isinstance(warm_start, (MechanicsResult, BaseTorqueResult)) \
+                and warm_start.jacobian is not None and warm_start.jacobian_tag[:1] == (False,):
+            jac0, jac0_tube = warm_start.jacobian, warm_start.jacobian_tag[1]
+        sec_ends, sec_counts, sec_curv, bending = self._tables
+        x, residual, iterations, status, evaluations, jacobian, torque_tube = \
+            _kernels.solve_shooting_unloaded(beta, alpha, x0, sec_ends, sec_counts, sec_curv,
+                                             bending, self._torsional, self.step, self.tol,
+                                             self.max_iterations, jac0, jac0_tube)
+        status = SolverStatus(status)
+        success = status == SolverStatus.CONVERGED
+        message = (f'converged in {iterations} Newton iterations (residual {residual:.2e} 1/m)'
+                   if success else _STATUS_MESSAGES[status])
+        return BaseTorqueResult(
+            success=success, status=status, message=message, nit=int(iterations),
+            residual=float(residual), base_torques=self._torsional * x[:self.n_tubes],
+            shooting_variables=x, nfev=int(evaluations), jacobian=jacobian,
+            jacobian_tag=(False, int(torque_tube)))
 
     def integrate(self, beta, alpha, base_torques) -> MechanicsResult:
         """Integrate eqs (4)-(7) from given base torques, unloaded, as an initial value problem.
@@ -274,8 +324,8 @@ class MechanicsModel:
         size = self.n_tubes + (2 if loaded else 0)
         if warm_start is None:
             return np.zeros(size)
-        values = warm_start.shooting_variables if isinstance(warm_start, MechanicsResult) \
-            else warm_start
+        values = (warm_start.shooting_variables
+                  if isinstance(warm_start, (MechanicsResult, BaseTorqueResult)) else warm_start)
         values = np.asarray(values, dtype=float).ravel()
         if values.size not in (self.n_tubes, self.n_tubes + 2):
             raise MechanicsError(f'warm_start: expected {self.n_tubes} or {self.n_tubes + 2} '

@@ -69,3 +69,35 @@ def test_a_failed_solve_is_reported_and_keeps_the_warm_start(robot):
 def test_drives_without_a_joint_of_the_map_are_refused(robot):
     with pytest.raises(DriveLoadError, match='tube3_translation'):
         DriveLoadModel(*robot, DRIVES[1:])
+
+
+def test_solve_base_torques_matches_the_full_solve_cold_and_warm(robot):
+    mechanics, joint_map = robot
+    beta, alpha, _ = joint_map.to_mechanics([0.0, 2.0, 0.5, 0.0, 0.02])
+    full = mechanics.solve(beta, alpha)
+    lean = mechanics.solve_base_torques(beta, alpha)
+    assert lean.success and lean.status == 0 and 'converged' in lean.message
+    np.testing.assert_allclose(lean.base_torques, full.base_torques, rtol=0, atol=1e-12)
+    assert lean.nit == full.nit and lean.nfev == full.nfev   # the same shooting problem
+    # warm from either result type, at a neighbouring configuration: the same torques as a
+    # cold full solve, in fewer evaluations than from a cold start
+    beta2, alpha2, _ = joint_map.to_mechanics([0.0, 2.01, 0.49, 0.0, 0.02])
+    reference = mechanics.solve(beta2, alpha2).base_torques
+    cold = mechanics.solve_base_torques(beta2, alpha2)
+    for warm in (lean, full, lean.shooting_variables):
+        again = mechanics.solve_base_torques(beta2, alpha2, warm_start=warm)
+        assert again.success
+        np.testing.assert_allclose(again.base_torques, reference, rtol=0, atol=1e-10)
+        assert again.nfev < cold.nfev
+    # and a full solve takes the lean result as its warm start
+    assert mechanics.solve(beta2, alpha2, warm_start=lean).success
+
+
+def test_solve_base_torques_refuses_bad_input(robot):
+    from ctr_models.mechanics import MechanicsError
+    mechanics, _ = robot
+    with pytest.raises(MechanicsError, match='beta'):
+        mechanics.solve_base_torques([0.01, -0.1, -0.2], [0.0, 0.0, 0.0])
+    with pytest.raises(MechanicsError, match='warm_start'):
+        mechanics.solve_base_torques([-0.01, -0.1, -0.2], [0.0, 0.0, 0.0],
+                                     warm_start=[0.0, np.nan, 0.0])
