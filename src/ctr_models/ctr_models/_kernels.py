@@ -805,7 +805,7 @@ def solve_recorded(beta, alpha, x0, sec_ends, sec_counts, sec_curv, bending, tor
 @njit(cache=True)
 def solve_shooting_unloaded(beta, alpha, x0, sec_ends, sec_counts, sec_curv, bending,
                             torsional, step, tol, max_iterations, jac0, jac0_tube):
-    """The unloaded shooting problem only: the converged unknowns, no full pass.
+    """Solve the unloaded shooting problem only: the converged unknowns, no full pass.
 
     What ``MechanicsModel.solve_base_torques`` needs (the base torsions u_iz(0), eq 14), in
     one compiled call: the torsion-only residual of the Newton iterations, without the

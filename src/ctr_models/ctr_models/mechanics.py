@@ -109,8 +109,10 @@ class MechanicsResult(SolverResult):
 
 @dataclass(slots=True)
 class BaseTorqueResult(SolverResult):
-    """An unloaded configuration's base torques without its backbone
-    (:meth:`MechanicsModel.solve_base_torques`); a warm start for the next solve."""
+    """An unloaded configuration's base torques, without its backbone.
+
+    From :meth:`MechanicsModel.solve_base_torques`; a warm start for the next solve.
+    """
 
     success: bool
     status: SolverStatus
