@@ -211,12 +211,15 @@ def test_model_load_source_measures_the_true_robot_at_each_syncs_positions(ros):
                                                                   target), WAIT_S,
                           lambda: probe.command(target)), driver.driver.faults
         count = 0.05 * 19.0 / 1000.0          # N m at the joint per count of 0x6077
+        # the state's positions are whole encoder counts (8e-5 rad, 0.5 um): the torque at
+        # them differs from the torque at the drives' exact positions by < 0.02 mN m here
+        position_rounding = 2e-5
         moving = 0
         for state in probe.states[-400:]:
             expected = reference.loads(list(state.position))
             assert expected.success, expected.message
             assert list(state.effort[:3]) == pytest.approx(
-                list(expected.efforts.values()), abs=0.5 * count + 1e-6)
+                list(expected.efforts.values()), abs=0.5 * count + position_rounding)
             moving += max(abs(v) for v in state.velocity[:3]) > 0.5
         assert moving > 20                  # the check covers the tubes turning, too
         assert max(abs(e) for e in probe.states[-1].effort[:3]) > 0.02   # an elastic torque
