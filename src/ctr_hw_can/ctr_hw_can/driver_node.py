@@ -9,7 +9,9 @@ newest matters, but it must arrive; followed only while active). Publishes
 sampled them, at the motor-loop rate, sensor-data QoS; inactive and active),
 ``/diagnostics`` (global: the lifecycle state, driver state and faults, bus load and
 counters, loop timing, one status per drive) and, with ``simulate_amplifiers``,
-``sim/true_joint_states`` (the simulated drives' exact positions).
+``sim/true_joint_states`` (the simulated drives' exact positions). The simulated drives'
+load torque comes from ``sim/base_torques`` (``sim_load_source: topic``) or from the true
+robot's mechanics model solved at each SYNC (``model``; ``node_common.simulated_load``).
 
 Lifecycle (``~/change_state``, ``~/get_state`` of lifecycle_msgs; docs/ctr_hw_can.md):
 

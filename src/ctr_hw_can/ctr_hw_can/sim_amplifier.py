@@ -22,8 +22,8 @@ Its motor integrates the commanded velocity with a first-order lag and the accel
 
 with quick-stop and fault reactions ramping to zero at the quick-stop deceleration. The torque
 actual value 0x6077 is the load torque the host sets (:meth:`SimulatedAmplifier.set_load`, at
-the joint) plus Coulomb and viscous friction and Gaussian noise, at the motor, in per mille of
-0x6076.
+the joint; or the bank's ``load_model`` at each SYNC, from the positions sampled there) plus
+Coulomb and viscous friction and Gaussian noise, at the motor, in per mille of 0x6076.
 
 :class:`SimulatedAmplifierBank` puts several amplifiers on one bus connection (one receive
 queue: the virtual bus copies every frame into every connection's queue, so one connection
