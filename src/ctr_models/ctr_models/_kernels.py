@@ -714,6 +714,23 @@ def tube1_presence(kb):
 
 
 @njit(cache=True)
+def shooting_grid(beta, sec_ends, sec_counts, sec_curv, bending, torsional, step, jac0,
+                  jac0_tube):
+    """Return what the shooting needs: the grid, tube 1's presence, the torque tube, a Jacobian.
+
+    The grid is ``build_intervals``' (without the tip); ``jac0`` (a warm start's shooting
+    Jacobian) is kept only when it was built for the same torque-carrying tube ``jac0_tube``
+    (the reduced unknowns differ otherwise), else an empty matrix.
+    """
+    s_break, nsteps, ux, uy, kb, ratio, tube_end, tip = build_intervals(
+        beta, sec_ends, sec_counts, sec_curv, bending, torsional, step)
+    grid = (s_break, nsteps, ux, uy, kb, ratio, tube_end)
+    torque_tube = torque_carrying_tube(tube_end, tip)
+    jac_start = jac0 if jac0_tube == torque_tube else np.empty((0, 0))
+    return grid, tube1_presence(kb), torque_tube, jac_start
+
+
+@njit(cache=True)
 def solve_one(beta, alpha, x0, sec_ends, sec_counts, sec_curv, bending, torsional, step, tol,
               max_iterations, force, moment, loaded, jac0, jac0_tube, record):
     """Build the grid, shoot and integrate the solution of one configuration.
@@ -723,12 +740,9 @@ def solve_one(beta, alpha, x0, sec_ends, sec_counts, sec_curv, bending, torsiona
     (x, residual, iterations, status, evaluations, jacobian, torque_tube, tube_end, final
     full state, s, recorded states); the last two hold every node with ``record``.
     """
-    s_break, nsteps, ux, uy, kb, ratio, tube_end, tip = build_intervals(
-        beta, sec_ends, sec_counts, sec_curv, bending, torsional, step)
-    grid = (s_break, nsteps, ux, uy, kb, ratio, tube_end)
-    present = tube1_presence(kb)
-    torque_tube = torque_carrying_tube(tube_end, tip)
-    jac_start = jac0 if jac0_tube == torque_tube else np.empty((0, 0))
+    grid, present, torque_tube, jac_start = shooting_grid(
+        beta, sec_ends, sec_counts, sec_curv, bending, torsional, step, jac0, jac0_tube)
+    tube_end = grid[6]
     x, res, its, status, evals, jac = newton_solve(
         x0, loaded, beta, alpha, torsional, grid, present, force, moment, torque_tube, tol,
         max_iterations, jac_start)
@@ -813,12 +827,8 @@ def solve_shooting_unloaded(beta, alpha, x0, sec_ends, sec_counts, sec_curv, ben
     eliminated tube's end condition, which the torque balance implies). Returns (x,
     residual, iterations, status, evaluations, jacobian, torque_tube).
     """
-    s_break, nsteps, ux, uy, kb, ratio, tube_end, tip = build_intervals(
-        beta, sec_ends, sec_counts, sec_curv, bending, torsional, step)
-    grid = (s_break, nsteps, ux, uy, kb, ratio, tube_end)
-    present = tube1_presence(kb)
-    torque_tube = torque_carrying_tube(tube_end, tip)
-    jac_start = jac0 if jac0_tube == torque_tube else np.empty((0, 0))
+    grid, present, torque_tube, jac_start = shooting_grid(
+        beta, sec_ends, sec_counts, sec_curv, bending, torsional, step, jac0, jac0_tube)
     zero = np.zeros(3)
     x, res, its, status, evals, jac = newton_solve(
         x0, False, beta, alpha, torsional, grid, present, zero, zero, torque_tube, tol,
