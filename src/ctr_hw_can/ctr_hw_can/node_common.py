@@ -200,6 +200,9 @@ class ModelLoadInput:
         if self.calls:
             note += (f', mean {1e3 * self.solve_s / self.calls:.3f} ms, longest '
                      f'{1e3 * self.longest_solve_s:.3f} ms')
+        raised = self._bank.load_model_error if self._bank is not None else ''
+        if raised:                  # an exception the bank caught (the model's, unexpected)
+            note += f', raised: {raised}'
         if self.failures:
             return note + f', {self.failures} failed, load kept; last: {self.last_failure})'
         return note + ')'

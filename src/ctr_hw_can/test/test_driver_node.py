@@ -233,6 +233,30 @@ def test_model_load_source_measures_the_true_robot_at_each_syncs_positions(ros):
         probe.node.destroy_node()
 
 
+def test_model_load_input_maps_loads_to_node_ids_and_reports_failures(ros):
+    from ctr_hw_can.config import seed002_joints
+    from ctr_hw_can.node_common import ModelLoadInput
+
+    joints = seed002_joints()
+    start = [0.0, 2.0, 0.5, 0.0, 0.02]
+    loads = ModelLoadInput(joints, 'tubesets/seed002_three_tube_simulated_truth.yaml', 2e-3,
+                           start)
+    bank = SimpleNamespace(load_model=None, load_model_error='')
+    loads.bank = bank
+    assert bank.load_model is loads
+    good = loads(start)
+    rotations = [j.node_id for j in joints if j.name.endswith('_rotation')]
+    assert sorted(good) == sorted(rotations) and max(abs(v) for v in good.values()) > 5e-3
+    # tube 3 pushed out past its proximal end: no loads (the bank keeps the last ones)
+    assert loads([0.0, 2.0, 0.5, 0.0, 0.5]) is None
+    note = loads.status_note()
+    assert '2 solves' in note and '1 failed, load kept' in note and 'beta[2]' in note
+    bank.load_model_error = 'RuntimeError: boom'
+    assert 'raised: RuntimeError: boom' in loads.status_note()
+    loads.bank = None
+    assert bank.load_model is None
+
+
 def test_model_load_source_refuses_a_tube_set_it_cannot_use(ros):
     with pytest.raises(ParameterError) as info:
         CanMotorDriverNode(overrides(sim_load_source='model',
