@@ -140,6 +140,8 @@ class ModelLoadInput:
     """
 
     def __init__(self, joints, tubeset_file: str, step: float, initial_positions):
+        # imported here, not at the top: only this source needs numpy and the numba kernels
+        # (a driver with the topic source stays at 86 MB resident, with this one 209 MB)
         from ctr_common.paths import resolve_config_path
         from ctr_models.drive_load import DriveLoadError, DriveLoadModel
         from ctr_models.joints import seed002_joint_map
@@ -155,16 +157,20 @@ class ModelLoadInput:
         self.source = f'mechanics model of {path.name} at each SYNC'
         self.node_of = {j.name: j.node_id for j in joints}
         self.last_failure = ''
-        self.calls = 0              # solves at the SYNCs (the two at start-up not counted)
-        self.failures = 0
-        self.solve_s = 0.0          # their time (on the motor loop's thread in the stack)
+        self.solve_s = 0.0          # time of the solves at the SYNCs (the motor loop's thread)
         self.longest_solve_s = 0.0
         self._bank = None
-        first = self.model.loads(list(initial_positions))
-        if not first.success:
-            raise ParameterError('sim_initial_positions', 'the true robot cannot be solved at '
-                                 f'the drives\' power-on positions: {first.message}')
-        self.model.loads(list(initial_positions))        # the warm path's kernels too
+        for _ in range(2):          # cold, then the warm path's kernels
+            start = self.model.loads(list(initial_positions))
+            if not start.success:
+                raise ParameterError('sim_initial_positions', 'the true robot cannot be solved '
+                                     f'at the drives\' power-on positions: {start.message}')
+        self._startup_solves = self.model.solves     # not counted in the status
+
+    @property
+    def calls(self) -> int:
+        """Solves at the SYNCs so far."""
+        return self.model.solves - self._startup_solves
 
     @property
     def bank(self):
@@ -184,11 +190,9 @@ class ModelLoadInput:
         start = time.perf_counter()
         loads = self.model.loads(positions)
         took = time.perf_counter() - start
-        self.calls += 1
         self.solve_s += took
         self.longest_solve_s = max(self.longest_solve_s, took)
         if not loads.success:
-            self.failures += 1
             self.last_failure = loads.message
             return None
         node_of = self.node_of
@@ -203,8 +207,9 @@ class ModelLoadInput:
         raised = self._bank.load_model_error if self._bank is not None else ''
         if raised:                  # an exception the bank caught (the model's, unexpected)
             note += f', raised: {raised}'
-        if self.failures:
-            return note + f', {self.failures} failed, load kept; last: {self.last_failure})'
+        if self.model.failures:     # none at start-up: a failure there raises
+            return note + (f', {self.model.failures} failed, load kept; last: '
+                           f'{self.last_failure})')
         return note + ')'
 
 
